@@ -1,0 +1,37 @@
+"""Navigation environments: `make_env` builds one from a scene name and overrides."""
+
+from __future__ import annotations
+
+import dataclasses
+
+from eden_jax.envs.nav_env import MODALITIES, EnvConfig, NavEnv
+from eden_jax.envs.sensors import SENSOR_NAMES, SensorConfig
+from eden_jax.envs.wrappers import AutoReset
+from eden_jax.scenes import load_scene
+
+
+def make_env(scene: str = "open_room", modality: str = "grid", lidar: bool = False, *, auto_reset: bool = True,
+             **overrides) -> AutoReset | NavEnv:
+  """A navigation env for one scene (unbatched; batch it with `jax.vmap`).
+
+  Args:
+    scene: a shipped scene name (`eden_jax.scenes.list_scenes()`) or the path of a scene .json.
+    modality: grid | position | detector | landmarks.
+    lidar: append the 36 LiDAR ranges to the observation.
+    auto_reset: wrap in `AutoReset` (fresh random start after every episode).
+    **overrides: fields of `EnvConfig` (e.g. max_steps=200, v_max=0.3).
+
+  Raises:
+    SceneError: for an unknown or invalid scene. ValueError: for an unknown
+      modality or override.
+  """
+  fields = {f.name for f in dataclasses.fields(EnvConfig)}
+  unknown = sorted(set(overrides) - fields)
+  if unknown:
+    raise ValueError(f"unknown env option(s) {', '.join(unknown)}; EnvConfig has {', '.join(sorted(fields))}")
+  config = EnvConfig(modality=modality, lidar=lidar, **overrides)
+  env = NavEnv(load_scene(scene), config)
+  return AutoReset(env) if auto_reset else env
+
+
+__all__ = ["MODALITIES", "SENSOR_NAMES", "AutoReset", "EnvConfig", "NavEnv", "SensorConfig", "make_env"]

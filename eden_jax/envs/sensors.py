@@ -1,0 +1,201 @@
+"""Sensors: pure functions of the scene and the agent's pose (one env; batch with vmap).
+
+Frames and units: world x right, y up, z up from the floor; pose = (x, y, theta)
+in metres and radians, theta measured from +x counter-clockwise. The camera
+sits at the agent centre, `camera_height` above the floor, looking along
+theta, with a square image and `fovy` field of view in both directions.
+Normalized image coordinates (u, v) lie in [-1, 1]: u to the image's right,
+v up; a point at camera coordinates (right, up, forward) = (xc, yc, zc) maps to
+u = xc / (zc tan(fov / 2)), v = yc / (zc tan(fov / 2)).
+
+All ray casts go through `mjx.ray` on a reduced MJX model that holds only the
+geoms a ray can hit (obstacles and the goal box), so each ray tests a handful
+of boxes instead of every tag and the floor.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from mujoco import mjx
+
+from eden_jax import gridcode
+from eden_jax.scenes import GROUP_GOAL, GROUP_OBSTACLE, Scene
+
+# Observation pieces and their sizes (landmark size depends on the scene).
+SENSOR_NAMES = ("grid", "head_direction", "position", "detector", "landmarks", "velocity", "lidar")
+_OCCLUSION_EPS = 5e-3  # m: a hit closer than the target by more than this occludes it
+_NEAR = 1e-2  # m: points closer than this in front of the camera are not projected
+
+
+def _ray_model(scene: Scene) -> tuple[mjx.Model, mjx.Data]:
+  """MJX model/data holding only obstacles and the goal (what rays can hit)."""
+  spec = mujoco.MjSpec.from_file(str(scene.mjcf_path))
+  for g in list(spec.geoms):
+    if g.group not in (GROUP_OBSTACLE, GROUP_GOAL):
+      spec.delete(g)
+  model = spec.compile()
+  data = mujoco.MjData(model)
+  mujoco.mj_kinematics(model, data)
+  return mjx.put_model(model), mjx.put_data(model, data)
+
+
+@dataclasses.dataclass(frozen=True)
+class SensorConfig:
+  """Sensor settings (defaults: DESIGN.md)."""
+
+  lidar_beams: int = 36
+  """LiDAR beams, evenly spaced over 360 degrees starting straight ahead, counter-clockwise."""
+  lidar_range: float = 5.0
+  """LiDAR clip distance (m); readings are distance / range in [0, 1]."""
+  detector_miss_rate: float = 0.0
+  """Probability that the goal detector misses a visible goal."""
+  detector_noise: float = 0.0
+  """Std of Gaussian noise on the detected normalized image x."""
+
+
+class Sensors:
+  """The scene's sensors, with their constants precomputed once.
+
+  Every method maps one pose (3,) (and, for velocity, the normalized velocity)
+  to a float32 vector; none touches the host, so all are jittable and vmappable.
+  """
+
+  def __init__(self, scene: Scene, grid: gridcode.GridCodeConfig, cfg: SensorConfig):
+    self.scene, self.cfg = scene, cfg
+    self.cells = gridcode.make_grid_cells(grid)
+    self._rm, self._rd = _ray_model(scene)
+    self._group_obstacle = tuple(int(i == GROUP_OBSTACLE) for i in range(mujoco.mjNGROUP))
+    self._group_lidar = tuple(int(i in (GROUP_OBSTACLE, GROUP_GOAL)) for i in range(mujoco.mjNGROUP))
+    self._tan = float(np.tan(scene.fovy / 2))
+    self._lm_centres = scene.landmark_centres.astype(np.float32)
+    self._lm_corners = scene.landmark_corners.astype(np.float32)
+    self._lm_normals = scene.landmark_normals.astype(np.float32)
+    self._goal = np.array([*scene.goal_xy, scene.goal_z], dtype=np.float32)
+    xmin, ymin, xmax, ymax = scene.arena
+    self._lo = np.array([xmin, ymin], np.float32)
+    self._span = np.array([xmax - xmin, ymax - ymin], np.float32)
+    ang = 2 * np.pi * np.arange(cfg.lidar_beams) / cfg.lidar_beams
+    self._lidar_angles = ang.astype(np.float32)
+
+  def size(self, name: str) -> int:
+    return {
+        "grid": self.cells.spacing.shape[0],
+        "head_direction": 2,
+        "position": 4,
+        "detector": 2,
+        "landmarks": self.scene.num_landmarks + 16,
+        "velocity": 2,
+        "lidar": self.cfg.lidar_beams,
+    }[name]
+
+  # -- ray casting ---------------------------------------------------------------
+
+  def ray_distance(self, origin: jnp.ndarray, direction: jnp.ndarray, lidar: bool = False) -> jnp.ndarray:
+    """Distance (m) along unit `direction` (N, 3) from `origin` (3,) to the first hit; inf if none."""
+    group = self._group_lidar if lidar else self._group_obstacle
+    cast = lambda vec: mjx.ray(self._rm, self._rd, origin, vec, geomgroup=group)[0]
+    dist = jax.vmap(cast)(direction)
+    return jnp.where(dist < 0, jnp.inf, dist)
+
+  def _camera(self, pose):
+    x, y, th = pose[0], pose[1], pose[2]
+    c, s = jnp.cos(th), jnp.sin(th)
+    cam = jnp.stack([x, y, jnp.full_like(x, self.scene.camera_height)])
+    forward = jnp.stack([c, s, jnp.zeros_like(c)])
+    right = jnp.stack([s, -c, jnp.zeros_like(c)])
+    return cam, forward, right
+
+  def project(self, pose: jnp.ndarray, points: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray]:
+    """Normalized image coordinates (..., 2) of world points (..., 3), and their depth zc (...)."""
+    cam, forward, right = self._camera(pose)
+    d = points - cam
+    zc = d @ forward
+    uv = jnp.stack([d @ right, d[..., 2]], axis=-1) / (jnp.maximum(zc, _NEAR)[..., None] * self._tan)
+    return uv, zc
+
+  # -- sensors -------------------------------------------------------------------
+
+  def grid(self, pose: jnp.ndarray) -> jnp.ndarray:
+    return gridcode.grid_code(pose[:2], self.cells)
+
+  def head_direction(self, pose: jnp.ndarray) -> jnp.ndarray:
+    return gridcode.head_direction(pose[2])
+
+  def position(self, pose: jnp.ndarray) -> jnp.ndarray:
+    """[x, y] scaled to [-1, 1] over the arena, then [sin theta, cos theta]."""
+    xy = 2.0 * (pose[:2] - self._lo) / self._span - 1.0
+    return jnp.concatenate([xy, gridcode.head_direction(pose[2])])
+
+  def lidar(self, pose: jnp.ndarray) -> jnp.ndarray:
+    """(beams,) distances clipped at `lidar_range` and divided by it, beam 0 straight ahead."""
+    origin = jnp.stack([pose[0], pose[1], jnp.full_like(pose[0], self.scene.lidar_height)])
+    a = pose[2] + self._lidar_angles
+    dirs = jnp.stack([jnp.cos(a), jnp.sin(a), jnp.zeros_like(a)], axis=-1)
+    dist = self.ray_distance(origin, dirs, lidar=True)
+    return jnp.minimum(dist, self.cfg.lidar_range) / self.cfg.lidar_range
+
+  def visible(self, pose: jnp.ndarray, points: jnp.ndarray, normals: jnp.ndarray | None = None,
+              vertical: bool = True) -> jnp.ndarray:
+    """(N,) bool: in front, inside the field of view, facing the camera, not occluded."""
+    cam, _, _ = self._camera(pose)
+    uv, zc = self.project(pose, points)
+    ok = zc > _NEAR
+    ok &= jnp.abs(uv[..., 0]) <= 1.0
+    if vertical:
+      ok &= jnp.abs(uv[..., 1]) <= 1.0
+    if normals is not None:
+      ok &= jnp.sum(normals * (cam - points), axis=-1) > 0.0
+    d = points - cam
+    dist = jnp.linalg.norm(d, axis=-1)
+    hit = self.ray_distance(cam, d / dist[..., None])
+    return ok & (hit > dist - _OCCLUSION_EPS)
+
+  def landmarks(self, pose: jnp.ndarray) -> jnp.ndarray:
+    """Landmark features (L + 16,): the visible tag nearest the image centre.
+
+    One-hot id (L), then its corners TL, TR, BR, BL projected to normalized
+    image coordinates c = (u1, v1, ..., u4, v4) clipped to [-1, 1] and
+    encoded as [sin(pi c / 2) (8), cos(pi c / 2) (8)]. All zeros when no tag
+    is visible (a zero pair is never a valid (sin, cos) encoding).
+    """
+    vis = self.visible(pose, self._lm_centres, self._lm_normals)
+    uv, _ = self.project(pose, self._lm_centres)
+    score = jnp.where(vis, jnp.sum(uv**2, axis=-1), jnp.inf)
+    idx = jnp.argmin(score)
+    seen = vis[idx].astype(jnp.float32)
+    corners_uv, _ = self.project(pose, jnp.asarray(self._lm_corners)[idx])
+    c = jnp.clip(corners_uv.reshape(-1), -1.0, 1.0)
+    enc = jnp.concatenate([jnp.sin(jnp.pi * c / 2), jnp.cos(jnp.pi * c / 2)])
+    onehot = jax.nn.one_hot(idx, self.scene.num_landmarks, dtype=jnp.float32)
+    return jnp.concatenate([onehot, enc]) * seen
+
+  def detector(self, pose: jnp.ndarray, key: jax.Array | None = None) -> jnp.ndarray:
+    """Ideal goal detector (2,): (sin(pi u / 2), cos(pi u / 2)) of the goal centre's image x.
+
+    The goal counts as detected when its centre is in front, inside the
+    horizontal field of view and not occluded by an obstacle. With `key`, a
+    detection is dropped with probability `detector_miss_rate` and u gets
+    Gaussian noise of std `detector_noise`. Zeros when not detected.
+    """
+    goal = jnp.asarray(self._goal)
+    seen = self.visible(pose, goal[None], vertical=False)[0]
+    u = self.project(pose, goal)[0][0]
+    if key is not None and (self.cfg.detector_miss_rate > 0 or self.cfg.detector_noise > 0):
+      k1, k2 = jax.random.split(key)
+      seen &= jax.random.uniform(k1) >= self.cfg.detector_miss_rate
+      u = u + self.cfg.detector_noise * jax.random.normal(k2)
+    u = jnp.clip(u, -1.0, 1.0)
+    return jnp.stack([jnp.sin(jnp.pi * u / 2), jnp.cos(jnp.pi * u / 2)]) * seen.astype(jnp.float32)
+
+  def read(self, name: str, pose: jnp.ndarray, velocity: jnp.ndarray, key: jax.Array) -> jnp.ndarray:
+    """Sensor `name` at `pose`; `velocity` is the normalized (v, w)."""
+    if name == "velocity":
+      return velocity
+    if name == "detector":
+      return self.detector(pose, key)
+    return getattr(self, name)(pose)
