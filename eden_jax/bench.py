@@ -123,7 +123,8 @@ def main(argv: list[str] | None = None) -> None:
       records.append(rec)
       print(f"{rec['device']}: {args.scene} {args.modality} sensors={args.sensors} N={n}: "
             f"{rec['steps_per_s_median']:,.0f} steps/s (compile {rec['compile_s']:.1f} s)", flush=True)
-    device = records[0]["device"].replace(" ", "_")
+    r0 = records[0]
+    device = f"cpu-{r0['cpu_count']}core" if r0["platform"] == "cpu" else r0["device"].replace(" ", "_")
     out = args.out or Path("experiments/results") / f"bench_env_{args.scene}_{args.sensors}_{device}.json"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(records, indent=1) + "\n")

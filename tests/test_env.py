@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from conftest import at_pose, env_fns
+from eden_jax import gridcode
 from eden_jax.envs import make_env
 from eden_jax.scenes import geometry
 
@@ -117,8 +118,8 @@ def test_auto_reset_starts_a_fresh_random_episode():
   np.testing.assert_allclose(np.asarray(s.info["pose"]), np.asarray(s.info["start_pose"]))
   assert not np.allclose(np.asarray(s.info["start_pose"]), start_before)
   # The terminal observation is the grid code at the end pose, not at the new start.
-  inner = env.unwrapped
-  expected = inner._observe(jnp.array([2.0, 8.0, 0.0]), jnp.zeros(2), jax.random.PRNGKey(0))
+  cells = env.unwrapped.sensors.cells
+  expected = np.concatenate([gridcode.grid_code(jnp.array([2.0, 8.0]), cells), [0.0, 1.0], [0.0, 0.0]])
   np.testing.assert_allclose(np.asarray(s.info["terminal_obs"]), np.asarray(expected), atol=1e-6)
   assert not np.allclose(np.asarray(s.obs), np.asarray(s.info["terminal_obs"]))
   # Starts of successive episodes differ (no cached first state).

@@ -132,23 +132,31 @@ class NavEnv(Env):
 
   def reset(self, rng: jax.Array) -> State:
     """A fresh episode from a uniformly random collision-free pose."""
-    rng, k_cell, k_jit, k_th, k_obs = jax.random.split(rng, 5)
+    return self.observe(self.start_state(rng))
+
+  def step(self, state: State, action: jax.Array) -> State:
+    return self.observe(self.transition(state, action))
+
+  # -- the pieces of reset and step (AutoReset composes them) ------------------------
+
+  def start_state(self, rng: jax.Array) -> State:
+    """An episode's first state, with `obs` and info['sensors'] not yet filled in (see `observe`)."""
+    rng, k_cell, k_jit, k_th = jax.random.split(rng, 4)
     cell = jax.random.randint(k_cell, (), 0, self._spawn.shape[0])
     half = self.config.spawn_resolution / 2
     xy = jnp.asarray(self._spawn)[cell] + jax.random.uniform(k_jit, (2,), minval=-half, maxval=half)
     theta = jax.random.uniform(k_th, (), minval=-jnp.pi, maxval=jnp.pi)
     pose = jnp.concatenate([xy, theta[None]])
-    vel = jnp.zeros(2)
     zero = jnp.zeros(())
     info = {
         "pose": pose,
-        "velocity": vel,
+        "velocity": jnp.zeros(2),
         "steps": jnp.zeros((), jnp.int32),
         "path_length": zero,
         "start_pose": pose,
         "truncation": zero,
         "rng": rng,
-        "sensors": self._extras(pose, vel, k_obs),
+        "sensors": {},
     }
     metrics = {
         "collision": zero,
@@ -158,9 +166,22 @@ class NavEnv(Env):
         "reward/goal": zero,
         "nonfinite_action": zero,
     }
-    return State(None, self._observe(pose, vel, k_obs), zero, zero, metrics, info)
+    return State(None, jnp.zeros(self.observation_size), zero, zero, metrics, info)
 
-  def step(self, state: State, action: jax.Array) -> State:
+  def observe(self, state: State) -> State:
+    """Fills `obs` and info['sensors'] for the state's pose, reading each sensor once."""
+    info = state.info
+    readings = self._read(set(self.obs_sensors) | set(self.config.extra_sensors), info)
+    obs = jnp.concatenate([readings[n] for n in self.obs_sensors])
+    return state.replace(obs=obs, info={**info, "sensors": {n: readings[n] for n in self.config.extra_sensors}})
+
+  def observation(self, state: State) -> jax.Array:
+    """The observation at the state's pose (what `observe` puts in `obs`), without the extras."""
+    readings = self._read(set(self.obs_sensors), state.info)
+    return jnp.concatenate([readings[n] for n in self.obs_sensors])
+
+  def transition(self, state: State, action: jax.Array) -> State:
+    """Motion, collision, reward and episode flags; `obs` is left to `observe`."""
     if action.shape != (2,):
       raise ValueError(
           f"action must have shape (2,) = [linear, angular] acceleration for one env, got {action.shape}; "
@@ -184,7 +205,6 @@ class NavEnv(Env):
     r_col = cfg.reward_collision * f(collided)
     r_goal = f(success) * (cfg.reward_goal - cfg.goal_time_penalty * steps / cfg.max_steps)
 
-    rng, k_obs = jax.random.split(info["rng"])
     info = {
         **info,
         "pose": new_pose,
@@ -192,8 +212,7 @@ class NavEnv(Env):
         "steps": steps,
         "path_length": info["path_length"] + jnp.linalg.norm(new_pose[:2] - pose[:2]),
         "truncation": f(truncation),
-        "rng": rng,
-        "sensors": self._extras(new_pose, vel, k_obs),
+        "rng": jax.random.split(info["rng"])[0],
     }
     metrics = {
         "collision": f(collided),
@@ -204,7 +223,6 @@ class NavEnv(Env):
         "nonfinite_action": f(~jnp.all(finite)),
     }
     return state.replace(
-        obs=self._observe(new_pose, vel, k_obs),
         reward=r_step + r_col + r_goal,
         done=f(success | truncation),
         metrics=metrics,
@@ -227,8 +245,6 @@ class NavEnv(Env):
     pts = jax.vmap(lambda s: motion.arc_move(pose, s * vel[0] * self.config.v_max, s * vel[1] * self.config.w_max))(frac)
     return jnp.any(jax.vmap(self.collides)(pts[:, :2]))
 
-  def _observe(self, pose: jax.Array, vel: jax.Array, key: jax.Array) -> jax.Array:
-    return jnp.concatenate([self.sensors.read(n, pose, vel, key) for n in self.obs_sensors])
-
-  def _extras(self, pose, vel, key) -> dict:
-    return {n: self.sensors.read(n, pose, vel, key) for n in self.config.extra_sensors}
+  def _read(self, names, info) -> dict:
+    key = jax.random.fold_in(info["rng"], 1)  # sensor noise; the same key for a state's every reading
+    return {n: self.sensors.read(n, info["pose"], info["velocity"], key) for n in names}

@@ -13,7 +13,7 @@ from brax.envs.base import State, Wrapper
 
 
 class AutoReset(Wrapper):
-  """On `done`, replace the state by `env.reset(new_key)`.
+  """On `done`, replace the state by a fresh episode's (`NavEnv.start_state(new_key)`).
 
   The returned state keeps the transition's `reward`, `done`, `metrics` and
   ``info['truncation']``; `obs` and the rest of `info` are the new episode's.
@@ -23,31 +23,42 @@ class AutoReset(Wrapper):
   * ``info['terminal_obs']``: the observation reached by the transition, before
     any reset (for bootstrapping the value on truncation);
   * ``info['episode_end']``: its ``steps``, ``path_length``, ``start_pose``, ``pose``.
+
+  The sensors are read once for the terminal pose (observation only) and once
+  for the pose the env continues from (observation and extras); a reset
+  costs no more than a step.
   """
 
   def reset(self, rng: jax.Array) -> State:
     state = self.env.reset(rng)
-    return self._annotate(state, state)
+    return self._annotate(state, state.obs, state)
 
   def step(self, state: State, action: jax.Array) -> State:
-    state = self.env.step(state, action)
-    rng, key = jax.random.split(state.info["rng"])
-    fresh = self.env.reset(key)
-    done = state.done > 0
+    inner = self.env.unwrapped
+    ended = inner.transition(self._strip(state), action)
+    terminal_obs = inner.observation(ended)
+    rng, key = jax.random.split(ended.info["rng"])
+    fresh = inner.start_state(key)
+    done = ended.done > 0
 
     def pick(new, old):
       return jnp.where(jnp.reshape(done, done.shape + (1,) * (old.ndim - done.ndim)), new, old)
 
-    inner = {k: v for k, v in state.info.items() if k not in ("terminal_obs", "episode_end")}
-    info = jax.tree.map(pick, {k: fresh.info[k] for k in inner}, inner)
+    keep = {k: v for k, v in ended.info.items() if k != "sensors"}
+    info = jax.tree.map(pick, {k: fresh.info[k] for k in keep}, keep)
     info["rng"] = rng
-    info["truncation"] = state.info["truncation"]
-    out = state.replace(obs=pick(fresh.obs, state.obs), info=info)
-    return self._annotate(out, state)
+    info["truncation"] = ended.info["truncation"]
+    info["sensors"] = {}
+    out = inner.observe(ended.replace(info=info))
+    return self._annotate(out, terminal_obs, ended)
 
   @staticmethod
-  def _annotate(out: State, ended: State) -> State:
+  def _strip(state: State) -> State:
+    return state.replace(info={k: v for k, v in state.info.items() if k not in ("terminal_obs", "episode_end")})
+
+  @staticmethod
+  def _annotate(out: State, terminal_obs: jax.Array, ended: State) -> State:
     info = dict(out.info)
-    info["terminal_obs"] = ended.obs
+    info["terminal_obs"] = terminal_obs
     info["episode_end"] = {k: ended.info[k] for k in ("steps", "path_length", "start_pose", "pose")}
     return out.replace(info=info)

@@ -10,6 +10,7 @@ silently wrong sensor. Conventions are in ``scenes/README.md``.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 from pathlib import Path
 from typing import Any
@@ -86,7 +87,7 @@ class Scene:
   def num_landmarks(self) -> int:
     return int(self.landmark_centres.shape[0])
 
-  @property
+  @functools.cached_property
   def obstacle_boxes(self) -> list[tuple[int, np.ndarray, np.ndarray, np.ndarray]]:
     """(geom type, centre (3,), rotation (3, 3), size (3,)) of each obstacle."""
     data = mujoco.MjData(self.model)
