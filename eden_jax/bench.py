@@ -98,6 +98,86 @@ def bench_env(scene: str, num_envs: int, steps: int, modality: str, sensors: str
   }
 
 
+def network_flops_per_env_step(cfg, obs_size: int, action_size: int = 2) -> dict:
+  """Multiply-adds of the actor-critic, counted layer by layer, per env step of training.
+
+  Per env step: one forward pass in the rollout, two for the values (obs and
+  terminal obs), and per epoch one forward and backward pass (backward = 2
+  forwards); a FLOP is 2 multiply-adds.
+  """
+  widths = [obs_size, *cfg.hidden]
+  macs = sum(a * b for a, b in zip(widths, widths[1:])) + widths[-1] * (2 * action_size + 1)
+  forward = 2 * macs
+  per_step = forward * (3 + 3 * cfg.epochs)
+  return {"forward_flops_per_sample": forward, "network_flops_per_env_step": per_step}
+
+
+def measure_matmul_tflops(n: int = 8192, precision: str = "highest") -> float:
+  """fp32 matrix-product rate of this device (TFLOP/s), median of 5 after warm-up."""
+  a = jax.random.normal(jax.random.PRNGKey(0), (n, n), jnp.float32)
+  b = jax.random.normal(jax.random.PRNGKey(1), (n, n), jnp.float32)
+  f = jax.jit(lambda x, y: jnp.dot(x, y, precision=precision))
+  f(a, b).block_until_ready()
+  ts = []
+  for _ in range(5):
+    t0 = time.perf_counter()
+    f(a, b).block_until_ready()
+    ts.append(time.perf_counter() - t0)
+  return 2 * n**3 / sorted(ts)[2] / 1e12
+
+
+def bench_train(preset_name: str, scene: str, modality: str, num_seeds: int, iterations: int, repeats: int,
+                overrides: dict) -> dict:
+  """Env steps per wall-second of the whole training loop (rollout + GAE + PPO epochs), compile apart."""
+  from eden_jax.ppo.config import preset, validate
+  from eden_jax.train import build_trainer
+
+  platform = "cpu" if jax.default_backend() == "cpu" else "gpu"
+  cfg = preset(preset_name, platform, scene=scene, modality=modality, num_seeds=num_seeds,
+               iterations_per_call=iterations, **overrides)
+  validate(cfg)
+  trainer = build_trainer(cfg)
+  state = trainer.init_seeds(range(num_seeds))
+  compile_s = trainer.compile(state, iterations)
+  cost = trainer._compiled[iterations].cost_analysis()
+  cost = cost[0] if isinstance(cost, (list, tuple)) else cost
+  state, m = trainer.run(state, iterations)  # warm-up
+  jax.block_until_ready(m)
+  times = []
+  for _ in range(repeats):
+    t0 = time.perf_counter()
+    state, m = trainer.run(state, iterations)
+    jax.block_until_ready(m)
+    times.append(time.perf_counter() - t0)
+  med = sorted(times)[len(times) // 2]
+  steps = iterations * cfg.batch_size * num_seeds
+  sps = steps / med
+  net = network_flops_per_env_step(cfg, trainer.env.observation_size)
+  rec = {
+      "bench": "train",
+      "preset": preset_name,
+      "scene": scene,
+      "modality": modality,
+      "num_seeds": num_seeds,
+      "config": json.loads(cfg.to_json()),
+      "iterations_per_call": iterations,
+      "env_steps_per_call": steps,
+      "compile_s": round(compile_s, 3),
+      "seconds_median": med,
+      "env_steps_per_s": sps,
+      **net,
+      "network_tflops_achieved": net["network_flops_per_env_step"] * sps / 1e12,
+      "xla_flops_per_env_step": float(cost.get("flops", float("nan"))) / steps if cost else None,
+      **_device_record(),
+  }
+  if platform == "gpu":
+    fp32 = measure_matmul_tflops(precision="highest")
+    rec["measured_fp32_matmul_tflops"] = fp32
+    rec["measured_default_precision_matmul_tflops"] = measure_matmul_tflops(precision="default")
+    rec["network_fraction_of_fp32_rate"] = rec["network_tflops_achieved"] / fp32
+  return rec
+
+
 def main(argv: list[str] | None = None) -> None:
   p = argparse.ArgumentParser(prog="python -m eden_jax.bench", description=__doc__,
                               formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -112,7 +192,32 @@ def main(argv: list[str] | None = None) -> None:
                  help="'all': also compute every other sensor each step (into info)")
   e.add_argument("--repeats", type=int, default=5)
   e.add_argument("--out", type=Path, default=None, help="JSON file (default: experiments/results/bench_env_<device>.json)")
+  t = sub.add_parser("train", help="env steps/s of the whole PPO training loop")
+  t.add_argument("--preset", default="fast", choices=("fast", "paper"))
+  t.add_argument("--scene", default="complex_room")
+  t.add_argument("--modality", default="grid")
+  t.add_argument("--num-seeds", type=int, default=1)
+  t.add_argument("--iterations", type=int, default=10, help="training iterations per timed call")
+  t.add_argument("--repeats", type=int, default=3)
+  t.add_argument("--num-envs", type=int, default=None)
+  t.add_argument("--out", type=Path, default=None)
   args = p.parse_args(argv)
+
+  if args.what == "train":
+    over = {} if args.num_envs is None else {"num_envs": args.num_envs}
+    try:
+      rec = bench_train(args.preset, args.scene, args.modality, args.num_seeds, args.iterations, args.repeats, over)
+    except ValueError as e:
+      p.error(str(e))
+    dev = f"cpu-{rec['cpu_count']}core" if rec["platform"] == "cpu" else rec["device"].replace(" ", "_")
+    out = args.out or Path("experiments/results") / f"bench_train_{args.preset}_{args.scene}_{args.modality}_{dev}.json"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(rec, indent=1) + "\n")
+    print(f"{rec['device']}: train {args.preset} {args.scene} {args.modality} x{args.num_seeds} seeds: "
+          f"{rec['env_steps_per_s']:,.0f} env steps/s (compile {rec['compile_s']:.1f} s), "
+          f"networks {rec['network_tflops_achieved']:.2f} TFLOP/s")
+    print(f"wrote {out}")
+    return
 
   if args.what == "env":
     records = []

@@ -1,0 +1,1 @@
+"""Analysis and figures: floorplans and trajectories (more with the encoder issue)."""

@@ -1,0 +1,70 @@
+"""A command line from a frozen config dataclass: one option per field, help from its docstring.
+
+Fields are documented the way PEP 257 "attribute docstrings" are: a string
+literal right after the field. Those strings become `--help`. Every option
+defaults to "not given" (None), so a caller can tell explicit options apart
+from preset values.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import dataclasses
+import inspect
+import textwrap
+import typing
+
+
+def field_docs(cls) -> dict[str, str]:
+  """{field name: its docstring} for a dataclass written with attribute docstrings."""
+  docs: dict[str, str] = {}
+  for klass in reversed(cls.__mro__):
+    if not dataclasses.is_dataclass(klass):
+      continue
+    tree = ast.parse(textwrap.dedent(inspect.getsource(klass)))
+    body = tree.body[0].body  # type: ignore[attr-defined]
+    for node, nxt in zip(body, body[1:]):
+      if (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name) and isinstance(nxt, ast.Expr)
+          and isinstance(nxt.value, ast.Constant) and isinstance(nxt.value.value, str)):
+        docs[node.target.id] = " ".join(nxt.value.value.split())
+  return docs
+
+
+def _base(tp):
+  """(scalar type, is_tuple) of a field annotation like int, float | None, tuple[int, ...]."""
+  origin = typing.get_origin(tp)
+  if origin in (typing.Union, getattr(__import__("types"), "UnionType", None)):
+    args = [a for a in typing.get_args(tp) if a is not type(None)]
+    return _base(args[0])
+  if origin is tuple:
+    return typing.get_args(tp)[0], True
+  return tp, False
+
+
+def add_fields(parser: argparse.ArgumentParser, cls, skip: tuple[str, ...] = ()) -> None:
+  """Adds `--field-name` for every field of `cls` (defaults: None = not given)."""
+  docs = field_docs(cls)
+  hints = typing.get_type_hints(cls)
+  for f in dataclasses.fields(cls):
+    if f.name in skip:
+      continue
+    flag = "--" + f.name.replace("_", "-")
+    tp, is_tuple = _base(hints[f.name])
+    help_ = docs.get(f.name, "")
+    if tp is bool:
+      parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=None, help=help_)
+    elif is_tuple:
+      parser.add_argument(flag, type=tp, nargs="+", default=None, metavar=f.name.upper(), help=help_)
+    else:
+      parser.add_argument(flag, type=tp, default=None, metavar=f.name.upper(), help=help_)
+
+
+def given(args: argparse.Namespace, cls) -> dict:
+  """The fields of `cls` given explicitly on the command line, tuples as tuples."""
+  out = {}
+  for f in dataclasses.fields(cls):
+    v = getattr(args, f.name, None)
+    if v is not None:
+      out[f.name] = tuple(v) if isinstance(v, list) else v
+  return out

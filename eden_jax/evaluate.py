@@ -1,0 +1,224 @@
+"""Evaluation the paper's way, and better: ``python -m eden_jax.evaluate RUN_DIR``.
+
+1,000 episodes (by default) run side by side, one per env, each from a fresh
+random start, with the deterministic policy (the tanh of the Gaussian's mean)
+unless `--stochastic`. Per seed, `eval.json` holds
+
+* success_rate (Wilson 95 % interval), mean_reward (episode return), mean_steps
+  (all episodes) and mean_steps_success;
+* normalized_steps: the paper's distance-normalized steps, steps / sum_i
+  |p0 - D_i|_1 over the scene's doors D_i (no doors: |p0 - goal|_1), over the
+  successful episodes;
+* spl: success * l / max(p, l), l the shortest collision-free path from the
+  start into the goal disc (`eden_jax.scenes.shortest_path`), p the path length
+  travelled;
+
+each with a 95 % interval (normal approximation for means), and a PNG of
+sample trajectories over the floorplan.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from eden_jax.analysis.floorplan import plot_trajectories
+from eden_jax.scenes import Scene
+from eden_jax.scenes.shortest_path import shortest_path_length
+
+
+def make_episode_runner(trainer, episodes: int, num_trajectories: int = 8, deterministic: bool = True):
+  """A jitted fn(params, normalizer, key) -> per-episode arrays for one seed.
+
+  Returned keys: start_pose [E, 3], success, return, steps, path_length [E],
+  trajectory [T + 1, n, 3] poses of the first n episodes, alive [T + 1, n].
+  """
+  env = trainer.env.unwrapped
+  horizon = env.config.max_steps
+  n = min(num_trajectories, episodes)
+
+  @jax.jit
+  def run(params, normalizer, key):
+    k_reset, k_act = jax.random.split(key)
+    s = jax.vmap(env.reset)(jax.random.split(k_reset, episodes))
+    zeros = jnp.zeros(episodes)
+
+    def body(c, k):
+      s, alive, ret, success, steps, path = c
+      a = trainer.policy(params, normalizer, s.obs, k, deterministic)
+      s = jax.vmap(env.step)(s, a)
+      ret = ret + alive * s.reward
+      ended = (alive > 0) & (s.done > 0)
+      success = jnp.where(ended, s.metrics["success"], success)
+      steps = jnp.where(ended, s.info["steps"], steps)
+      path = jnp.where(ended, s.info["path_length"], path)
+      alive = alive * (1.0 - ended)
+      return (s, alive, ret, success, steps, path), (s.info["pose"][:n], alive[:n])
+
+    init = (s, jnp.ones(episodes), zeros, zeros, zeros, zeros)
+    (s_end, _, ret, success, steps, path), (poses, alive) = jax.lax.scan(body, init, jax.random.split(k_act, horizon))
+    start = s.info["pose"]
+    return {
+        "start_pose": start,
+        "success": success,
+        "return": ret,
+        "steps": steps,
+        "path_length": path,
+        "trajectory": jnp.concatenate([start[None, :n], poses]),
+        "alive": jnp.concatenate([jnp.ones((1, n)), alive]),
+    }
+
+  return run
+
+
+def _mean_ci(x: np.ndarray) -> dict:
+  x = np.asarray(x, dtype=np.float64)
+  if x.size == 0:
+    return {"mean": None, "ci95": [None, None], "n": 0}
+  m = float(x.mean())
+  h = 1.96 * float(x.std(ddof=1)) / math.sqrt(x.size) if x.size > 1 else 0.0
+  return {"mean": m, "ci95": [m - h, m + h], "n": int(x.size)}
+
+
+def _wilson(k: int, n: int) -> list[float]:
+  if n == 0:
+    return [0.0, 1.0]
+  z, p = 1.96, k / n
+  centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+  half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+  return [centre - half, centre + half]
+
+
+def normalized_steps(scene: Scene, start_xy: np.ndarray, steps: np.ndarray) -> np.ndarray:
+  """The paper's distance-normalized steps: steps / sum over doors of |p0 - D|_1 (no doors: to the goal)."""
+  refs = scene.door_centres if len(scene.door_centres) else scene.goal_xy[None]
+  d_total = np.abs(start_xy[:, None, :] - refs[None]).sum(axis=(1, 2))
+  return steps / d_total
+
+
+def spl(success: np.ndarray, shortest: np.ndarray, travelled: np.ndarray) -> np.ndarray:
+  """Success weighted by path length: success * l / max(p, l), per episode."""
+  return success * shortest / np.maximum(np.maximum(travelled, shortest), 1e-9)
+
+
+def summarize(scene: Scene, ep: dict) -> dict:
+  """The eval.json metrics of one seed from the per-episode arrays."""
+  ep = {k: np.asarray(v) for k, v in ep.items()}
+  success = ep["success"] > 0
+  start = ep["start_pose"][:, :2]
+  shortest = shortest_path_length(scene, start)
+  n, k = success.size, int(success.sum())
+  ns = normalized_steps(scene, start, ep["steps"])
+  return {
+      "episodes": n,
+      "success_rate": k / n,
+      "success_rate_ci95": _wilson(k, n),
+      "mean_reward": _mean_ci(ep["return"]),
+      "mean_steps": _mean_ci(ep["steps"]),
+      "mean_steps_success": _mean_ci(ep["steps"][success]),
+      "normalized_steps": _mean_ci(ns[success]),
+      "spl": _mean_ci(spl(success, shortest, ep["path_length"])),
+      "mean_shortest_path_m": float(np.mean(shortest[np.isfinite(shortest)])),
+  }
+
+
+def evaluate_seeds(trainer, state, key, episodes: int, deterministic: bool = True):
+  """(per-seed summaries, per-seed raw episode arrays) for a stacked TrainState."""
+  runner = make_episode_runner(trainer, episodes, deterministic=deterministic)
+  num_seeds = jax.tree.leaves(state.params)[0].shape[0]
+  summaries, raws = [], []
+  for s in range(num_seeds):
+    params = jax.tree.map(lambda x: x[s], state.params)
+    normalizer = jax.tree.map(lambda x: x[s], state.normalizer)
+    raw = jax.device_get(runner(params, normalizer, jax.random.fold_in(key, s)))
+    raws.append(raw)
+    summaries.append(summarize(trainer.env.unwrapped.scene, raw))
+  return summaries, raws
+
+
+def write_eval(run_dir: Path, cfg, summaries: list[dict], raws: list[dict], step: int, deterministic: bool) -> dict:
+  """Writes eval.json and eval_trajectories.png into the run directory; returns the JSON record."""
+  rates = [s["success_rate"] for s in summaries]
+  record = {
+      "scene": cfg.scene,
+      "modality": cfg.modality,
+      "lidar": cfg.lidar,
+      "env_steps_per_seed": step,
+      "deterministic": deterministic,
+      "device": jax.devices()[0].device_kind,
+      "seeds": [cfg.seed + i for i in range(len(summaries))],
+      "success_rate_mean_over_seeds": float(np.mean(rates)),
+      "success_rate_min_over_seeds": float(np.min(rates)),
+      "per_seed": summaries,
+  }
+  (run_dir / "eval.json").write_text(json.dumps(record, indent=1) + "\n")
+  raw = raws[0]
+  paths, oks = [], []
+  for j in range(raw["trajectory"].shape[1]):
+    alive = raw["alive"][:, j] > 0
+    last = int(alive.sum()) + 1  # poses while alive plus the final one
+    paths.append(raw["trajectory"][:last, j, :2])
+    oks.append(bool(raw["success"][j] > 0))
+  from eden_jax.scenes import load_scene
+
+  plot_trajectories(load_scene(cfg.scene), paths, oks, run_dir / "eval_trajectories.png",
+                    title=f"{cfg.scene}, {cfg.modality}: seed {cfg.seed}, {step:,} steps, "
+                          f"success {summaries[0]['success_rate']:.1%}")
+  return record
+
+
+def format_summary(record: dict) -> str:
+  lines = [f"evaluation: {record['scene']} / {record['modality']} after {record['env_steps_per_seed']:,} env steps "
+           f"per seed ({'deterministic' if record['deterministic'] else 'stochastic'} policy)"]
+  for seed, s in zip(record["seeds"], record["per_seed"]):
+    lo, hi = s["success_rate_ci95"]
+    ns = s["normalized_steps"]["mean"]
+    lines.append(
+        f"  seed {seed}: success {s['success_rate']:.1%} [{lo:.1%}, {hi:.1%}] of {s['episodes']}, "
+        f"reward {s['mean_reward']['mean']:+.3f}, steps {s['mean_steps']['mean']:.1f}, "
+        f"normalized steps {'n/a' if ns is None else f'{ns:.2f}'}, SPL {s['spl']['mean']:.3f}")
+  return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+  from eden_jax.ppo import checkpoint
+  from eden_jax.ppo.config import ConfigError, load_run_config
+  from eden_jax.train import build_trainer
+
+  p = argparse.ArgumentParser(prog="python -m eden_jax.evaluate", description=__doc__,
+                              formatter_class=argparse.RawDescriptionHelpFormatter)
+  p.add_argument("run_dir", type=Path)
+  p.add_argument("--episodes", type=int, default=1000)
+  p.add_argument("--stochastic", action="store_true", help="sample actions instead of the mean")
+  p.add_argument("--seed", type=int, default=12345, help="seed of the evaluation starts")
+  args = p.parse_args(argv)
+  try:
+    if args.episodes <= 0:
+      raise ConfigError(f"--episodes must be positive, got {args.episodes}")
+    cfg = load_run_config(args.run_dir)
+  except ConfigError as e:
+    print(f"error: {e}", file=sys.stderr)
+    return 2
+  trainer = build_trainer(cfg)
+  mngr = checkpoint.manager(args.run_dir)
+  step, state = checkpoint.restore(mngr, trainer.init_seeds([cfg.seed + i for i in range(cfg.num_seeds)]))
+  if state is None:
+    print(f"error: {args.run_dir} has no checkpoint to evaluate", file=sys.stderr)
+    return 2
+  summaries, raws = evaluate_seeds(trainer, state, jax.random.PRNGKey(args.seed), args.episodes,
+                                   deterministic=not args.stochastic)
+  record = write_eval(args.run_dir, cfg, summaries, raws, step, not args.stochastic)
+  print(format_summary(record))
+  print(f"wrote {args.run_dir / 'eval.json'} and {args.run_dir / 'eval_trajectories.png'}")
+  return 0
+
+
+if __name__ == "__main__":
+  sys.exit(main())

@@ -1,0 +1,41 @@
+"""Orbax checkpoints of a whole TrainState (all seeds) plus the config that made it.
+
+Saves are synchronous and orbax writes each step to a temporary folder that is
+renamed when complete, so a run killed at any moment leaves the previous
+checkpoint intact; two are kept.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import jax
+import orbax.checkpoint as ocp
+
+from eden_jax.ppo.config import TrainConfig
+
+
+def manager(run_dir: str | Path) -> ocp.CheckpointManager:
+  return ocp.CheckpointManager(
+      Path(run_dir).absolute() / "checkpoints",
+      options=ocp.CheckpointManagerOptions(max_to_keep=2, create=True, enable_async_checkpointing=False),
+  )
+
+
+def save(mngr: ocp.CheckpointManager, env_steps: int, state, cfg: TrainConfig) -> None:
+  """Checkpoint `state` under the number of env steps per seed it has trained."""
+  # Save host copies: the caller's device buffers are donated to the next training call.
+  state = jax.device_get(state)
+  mngr.save(env_steps, args=ocp.args.Composite(state=ocp.args.StandardSave(state),
+                                               config=ocp.args.JsonSave(json.loads(cfg.to_json()))))
+
+
+def restore(mngr: ocp.CheckpointManager, like, step: int | None = None):
+  """(env steps, state) of the latest (or given) checkpoint; `like` gives the tree structure and shapes."""
+  step = mngr.latest_step() if step is None else step
+  if step is None:
+    return None, None
+  abstract = jax.tree.map(ocp.utils.to_shape_dtype_struct, like)
+  out = mngr.restore(step, args=ocp.args.Composite(state=ocp.args.StandardRestore(abstract)))
+  return step, out["state"]

@@ -1,0 +1,175 @@
+"""Training configuration: a frozen dataclass, its presets, and its validation.
+
+`paper` keeps the paper's numbers (SB3 PPO in MiniWorld: 10 envs, rollout
+1024, minibatch 128, 10 epochs, lr 3e-4, entropy 0.01, gamma 0.99, lambda
+0.95, clip 0.2, value coefficient 0.5, grad-norm clip 0.5). `fast` keeps the
+loss coefficients and uses many envs: thousands on a GPU, a CPU-sized count
+on a CPU.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainConfig:
+  """Everything a training run depends on (saved as config.json in the run directory)."""
+
+  preset: str = "fast"
+  """Defaults to start from: paper (the paper's PPO numbers) or fast (many envs)."""
+  scene: str = "open_room"
+  """Scene name (open_room, complex_room, ...) or the path of a scene .json."""
+  modality: str = "grid"
+  """Policy input: grid (ground-truth grid code + heading), position, or detector; all get velocity."""
+  lidar: bool = False
+  """Append the 36 LiDAR ranges to the observation."""
+  total_steps: int = 2_000_000
+  """Env steps to train for, per seed."""
+  seed: int = 0
+  """Seed of the first run; seed i of --num-seeds uses seed + i."""
+  num_seeds: int = 1
+  """Independent seeds trained side by side in one program (vmap)."""
+  num_envs: int = 64
+  """Parallel envs per seed."""
+  rollout_length: int = 64
+  """Env steps per env per iteration (the rollout buffer is num_envs x rollout_length)."""
+  minibatch_size: int = 1024
+  """Transitions per gradient step; must divide num_envs x rollout_length."""
+  epochs: int = 4
+  """Passes over each rollout buffer."""
+  learning_rate: float = 3e-4
+  """Adam step size."""
+  entropy_coef: float = 0.01
+  """Weight of the entropy bonus."""
+  vf_coef: float = 0.5
+  """Weight of the value loss."""
+  gamma: float = 0.99
+  """Discount."""
+  gae_lambda: float = 0.95
+  """GAE lambda."""
+  clip_eps: float = 0.2
+  """PPO clip range."""
+  max_grad_norm: float = 0.5
+  """Global gradient-norm clip."""
+  normalize_observations: bool = True
+  """Running mean/std normalization of observations (brax running_statistics)."""
+  hidden: tuple[int, ...] = (128, 128, 128, 64)
+  """Widths of the shared MLP trunk."""
+  max_steps: int = 400
+  """Episode length before truncation."""
+  iterations_per_call: int = 10
+  """Training iterations per compiled call (the outer lax.scan); logs come once per call."""
+  checkpoint_every: int = 5
+  """Calls between checkpoints (a kill loses at most this much)."""
+  eval_every: int = 0
+  """Calls between evaluations during training (0: only at the end)."""
+  eval_episodes: int = 1000
+  """Episodes per evaluation (vmapped, one per env)."""
+  run_dir: str = ""
+  """Run directory (default: runs/<scene>-<modality>-<time>)."""
+
+  @property
+  def batch_size(self) -> int:
+    return self.num_envs * self.rollout_length
+
+  @property
+  def steps_per_iteration(self) -> int:
+    return self.batch_size
+
+  def to_json(self) -> str:
+    return json.dumps(dataclasses.asdict(self), indent=1)
+
+  @classmethod
+  def from_json(cls, text: str) -> "TrainConfig":
+    raw = json.loads(text)
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = set(raw) - names
+    if unknown:
+      raise ConfigError(f"config.json has unknown fields {sorted(unknown)}")
+    if "hidden" in raw:
+      raw["hidden"] = tuple(raw["hidden"])
+    return cls(**raw)
+
+
+class ConfigError(ValueError):
+  """A config that cannot run; the message says which field and why."""
+
+
+# Fields that may change when a run is resumed: they change how long or how
+# often, never what is computed.
+RESUMABLE_CHANGES = ("total_steps", "iterations_per_call", "checkpoint_every", "eval_every", "eval_episodes")
+
+
+def preset(name: str, platform: str = "cpu", **overrides) -> TrainConfig:
+  """The named preset (paper | fast) with overrides; `fast` is sized for the platform (cpu | gpu)."""
+  if name == "paper":
+    base = dict(num_envs=10, rollout_length=1024, minibatch_size=128, epochs=10, learning_rate=3e-4,
+                iterations_per_call=1, checkpoint_every=5, total_steps=1_000_000)
+  elif name == "fast":
+    if platform == "cpu":
+      base = dict(num_envs=64, rollout_length=64, minibatch_size=1024, epochs=4, iterations_per_call=10,
+                  total_steps=2_000_000)
+    else:
+      base = dict(num_envs=4096, rollout_length=32, minibatch_size=16384, epochs=4, iterations_per_call=20,
+                  total_steps=50_000_000)
+  else:
+    raise ConfigError(f"unknown preset {name!r}; choose paper or fast")
+  base.update(overrides)
+  return TrainConfig(preset=name, **base)
+
+
+def validate(cfg: TrainConfig) -> None:
+  """Raises ConfigError naming the problem, before anything is built or compiled."""
+  from eden_jax.envs import MODALITIES
+  from eden_jax.scenes import SceneError, load_scene
+
+  for name in ("total_steps", "num_seeds", "num_envs", "rollout_length", "minibatch_size", "epochs",
+               "max_steps", "iterations_per_call", "checkpoint_every", "eval_episodes"):
+    if getattr(cfg, name) <= 0:
+      raise ConfigError(f"{name.replace('_', '-')} must be positive, got {getattr(cfg, name)}")
+  if cfg.eval_every < 0:
+    raise ConfigError(f"eval-every must be >= 0, got {cfg.eval_every}")
+  if any(h <= 0 for h in cfg.hidden):
+    raise ConfigError(f"hidden widths must be positive, got {cfg.hidden}")
+  if cfg.batch_size % cfg.minibatch_size:
+    raise ConfigError(
+        f"minibatch-size {cfg.minibatch_size} does not divide the batch num-envs x rollout-length = "
+        f"{cfg.num_envs} x {cfg.rollout_length} = {cfg.batch_size}"
+    )
+  for name in ("learning_rate", "gamma", "gae_lambda", "clip_eps", "max_grad_norm"):
+    if not getattr(cfg, name) > 0:
+      raise ConfigError(f"{name.replace('_', '-')} must be positive, got {getattr(cfg, name)}")
+  if cfg.gamma > 1 or cfg.gae_lambda > 1:
+    raise ConfigError(f"gamma and gae-lambda must be <= 1, got {cfg.gamma}, {cfg.gae_lambda}")
+  if cfg.modality not in MODALITIES or cfg.modality == "landmarks":
+    raise ConfigError(f"unknown modality {cfg.modality!r} for a policy; choose grid, position or detector")
+  if cfg.preset not in ("paper", "fast"):
+    raise ConfigError(f"unknown preset {cfg.preset!r}; choose paper or fast")
+  try:
+    load_scene(cfg.scene)
+  except SceneError as e:
+    raise ConfigError(str(e)) from None
+
+
+def check_resume(stored: TrainConfig, requested: dict) -> TrainConfig:
+  """The stored config with the allowed changes applied; ConfigError for any other change."""
+  bad = {k: (getattr(stored, k), v) for k, v in requested.items()
+         if k not in RESUMABLE_CHANGES and k != "run_dir" and getattr(stored, k) != v}
+  if bad:
+    desc = ", ".join(f"{k.replace('_', '-')}: run has {a!r}, asked {b!r}" for k, (a, b) in bad.items())
+    raise ConfigError(f"cannot resume with a different config ({desc}); only "
+                      f"{', '.join(x.replace('_', '-') for x in RESUMABLE_CHANGES)} may change")
+  return dataclasses.replace(stored, **{k: v for k, v in requested.items() if k in RESUMABLE_CHANGES})
+
+
+def load_run_config(run_dir: Path) -> TrainConfig:
+  path = Path(run_dir) / "config.json"
+  if not path.is_file():
+    raise ConfigError(f"cannot resume {run_dir}: no config.json there (not a run directory?)")
+  try:
+    return TrainConfig.from_json(path.read_text())
+  except (json.JSONDecodeError, TypeError) as e:
+    raise ConfigError(f"cannot resume {run_dir}: config.json is unreadable ({e})") from None

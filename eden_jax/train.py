@@ -1,0 +1,213 @@
+"""Train EDEN policies with PPO: ``python -m eden_jax.train [options]``.
+
+With no options: the `fast` preset sized for this machine, open_room, the
+ground-truth grid code; on 2 CPU cores that is about a minute of training
+followed by a 1,000-episode evaluation. Every option is a field of
+`eden_jax.ppo.config.TrainConfig`; `--preset` picks the defaults the other
+options override. The run directory gets config.json, metrics.jsonl,
+TensorBoard events (tb/), orbax checkpoints (checkpoints/), eval.json and
+eval_trajectories.png. `--resume RUN_DIR` continues a run from its last
+checkpoint (only the length and logging cadence may change).
+
+Exit codes: 0 done, 2 bad options (nothing was compiled), 3 a non-finite loss
+(the last good checkpoint is kept), 130 interrupted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import jax
+import numpy as np
+
+from eden_jax import config_cli
+from eden_jax.ppo.config import (ConfigError, TrainConfig, check_resume, load_run_config, preset,
+                                 validate)
+
+
+def build_trainer(cfg: TrainConfig):
+  from eden_jax.envs import make_env
+  from eden_jax.ppo.training import Trainer
+
+  env = make_env(cfg.scene, modality=cfg.modality, lidar=cfg.lidar, max_steps=cfg.max_steps)
+  return Trainer(env, cfg)
+
+
+def parse_config(argv: list[str] | None) -> tuple[TrainConfig, bool]:
+  """(config, resuming) from the command line; ConfigError for anything that cannot run."""
+  p = argparse.ArgumentParser(prog="python -m eden_jax.train", description=__doc__,
+                              formatter_class=argparse.RawDescriptionHelpFormatter)
+  p.add_argument("--resume", metavar="RUN_DIR", default=None, help="continue the run in RUN_DIR")
+  config_cli.add_fields(p, TrainConfig)
+  args = p.parse_args(argv)
+  given = config_cli.given(args, TrainConfig)
+  if args.resume:
+    stored = load_run_config(Path(args.resume))
+    cfg = check_resume(stored, given)
+    cfg = dataclasses.replace(cfg, run_dir=str(Path(args.resume)))
+  else:
+    name = given.pop("preset", "fast")
+    platform = "cpu" if jax.default_backend() == "cpu" else "gpu"
+    if name not in ("paper", "fast"):
+      raise ConfigError(f"unknown preset {name!r}; choose paper or fast")
+    cfg = preset(name, platform, **given)
+    if not cfg.run_dir:
+      stamp = time.strftime("%Y%m%d-%H%M%S")
+      cfg = dataclasses.replace(cfg, run_dir=str(Path("runs") / f"{Path(cfg.scene).stem}-{cfg.modality}-{stamp}"))
+  validate(cfg)
+  return cfg, bool(args.resume)
+
+
+class MetricsLog:
+  """metrics.jsonl (one JSON object per log point) and TensorBoard scalars."""
+
+  def __init__(self, run_dir: Path, resume_step: int | None):
+    self.path = run_dir / "metrics.jsonl"
+    if resume_step is not None and self.path.exists():
+      # Drop log points written after the checkpoint we resume from: they will be redone.
+      keep = [l for l in self.path.read_text().splitlines() if l and json.loads(l)["step"] <= resume_step]
+      self.path.write_text("".join(l + "\n" for l in keep))
+    try:
+      from tensorboardX import SummaryWriter
+
+      self.tb = SummaryWriter(str(run_dir / "tb"))
+    except ImportError:  # pragma: no cover - tensorboardX comes with brax
+      self.tb = None
+
+  def write(self, step: int, values: dict) -> None:
+    with self.path.open("a") as f:
+      f.write(json.dumps({"step": step, **values}) + "\n")
+    if self.tb is not None:
+      for k, v in values.items():
+        if isinstance(v, (int, float)) and k != "step":
+          self.tb.add_scalar(k, v, step)
+      self.tb.flush()
+
+
+def _chunk_summary(metrics: dict, num_seeds: int) -> dict:
+  """Means over the chunk's iterations (and seeds) of each metric; per-seed lists for train/*."""
+  out = {}
+  for k, v in metrics.items():
+    v = np.asarray(v, dtype=np.float64)  # [iterations, seeds]
+    if k.startswith("train/episode") or k == "train/success_rate":
+      w = np.asarray(metrics["train/episodes"], dtype=np.float64)
+      per_seed = (v * w).sum(0) / np.maximum(w.sum(0), 1.0)
+    else:
+      per_seed = v.mean(0)
+    out[k] = float(per_seed.mean())
+    if num_seeds > 1 and k.startswith("train/"):
+      out.setdefault("per_seed", {})[k] = per_seed.tolist()
+  return out
+
+
+def train(cfg: TrainConfig, resuming: bool) -> int:
+  from tqdm import tqdm
+
+  from eden_jax import evaluate
+  from eden_jax.ppo import checkpoint
+
+  run_dir = Path(cfg.run_dir)
+  run_dir.mkdir(parents=True, exist_ok=True)
+  (run_dir / "config.json").write_text(cfg.to_json() + "\n")
+  trainer = build_trainer(cfg)
+  seeds = [cfg.seed + i for i in range(cfg.num_seeds)]
+  state = trainer.init_seeds(seeds)
+  mngr = checkpoint.manager(run_dir)
+  start_step = 0
+  if resuming:
+    start_step, restored = checkpoint.restore(mngr, state)
+    if restored is None:
+      print(f"note: {run_dir} has no checkpoint yet; starting from scratch", file=sys.stderr)
+      start_step = 0
+    else:
+      state = restored
+  log = MetricsLog(run_dir, start_step if resuming else None)
+
+  batch = cfg.batch_size
+  total_iters = math.ceil(cfg.total_steps / batch)
+  it = int(np.asarray(state.iteration)[0])
+  print(f"run {run_dir}: {cfg.scene} / {cfg.modality}{' + lidar' if cfg.lidar else ''}, preset {cfg.preset}, "
+        f"{cfg.num_seeds} seed(s) x {cfg.num_envs} envs, {total_iters} iterations of {batch:,} steps, "
+        f"on {jax.devices()[0].device_kind}", flush=True)
+  # disable=None: a bar on a terminal, none in logs.
+  bar = tqdm(total=total_iters * batch, initial=it * batch, unit="step", unit_scale=True, dynamic_ncols=True,
+             disable=None,
+             desc="train", file=sys.stdout)
+  calls = 0
+  last_saved = start_step if resuming else None
+  eval_key = jax.random.PRNGKey(cfg.seed + 1_000_003)
+  try:
+    while it < total_iters:
+      k = min(cfg.iterations_per_call, total_iters - it)
+      compile_s = trainer.compile(state, k)
+      t0 = time.perf_counter()
+      new_state, metrics = trainer.run(state, k)
+      metrics = jax.device_get(metrics)
+      elapsed = time.perf_counter() - t0
+      loss = np.asarray(metrics["loss/total"])
+      if not np.all(np.isfinite(loss)):
+        bad_it, bad_seed = np.argwhere(~np.isfinite(loss))[0]
+        bar.close()
+        kept = f"the last good checkpoint (step {last_saved:,}) is kept" if last_saved is not None else \
+            "no checkpoint had been written yet"
+        print(f"error: non-finite loss at iteration {it + int(bad_it) + 1} (seed {seeds[int(bad_seed)]}); "
+              f"stopping, {kept} in {run_dir / 'checkpoints'}", file=sys.stderr)
+        return 3
+      state = new_state
+      it += k
+      calls += 1
+      step = it * batch
+      row = _chunk_summary(metrics, cfg.num_seeds)
+      row.update({"iteration": it, "perf/sps": k * batch * cfg.num_seeds / elapsed,
+                  "perf/sps_per_seed": k * batch / elapsed})
+      if compile_s:
+        row["perf/compile_s"] = compile_s
+      if cfg.eval_every and calls % cfg.eval_every == 0 and it < total_iters:
+        summaries, _ = evaluate.evaluate_seeds(trainer, state, eval_key, cfg.eval_episodes)
+        row["eval/success_rate"] = float(np.mean([s["success_rate"] for s in summaries]))
+        row["eval/mean_reward"] = float(np.mean([s["mean_reward"]["mean"] for s in summaries]))
+        row["eval/spl"] = float(np.mean([s["spl"]["mean"] for s in summaries]))
+      log.write(step, row)
+      bar.update(k * batch)
+      bar.set_postfix(sps=f"{row['perf/sps']:.3g}", ret=f"{row['train/episode_return']:+.2f}",
+                      success=f"{row['train/success_rate']:.2f}")
+      if calls % cfg.checkpoint_every == 0 or it >= total_iters:
+        checkpoint.save(mngr, step, state, cfg)
+        last_saved = step
+  except KeyboardInterrupt:
+    bar.close()
+    where = f"step {last_saved:,}" if last_saved is not None else "nothing saved yet"
+    print(f"\ninterrupted; last checkpoint: {where}. Continue with: python -m eden_jax.train --resume {run_dir}",
+          file=sys.stderr)
+    return 130
+  bar.close()
+  if last_saved != it * batch:
+    checkpoint.save(mngr, it * batch, state, cfg)
+
+  summaries, raws = evaluate.evaluate_seeds(trainer, state, eval_key, cfg.eval_episodes)
+  record = evaluate.write_eval(run_dir, cfg, summaries, raws, it * batch, True)
+  log.write(it * batch, {"eval/success_rate": record["success_rate_mean_over_seeds"],
+                         "eval/mean_reward": float(np.mean([s["mean_reward"]["mean"] for s in summaries])),
+                         "eval/spl": float(np.mean([s["spl"]["mean"] for s in summaries]))})
+  print(evaluate.format_summary(record))
+  print(f"wrote {run_dir}/eval.json, eval_trajectories.png, metrics.jsonl, checkpoints/")
+  return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+  try:
+    cfg, resuming = parse_config(argv)
+  except ConfigError as e:
+    print(f"error: {e}", file=sys.stderr)
+    return 2
+  return train(cfg, resuming)
+
+
+if __name__ == "__main__":
+  sys.exit(main())

@@ -1,0 +1,109 @@
+"""PPO on the ground-truth grid code and on the position baseline, in both MiniWorld rooms.
+
+``python experiments/ppo_ground_truth.py`` trains every (scene, modality) with
+``--num-seeds`` seeds in one program each (fast preset), evaluates each seed
+over 1,000 episodes, and writes into ``--out``:
+
+* ``ppo_<scene>_<modality>_<device>.json``: eval.json of all seeds plus the
+  env steps, wall-clock seconds and config of the run;
+* ``ppo_<scene>_<modality>_<device>_curve.png``: training success rate and
+  episode return against env steps, one line per seed;
+* ``ppo_<scene>_<modality>_<device>_trajectories.png``: evaluation episodes.
+
+``--smoke`` runs a few iterations on the CPU to check the script end to end.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import sys
+import time
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+import jax  # noqa: E402
+
+from eden_jax import train  # noqa: E402
+
+
+def learning_curve(metrics_path: Path, out: Path, title: str) -> None:
+  rows = [json.loads(l) for l in metrics_path.read_text().splitlines() if l]
+  rows = [r for r in rows if "train/success_rate" in r]
+  steps = [r["step"] for r in rows]
+  fig, axes = plt.subplots(1, 2, figsize=(9, 3.2), dpi=120)
+  for ax, key, label in ((axes[0], "train/success_rate", "training success rate"),
+                         (axes[1], "train/episode_return", "training episode return")):
+    if rows and "per_seed" in rows[0]:
+      per = list(zip(*[r["per_seed"][key] for r in rows]))
+      for i, ys in enumerate(per):
+        ax.plot(steps, ys, lw=1, label=f"seed {i}")
+    else:
+      ax.plot(steps, [r[key] for r in rows], lw=1, label="seed 0")
+    ax.set_xlabel("env steps per seed")
+    ax.set_ylabel(label)
+    ax.grid(alpha=0.3)
+  axes[0].legend(fontsize=7)
+  fig.suptitle(title, fontsize=9)
+  fig.tight_layout()
+  fig.savefig(out)
+  plt.close(fig)
+
+
+def main(argv=None) -> int:
+  p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+  p.add_argument("--scenes", nargs="+", default=["open_room", "complex_room"])
+  p.add_argument("--modalities", nargs="+", default=["grid", "position"])
+  p.add_argument("--num-seeds", type=int, default=3)
+  p.add_argument("--steps", nargs="+", default=["open_room=30e6", "complex_room=300e6"],
+                 help="env steps per seed, as scene=N")
+  p.add_argument("--out", type=Path, default=Path("experiments/results"))
+  p.add_argument("--work", type=Path, default=Path("runs/experiments"))
+  p.add_argument("--smoke", action="store_true", help="tiny CPU-sized runs")
+  args = p.parse_args(argv)
+  budget = {k: int(float(v)) for k, v in (s.split("=") for s in args.steps)}
+  args.out.mkdir(parents=True, exist_ok=True)
+  dev = jax.devices()[0].device_kind.replace(" ", "_")
+  if jax.default_backend() == "cpu":
+    import os
+
+    dev = f"cpu-{os.cpu_count()}core"
+  for scene in args.scenes:
+    for modality in args.modalities:
+      run_dir = args.work / f"{scene}-{modality}"
+      shutil.rmtree(run_dir, ignore_errors=True)
+      steps = 20_000 if args.smoke else budget[scene]
+      extra = ["--num-envs", "16", "--rollout-length", "16", "--minibatch-size", "128", "--eval-episodes", "50",
+               "--iterations-per-call", "5"] if args.smoke else []
+      t0 = time.perf_counter()
+      rc = train.main(["--scene", scene, "--modality", modality, "--num-seeds", str(args.num_seeds),
+                       "--total-steps", str(steps), "--run-dir", str(run_dir), *extra])
+      wall = time.perf_counter() - t0
+      if rc != 0:
+        print(f"{scene}/{modality}: training failed with exit code {rc}", file=sys.stderr)
+        return rc
+      record = json.loads((run_dir / "eval.json").read_text())
+      cfg = json.loads((run_dir / "config.json").read_text())
+      sps = [json.loads(l).get("perf/sps") for l in (run_dir / "metrics.jsonl").read_text().splitlines()]
+      sps = [x for x in sps if x]
+      record.update({"wall_s_incl_compile_and_eval": wall, "env_steps_total": record["env_steps_per_seed"] *
+                     args.num_seeds, "median_train_sps_all_seeds": sorted(sps)[len(sps) // 2] if sps else None,
+                     "config": cfg})
+      stem = f"ppo_{scene}_{modality}_{dev}"
+      (args.out / f"{stem}.json").write_text(json.dumps(record, indent=1) + "\n")
+      learning_curve(run_dir / "metrics.jsonl", args.out / f"{stem}_curve.png",
+                     f"{scene}, {modality}: {args.num_seeds} seeds, {dev}")
+      shutil.copy(run_dir / "eval_trajectories.png", args.out / f"{stem}_trajectories.png")
+      print(f"{stem}: success per seed {[round(s['success_rate'], 4) for s in record['per_seed']]}, "
+            f"{record['env_steps_per_seed']:,} steps/seed, {wall:.0f} s", flush=True)
+  return 0
+
+
+if __name__ == "__main__":
+  sys.exit(main())
