@@ -139,7 +139,7 @@ def bench_train(preset_name: str, scene: str, modality: str, num_seeds: int, ite
   trainer = build_trainer(cfg)
   state = trainer.init_seeds(range(num_seeds))
   compile_s = trainer.compile(state, iterations)
-  cost = trainer._compiled[iterations].cost_analysis()
+  cost = trainer._compiled[(iterations, num_seeds)].cost_analysis()
   cost = cost[0] if isinstance(cost, (list, tuple)) else cost
   state, m = trainer.run(state, iterations)  # warm-up
   jax.block_until_ready(m)

@@ -159,7 +159,7 @@ class Trainer:
       key, k = jax.random.split(key)
       grads, metrics = grad_fn(params, mb, k)
       updates, opt_state = self.tx.update(grads, opt_state, params)
-      metrics["loss/grad_norm"] = optax.global_norm(grads)
+      metrics["loss/grad_norm"] = jnp.sqrt(sum(jnp.sum(g**2) for g in jax.tree.leaves(grads)))
       return (optax.apply_updates(params, updates), opt_state, key), metrics
 
     def epoch(carry, k):
@@ -196,7 +196,8 @@ class Trainer:
 
   def compile(self, ts: TrainState, iterations: int) -> float:
     """Compiles the `iterations`-iteration program for states shaped like `ts`; returns seconds taken."""
-    if iterations in self._compiled:
+    key = (iterations, jax.tree.leaves(ts.params)[0].shape[0])  # iterations, seeds
+    if key in self._compiled:
       return 0.0
 
     def many(ts):
@@ -204,7 +205,7 @@ class Trainer:
 
     t0 = time.perf_counter()
     jitted = jax.jit(jax.vmap(many, out_axes=(0, 1)), donate_argnums=0)
-    self._compiled[iterations] = jitted.lower(ts).compile()
+    self._compiled[key] = jitted.lower(ts).compile()
     return time.perf_counter() - t0
 
   def run(self, ts: TrainState, iterations: int):
@@ -213,4 +214,4 @@ class Trainer:
     Returns the new (stacked) TrainState and metrics of shape [iterations, seeds].
     """
     self.compile(ts, iterations)
-    return self._compiled[iterations](ts)
+    return self._compiled[(iterations, jax.tree.leaves(ts.params)[0].shape[0])](ts)

@@ -1,0 +1,146 @@
+"""The jitted PPO loop: learning, determinism, resume, seeds, the CLI and its errors."""
+
+import json
+import subprocess
+import sys
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from eden_jax import train
+from eden_jax.envs import make_env
+from eden_jax.ppo import checkpoint
+from eden_jax.ppo.config import preset
+from eden_jax.ppo.training import Trainer
+
+TINY = ["--num-envs", "8", "--rollout-length", "8", "--minibatch-size", "32", "--iterations-per-call", "2",
+        "--checkpoint-every", "1", "--eval-episodes", "8", "--max-steps", "50"]
+
+
+@pytest.fixture(scope="module")
+def tiny_trainer():
+  cfg = preset("fast", "cpu", num_envs=8, rollout_length=8, minibatch_size=32, max_steps=50)
+  return Trainer(make_env("open_room", max_steps=50), cfg)
+
+
+def _leaves_equal(a, b, atol=0.0):
+  return all(np.allclose(np.asarray(x), np.asarray(y), atol=atol, rtol=0) for x, y in
+             zip(jax.tree.leaves(a), jax.tree.leaves(b)))
+
+
+def test_a_tiny_run_on_open_room_raises_the_return():
+  cfg = preset("fast", "cpu", scene="open_room")
+  tr = Trainer(make_env("open_room"), cfg)
+  ts = tr.init_seeds([0])
+  returns = []
+  for _ in range(8):  # 8 x 10 iterations x 4,096 steps = 328k steps
+    ts, m = tr.run(ts, 10)
+    returns.append(float(np.mean(np.asarray(m["train/episode_return"]))))
+  assert returns[-1] > returns[0] + 2.0, returns
+  assert float(np.asarray(m["train/success_rate"]).mean()) > 0.8
+
+
+def test_same_seed_twice_gives_identical_metrics(tiny_trainer):
+  out = []
+  for _ in range(2):
+    ts = tiny_trainer.init_seeds([7])
+    ts, m = tiny_trainer.run(ts, 3)
+    out.append((jax.device_get(m), jax.device_get(ts.params)))
+  (m1, p1), (m2, p2) = out
+  for k in m1:
+    np.testing.assert_array_equal(m1[k], m2[k], err_msg=k)
+  assert _leaves_equal(p1, p2)
+
+
+def test_two_seeds_in_one_program_equal_two_single_seed_runs(tiny_trainer):
+  both, m_both = tiny_trainer.run(tiny_trainer.init_seeds([3, 4]), 3)
+  for i, s in enumerate((3, 4)):
+    one, m_one = tiny_trainer.run(tiny_trainer.init_seeds([s]), 3)
+    mine = jax.tree.map(lambda x: x[i:i + 1], both.params)
+    assert _leaves_equal(mine, one.params, atol=1e-5), f"seed {s}"
+    np.testing.assert_allclose(np.asarray(m_both["loss/total"])[:, i], np.asarray(m_one["loss/total"])[:, 0],
+                               rtol=1e-4, atol=1e-6)
+
+
+def _final_params(run_dir, like):
+  step, state = checkpoint.restore(checkpoint.manager(run_dir), like)
+  return step, state
+
+
+def test_resume_equals_a_straight_run(tmp_path, tiny_trainer, capsys):
+  batch = 8 * 8
+  straight, split = tmp_path / "straight", tmp_path / "split"
+  assert train.main(["--run-dir", str(straight), "--total-steps", str(8 * batch), *TINY]) == 0
+  assert train.main(["--run-dir", str(split), "--total-steps", str(4 * batch), *TINY]) == 0
+  assert train.main(["--resume", str(split), "--total-steps", str(8 * batch)]) == 0
+  like = tiny_trainer.init_seeds([0])
+  s1, a = _final_params(straight, like)
+  s2, b = _final_params(split, like)
+  assert s1 == s2 == 8 * batch
+  assert _leaves_equal(a.params, b.params) and _leaves_equal(a.opt_state, b.opt_state)
+  assert _leaves_equal(a.normalizer, b.normalizer) and _leaves_equal(a.env_state, b.env_state)
+  # One log line per call, steps strictly increasing, no duplicates after the resume.
+  steps = [json.loads(l)["step"] for l in (split / "metrics.jsonl").read_text().splitlines()
+           if "train/success_rate" in json.loads(l)]
+  assert steps == sorted(set(steps)) and steps[-1] == 8 * batch
+  row = json.loads((split / "metrics.jsonl").read_text().splitlines()[0])
+  for key in ("loss/approx_kl", "loss/clipfrac", "loss/explained_variance", "perf/sps", "train/episode_return"):
+    assert key in row
+  ev = json.loads((split / "eval.json").read_text())
+  for key in ("success_rate", "mean_reward", "mean_steps", "normalized_steps", "spl"):
+    assert key in ev["per_seed"][0]
+  assert (split / "eval_trajectories.png").stat().st_size > 1000
+  assert any((split / "tb").iterdir())
+
+
+def test_resume_with_an_incompatible_config_fails_cleanly(tmp_path, capsys):
+  run = tmp_path / "run"
+  assert train.main(["--run-dir", str(run), "--total-steps", "128", *TINY]) == 0
+  capsys.readouterr()
+  assert train.main(["--resume", str(run), "--num-envs", "16"]) == 2
+  err = capsys.readouterr().err
+  assert "cannot resume" in err and "num-envs: run has 8, asked 16" in err
+  assert train.main(["--resume", str(tmp_path / "nowhere")]) == 2
+  assert "no config.json" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("args,message", [
+    (["--num-envs", "0"], "num-envs must be positive, got 0"),
+    (["--total-steps", "-5"], "total-steps must be positive"),
+    (["--num-envs", "10", "--rollout-length", "10", "--minibatch-size", "30"],
+     "minibatch-size 30 does not divide the batch num-envs x rollout-length = 10 x 10 = 100"),
+    (["--scene", "attic"], "unknown scene 'attic'"),
+    (["--modality", "sonar"], "unknown modality 'sonar'"),
+    (["--preset", "huge"], "unknown preset 'huge'"),
+])
+def test_bad_options_fail_before_compiling(args, message, capsys, tmp_path):
+  assert train.main(["--run-dir", str(tmp_path / "r"), *args]) == 2
+  assert message in capsys.readouterr().err
+  assert not (tmp_path / "r").exists()
+
+
+def test_cli_help_and_exit_code_without_traceback():
+  out = subprocess.run([sys.executable, "-m", "eden_jax.train", "--help"], capture_output=True, text=True)
+  assert out.returncode == 0 and "--num-seeds" in out.stdout and "Independent seeds" in out.stdout
+  bad = subprocess.run([sys.executable, "-m", "eden_jax.train", "--minibatch-size", "1000"], capture_output=True,
+                       text=True)
+  assert bad.returncode == 2 and "does not divide" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_non_finite_loss_stops_and_keeps_the_last_good_checkpoint(tmp_path, monkeypatch, capsys):
+  real = train.build_trainer
+
+  class Poisoned(Trainer):
+    def iteration(self, ts):
+      new, m = super().iteration(ts)
+      m["loss/total"] = jnp.where(ts.iteration >= 4, jnp.nan, m["loss/total"])
+      return new, m
+
+  monkeypatch.setattr(train, "build_trainer", lambda cfg: Poisoned(real(cfg).env, cfg))
+  run = tmp_path / "run"
+  assert train.main(["--run-dir", str(run), "--total-steps", str(20 * 64), *TINY]) == 3
+  err = capsys.readouterr().err
+  assert "non-finite loss at iteration 5" in err and "last good checkpoint (step 256)" in err
+  assert checkpoint.manager(run).latest_step() == 256
