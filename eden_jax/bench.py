@@ -139,8 +139,6 @@ def bench_train(preset_name: str, scene: str, modality: str, num_seeds: int, ite
   trainer = build_trainer(cfg)
   state = trainer.init_seeds(range(num_seeds))
   compile_s = trainer.compile(state, iterations)
-  cost = trainer._compiled[(iterations, num_seeds)].cost_analysis()
-  cost = cost[0] if isinstance(cost, (list, tuple)) else cost
   state, m = trainer.run(state, iterations)  # warm-up
   jax.block_until_ready(m)
   times = []
@@ -167,7 +165,6 @@ def bench_train(preset_name: str, scene: str, modality: str, num_seeds: int, ite
       "env_steps_per_s": sps,
       **net,
       "network_tflops_achieved": net["network_flops_per_env_step"] * sps / 1e12,
-      "xla_flops_per_env_step": float(cost.get("flops", float("nan"))) / steps if cost else None,
       **_device_record(),
   }
   if platform == "gpu":
