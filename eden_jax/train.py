@@ -95,14 +95,17 @@ def _chunk_summary(metrics: dict, num_seeds: int) -> dict:
   out = {}
   for k, v in metrics.items():
     v = np.asarray(v, dtype=np.float64)  # [iterations, seeds]
-    if k.startswith("train/episode") or k == "train/success_rate":
+    if k.startswith("train/episode_") or k == "train/success_rate":
+      # Per-episode statistics, weighted by the episodes each iteration finished;
+      # None (not 0) for a seed that finished none in this chunk.
       w = np.asarray(metrics["train/episodes"], dtype=np.float64)
-      per_seed = (v * w).sum(0) / np.maximum(w.sum(0), 1.0)
+      per_seed = np.where(w.sum(0) > 0, (v * w).sum(0) / np.maximum(w.sum(0), 1.0), np.nan)
     else:
       per_seed = v.mean(0)
-    out[k] = float(per_seed.mean())
+    mean = float(np.nanmean(per_seed)) if np.any(np.isfinite(per_seed)) else None
+    out[k] = mean
     if num_seeds > 1 and k.startswith("train/"):
-      out.setdefault("per_seed", {})[k] = per_seed.tolist()
+      out.setdefault("per_seed", {})[k] = [None if not np.isfinite(x) else float(x) for x in per_seed]
   return out
 
 
@@ -175,8 +178,9 @@ def train(cfg: TrainConfig, resuming: bool) -> int:
         row["eval/spl"] = float(np.mean([s["spl"]["mean"] for s in summaries]))
       log.write(step, row)
       bar.update(k * batch)
-      bar.set_postfix(sps=f"{row['perf/sps']:.3g}", ret=f"{row['train/episode_return']:+.2f}",
-                      success=f"{row['train/success_rate']:.2f}")
+      if row["train/success_rate"] is not None:
+        bar.set_postfix(sps=f"{row['perf/sps']:.3g}", ret=f"{row['train/episode_return']:+.2f}",
+                        success=f"{row['train/success_rate']:.2f}")
       if calls % cfg.checkpoint_every == 0 or it >= total_iters:
         checkpoint.save(mngr, step, state, cfg)
         last_saved = step

@@ -33,6 +33,10 @@ import jax  # noqa: E402
 from eden_jax import train  # noqa: E402
 
 
+def _floats(xs):
+  return [float("nan") if x is None else x for x in xs]
+
+
 def learning_curve(metrics_path: Path, out: Path, title: str) -> None:
   rows = [json.loads(l) for l in metrics_path.read_text().splitlines() if l]
   rows = [r for r in rows if "train/success_rate" in r]
@@ -43,9 +47,9 @@ def learning_curve(metrics_path: Path, out: Path, title: str) -> None:
     if rows and "per_seed" in rows[0]:
       per = list(zip(*[r["per_seed"][key] for r in rows]))
       for i, ys in enumerate(per):
-        ax.plot(steps, ys, lw=1, label=f"seed {i}")
+        ax.plot(steps, _floats(ys), lw=1, label=f"seed {i}")
     else:
-      ax.plot(steps, [r[key] for r in rows], lw=1, label="seed 0")
+      ax.plot(steps, _floats([r[key] for r in rows]), lw=1, label="seed 0")
     ax.set_xlabel("env steps per seed")
     ax.set_ylabel(label)
     ax.grid(alpha=0.3)
