@@ -1,1 +1,1 @@
-"""Analysis and figures: floorplans and trajectories (more with the encoder issue)."""
+"""Analysis and figures: floorplans and trajectories, gridness of rate maps, position decoding."""

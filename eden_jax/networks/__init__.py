@@ -1,5 +1,6 @@
-"""Flax networks: the actor-critic policies (and, later, the grid-cell encoder)."""
+"""Flax networks: the actor-critic policy and the grid-cell encoder."""
 
 from eden_jax.networks.actor_critic import ActorCritic, make_actor_critic
+from eden_jax.networks.grid_encoder import GAZEBO_ENCODER, MINIWORLD_ENCODER, EncoderConfig, GridEncoder
 
-__all__ = ["ActorCritic", "make_actor_critic"]
+__all__ = ["ActorCritic", "EncoderConfig", "GAZEBO_ENCODER", "GridEncoder", "MINIWORLD_ENCODER", "make_actor_critic"]

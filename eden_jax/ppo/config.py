@@ -168,8 +168,8 @@ def check_resume(stored: TrainConfig, requested: dict) -> TrainConfig:
 def load_run_config(run_dir: Path) -> TrainConfig:
   path = Path(run_dir) / "config.json"
   if not path.is_file():
-    raise ConfigError(f"cannot resume {run_dir}: no config.json there (not a run directory?)")
+    raise ConfigError(f"{run_dir} is not a run directory: no config.json there")
   try:
     return TrainConfig.from_json(path.read_text())
   except (json.JSONDecodeError, TypeError) as e:
-    raise ConfigError(f"cannot resume {run_dir}: config.json is unreadable ({e})") from None
+    raise ConfigError(f"{path} is unreadable ({e})") from None

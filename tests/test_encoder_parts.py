@@ -1,0 +1,85 @@
+"""The grid-cell encoder network and the analysis pieces it will be judged by."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from scipy import ndimage
+
+from eden_jax import gridcode
+from eden_jax.analysis.decoding import code_table, decode
+from eden_jax.analysis.gridness import gridness
+from eden_jax.networks.grid_encoder import (GAZEBO_ENCODER, count_params, init_encoder, initial_carry, reset_carry,
+                                            unroll)
+from eden_jax.scenes import geometry
+
+CELLS = gridcode.make_grid_cells()
+
+
+def test_parameter_count_by_hand():
+  _, params = init_encoder(jax.random.PRNGKey(0), input_size=40)
+  dense = lambda i, o: i * o + o
+  lstm = 4 * (128 * 72 + 72 * 72 + 72)  # input and recurrent kernels of 4 gates, one bias per gate
+  expected = dense(40, 128) + dense(128, 128) + lstm + dense(72, 256) + dense(256, 256) + dense(256, 74)
+  assert count_params(params) == expected
+  enc, gz = init_encoder(jax.random.PRNGKey(0), GAZEBO_ENCODER, input_size=386)
+  assert count_params(gz) > count_params(params)
+
+
+def test_initial_carry_is_the_papers_h0():
+  g0 = jnp.linspace(0, 1, 72)[None]
+  hd0 = jnp.array([[0.6, 0.8]])
+  c, h = initial_carry(g0, hd0)
+  np.testing.assert_array_equal(np.asarray(c), 0.0)
+  expected = 0.8 * np.linspace(0, 1, 72) + 0.2 * np.tile([0.6, 0.8], 36)
+  np.testing.assert_allclose(np.asarray(h)[0], expected, atol=1e-6)
+
+
+def test_carry_reset_on_done_equals_a_fresh_carry():
+  enc, params = init_encoder(jax.random.PRNGKey(1))
+  T, B = 12, 3
+  k = jax.random.split(jax.random.PRNGKey(2), 4)
+  x = jax.random.normal(k[0], (T, B, 40))
+  g0 = jax.random.uniform(k[1], (T, B, 72))
+  hd0 = jax.random.normal(k[2], (T, B, 2))
+  dones = jnp.zeros((T, B)).at[0].set(1.0).at[7, 1].set(1.0)
+  carry = (jax.random.normal(k[3], (B, 72)), jax.random.normal(k[3], (B, 72)))
+  _, pred = unroll(enc, params, carry, x, dones, g0, hd0)
+  # Env 1 restarts at t = 7: from there its predictions equal a fresh unroll from the initial carry.
+  fresh = initial_carry(g0[7, 1:2], hd0[7, 1:2])
+  _, pred_fresh = unroll(enc, params, fresh, x[7:, 1:2], jnp.zeros((T - 7, 1)), g0[7:, 1:2], hd0[7:, 1:2])
+  np.testing.assert_allclose(np.asarray(pred[7:, 1:2]), np.asarray(pred_fresh), atol=1e-6)
+  # ... and before t = 7 it differs from what a restart would give (the test can fail).
+  assert not np.allclose(np.asarray(pred[6, 1]), np.asarray(pred_fresh[0, 0]))
+  # reset_carry leaves envs that are not done untouched.
+  c = (jnp.ones((2, 72)), 2 * jnp.ones((2, 72)))
+  out = reset_carry(c, jnp.array([1.0, 0.0]), jnp.zeros((2, 72)), jnp.zeros((2, 2)))
+  np.testing.assert_array_equal(np.asarray(out[1][1]), 2.0)
+  np.testing.assert_array_equal(np.asarray(out[1][0]), 0.0)
+
+
+def test_ideal_grid_cells_score_high_gridness_and_smoothed_noise_low():
+  xs = (np.arange(50) + 0.5) * 0.2  # 10 m in 20 cm bins
+  gx, gy = np.meshgrid(xs, xs, indexing="ij")
+  g = np.asarray(gridcode.grid_code(jnp.asarray(np.stack([gx, gy], -1), jnp.float32), CELLS))
+  for c in (0, 24, 48, 71):
+    assert gridness(g[..., c])["score"] > 1.0, c
+  # Gridness of a single noise map is itself noisy (the max over annuli picks up
+  # chance symmetries now and then), so check the typical score of 20 maps.
+  rng = np.random.default_rng(0)
+  scores = [gridness(ndimage.gaussian_filter(rng.normal(size=(50, 50)), 2.0))["score"] for _ in range(20)]
+  assert np.median(scores) < 0.3 and np.mean(np.array(scores) > 0.3) <= 0.25
+  # A single bump (place cell) is not a grid either.
+  bump = np.exp(-((gx - 5) ** 2 + (gy - 5) ** 2) / 2.0)
+  assert gridness(bump)["score"] < 0.3
+
+
+def test_decoding_ground_truth_codes_recovers_positions_within_the_lattice_step(scenes):
+  scene = scenes["complex_room"]
+  table = code_table(scene, CELLS, resolution=0.05)
+  rng = np.random.default_rng(3)
+  cand = rng.uniform(0, 10, (3000, 2))
+  pts = cand[geometry.obstacle_distance(scene, cand) >= 0.25][:1000].astype(np.float32)
+  codes = np.asarray(gridcode.grid_code(jnp.asarray(pts), CELLS))
+  err = np.linalg.norm(decode(codes, table) - pts, axis=1)
+  assert err.max() <= 0.05  # one lattice step (near walls the nearest free lattice point can be a bit off-cell)
