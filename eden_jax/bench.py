@@ -20,7 +20,6 @@ import jax.numpy as jnp
 import eden_jax
 from eden_jax.envs import SENSOR_NAMES, make_env
 
-ALL_SENSORS = tuple(n for n in SENSOR_NAMES)
 
 
 def _device_record() -> dict:
@@ -49,7 +48,7 @@ def _device_record() -> dict:
 def bench_env(scene: str, num_envs: int, steps: int, modality: str, sensors: str, lidar: bool,
               repeats: int, seed: int = 0) -> dict:
   """Env steps/s of a jitted `lax.scan` of `steps` vmapped steps with random actions."""
-  extra = tuple(n for n in ALL_SENSORS if n != "velocity") if sensors == "all" else ()
+  extra = tuple(n for n in SENSOR_NAMES if n != "velocity") if sensors == "all" else ()
   env = make_env(scene, modality=modality, lidar=lidar, extra_sensors=extra)
 
   def rollout(state, key):

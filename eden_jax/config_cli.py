@@ -13,6 +13,7 @@ import ast
 import dataclasses
 import inspect
 import textwrap
+import types
 import typing
 
 
@@ -34,7 +35,7 @@ def field_docs(cls) -> dict[str, str]:
 def _base(tp):
   """(scalar type, is_tuple) of a field annotation like int, float | None, tuple[int, ...]."""
   origin = typing.get_origin(tp)
-  if origin in (typing.Union, getattr(__import__("types"), "UnionType", None)):
+  if origin in (typing.Union, types.UnionType):
     args = [a for a in typing.get_args(tp) if a is not type(None)]
     return _base(args[0])
   if origin is tuple:
