@@ -10,6 +10,9 @@ episode goes on), so
 
 with terminated = done and not truncated. The advantage never crosses an
 episode boundary; a truncated step still bootstraps from where it got to.
+(brax's `ppo.losses.compute_gae` instead zeroes the delta of a truncated step,
+dropping it from the advantage, because brax keeps no pre-reset observation;
+hence this function.)
 """
 
 from __future__ import annotations
