@@ -30,7 +30,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from eden_jax.analysis.floorplan import plot_trajectories
-from eden_jax.scenes import Scene
+from eden_jax.scenes import Scene, load_scene
 from eden_jax.scenes.shortest_path import shortest_path_length
 
 
@@ -63,7 +63,7 @@ def make_episode_runner(trainer, episodes: int, num_trajectories: int = 8, deter
       return (s, alive, ret, success, steps, path), (s.info["pose"][:n], alive[:n])
 
     init = (s, jnp.ones(episodes), zeros, zeros, zeros, zeros)
-    (s_end, _, ret, success, steps, path), (poses, alive) = jax.lax.scan(body, init, jax.random.split(k_act, horizon))
+    (_, _, ret, success, steps, path), (poses, alive) = jax.lax.scan(body, init, jax.random.split(k_act, horizon))
     start = s.info["pose"]
     return {
         "start_pose": start,
@@ -166,8 +166,6 @@ def write_eval(run_dir: Path, cfg, summaries: list[dict], raws: list[dict], step
     last = int(alive.sum()) + 1  # poses while alive plus the final one
     paths.append(raw["trajectory"][:last, j, :2])
     oks.append(bool(raw["success"][j] > 0))
-  from eden_jax.scenes import load_scene
-
   plot_trajectories(load_scene(cfg.scene), paths, oks, run_dir / "eval_trajectories.png",
                     title=f"{cfg.scene}, {cfg.modality}: seed {cfg.seed}, {step:,} steps, "
                           f"success {summaries[0]['success_rate']:.1%}")

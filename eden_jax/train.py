@@ -73,21 +73,17 @@ class MetricsLog:
       # Drop log points written after the checkpoint we resume from: they will be redone.
       keep = [l for l in self.path.read_text().splitlines() if l and json.loads(l)["step"] <= resume_step]
       self.path.write_text("".join(l + "\n" for l in keep))
-    try:
-      from tensorboardX import SummaryWriter
+    from tensorboardX import SummaryWriter
 
-      self.tb = SummaryWriter(str(run_dir / "tb"))
-    except ImportError:  # pragma: no cover - tensorboardX comes with brax
-      self.tb = None
+    self.tb = SummaryWriter(str(run_dir / "tb"))
 
   def write(self, step: int, values: dict) -> None:
     with self.path.open("a") as f:
       f.write(json.dumps({"step": step, **values}) + "\n")
-    if self.tb is not None:
-      for k, v in values.items():
-        if isinstance(v, (int, float)) and k != "step":
-          self.tb.add_scalar(k, v, step)
-      self.tb.flush()
+    for k, v in values.items():
+      if isinstance(v, (int, float)):
+        self.tb.add_scalar(k, v, step)
+    self.tb.flush()
 
 
 def _chunk_summary(metrics: dict, num_seeds: int) -> dict:

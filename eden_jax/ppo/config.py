@@ -75,10 +75,6 @@ class TrainConfig:
   def batch_size(self) -> int:
     return self.num_envs * self.rollout_length
 
-  @property
-  def steps_per_iteration(self) -> int:
-    return self.batch_size
-
   def to_json(self) -> str:
     return json.dumps(dataclasses.asdict(self), indent=1)
 
