@@ -197,7 +197,41 @@ def main(argv: list[str] | None = None) -> None:
   t.add_argument("--repeats", type=int, default=3)
   t.add_argument("--num-envs", type=int, default=None)
   t.add_argument("--out", type=Path, default=None)
+  o = sub.add_parser("online", help="the online encoder's cost: train steps/s with it and without, same settings")
+  o.add_argument("--preset", default="fast", choices=("fast", "paper"))
+  o.add_argument("--scene", default="complex_room")
+  o.add_argument("--num-seeds", type=int, default=1)
+  o.add_argument("--iterations", type=int, default=10)
+  o.add_argument("--repeats", type=int, default=3)
+  o.add_argument("--num-envs", type=int, default=None)
+  o.add_argument("--encoder-envs", type=int, default=0, help="as in the training config (0: all envs)")
+  o.add_argument("--encoder-epochs", type=int, default=1)
+  o.add_argument("--encoder-minibatches", type=int, default=1)
+  o.add_argument("--encoder-rl-grad", action="store_true")
+  o.add_argument("--out", type=Path, default=None)
   args = p.parse_args(argv)
+
+  if args.what == "online":
+    over = {} if args.num_envs is None else {"num_envs": args.num_envs}
+    enc = {"encoder": "online", "encoder_envs": args.encoder_envs, "encoder_epochs": args.encoder_epochs,
+           "encoder_minibatches": args.encoder_minibatches, "encoder_rl_grad": args.encoder_rl_grad}
+    try:
+      gt = bench_train(args.preset, args.scene, "grid", args.num_seeds, args.iterations, args.repeats, over)
+      on = bench_train(args.preset, args.scene, "grid", args.num_seeds, args.iterations, args.repeats,
+                       {**over, **enc})
+    except ValueError as e:
+      p.error(str(e))
+    ratio = gt["env_steps_per_s"] / on["env_steps_per_s"]
+    rec = {"bench": "online_encoder_cost", "time_per_env_step_ratio_online_over_ground_truth": ratio,
+           "target_ratio_at_most": 1.5, "ground_truth": gt, "online": on}
+    dev = f"cpu-{gt['cpu_count']}core" if gt["platform"] == "cpu" else gt["device"].replace(" ", "_")
+    out = args.out or Path("experiments/results") / f"bench_online_encoder_{args.preset}_{args.scene}_{dev}.json"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(rec, indent=1) + "\n")
+    print(f"{gt['device']}: ground truth {gt['env_steps_per_s']:,.0f} env steps/s, online encoder "
+          f"{on['env_steps_per_s']:,.0f}: {ratio:.2f}x the time per env step")
+    print(f"wrote {out}")
+    return
 
   if args.what == "train":
     over = {} if args.num_envs is None else {"num_envs": args.num_envs}

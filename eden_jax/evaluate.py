@@ -34,25 +34,37 @@ from eden_jax.scenes import Scene, load_scene
 from eden_jax.scenes.shortest_path import shortest_path_length
 
 
-def make_episode_runner(trainer, episodes: int, num_trajectories: int = 8, deterministic: bool = True):
-  """A jitted fn(params, normalizer, key) -> per-episode arrays for one seed.
+def make_episode_runner(trainer, episodes: int, num_trajectories: int = 8, deterministic: bool = True,
+                        reader=None):
+  """A jitted fn(params, normalizer, key, encoder_params=None) -> per-episode arrays for one seed.
+
+  With `reader` (an `eden_jax.encoder.online.EncoderReader`) the policy reads
+  the encoder's predicted code instead of the ground truth, the encoder's carry
+  stepped per env from the paper's h0; `encoder_params` are its parameters.
 
   Returned keys: start_pose [E, 3], success, return, steps, path_length [E],
-  trajectory [T + 1, n, 3] poses of the first n episodes, alive [T + 1, n].
+  code_sq_error [E] (mean squared error of the code the policy read, 0 without
+  an encoder), trajectory [T + 1, n, 3] poses of the first n episodes, alive [T + 1, n].
   """
   env = trainer.env.unwrapped
   horizon = env.config.max_steps
   n = min(num_trajectories, episodes)
 
   @jax.jit
-  def run(params, normalizer, key):
+  def run(params, normalizer, key, encoder_params=None):
     k_reset, k_act = jax.random.split(key)
     s = jax.vmap(env.reset)(jax.random.split(k_reset, episodes))
     zeros = jnp.zeros(episodes)
+    carry = None if reader is None else reader.fresh_carry(s.obs)
 
     def body(c, k):
-      s, alive, ret, success, steps, path = c
-      a = trainer.policy(params, normalizer, s.obs, k, deterministic)
+      s, alive, ret, success, steps, path, sq_err, carry = c
+      obs = s.obs
+      if reader is not None:
+        carry, pred, _, _ = reader.step(encoder_params, carry, s)
+        sq_err = sq_err + alive * jnp.mean((pred - obs[..., :reader.code_size]) ** 2, axis=-1)
+        obs = reader.mix(obs, pred, 1.0)
+      a = trainer.policy(params, normalizer, obs, k, deterministic)
       s = jax.vmap(env.step)(s, a)
       ret = ret + alive * s.reward
       ended = (alive > 0) & (s.done > 0)
@@ -60,12 +72,14 @@ def make_episode_runner(trainer, episodes: int, num_trajectories: int = 8, deter
       steps = jnp.where(ended, s.info["steps"], steps)
       path = jnp.where(ended, s.info["path_length"], path)
       alive = alive * (1.0 - ended)
-      return (s, alive, ret, success, steps, path), (s.info["pose"][:n], alive[:n])
+      return (s, alive, ret, success, steps, path, sq_err, carry), (s.info["pose"][:n], alive[:n])
 
-    init = (s, jnp.ones(episodes), zeros, zeros, zeros, zeros)
-    (_, _, ret, success, steps, path), (poses, alive) = jax.lax.scan(body, init, jax.random.split(k_act, horizon))
+    init = (s, jnp.ones(episodes), zeros, zeros, zeros, zeros, zeros, carry)
+    (_, _, ret, success, steps, path, sq_err, _), (poses, alive) = jax.lax.scan(
+        body, init, jax.random.split(k_act, horizon))
     start = s.info["pose"]
     return {
+        "code_sq_error": sq_err / jnp.maximum(steps, 1.0),
         "start_pose": start,
         "success": success,
         "return": ret,
@@ -126,29 +140,46 @@ def summarize(scene: Scene, ep: dict) -> dict:
       "normalized_steps": _mean_ci(ns[success]),
       "spl": _mean_ci(spl(success, shortest, ep["path_length"])),
       "mean_shortest_path_m": float(np.mean(shortest[np.isfinite(shortest)])),
+      "code_mse": float(np.mean(ep["code_sq_error"])) if "code_sq_error" in ep else 0.0,
   }
 
 
-def evaluate_seeds(trainer, state, key, episodes: int, deterministic: bool = True):
-  """(per-seed summaries, per-seed raw episode arrays) for a stacked TrainState."""
-  runner = make_episode_runner(trainer, episodes, deterministic=deterministic)
+def evaluate_seeds(trainer, state, key, episodes: int, deterministic: bool = True, reader=None,
+                   encoder_params=None):
+  """(per-seed summaries, per-seed raw episode arrays) for a stacked TrainState.
+
+  An online-encoder run is evaluated with its own encoder (the policy reads the
+  prediction only); `reader` + `encoder_params` put a given encoder in front of
+  every seed's policy instead (drop-in evaluation).
+  """
+  if reader is None and trainer.online is not None:
+    reader = trainer.online
+  runner = make_episode_runner(trainer, episodes, deterministic=deterministic, reader=reader)
   num_seeds = jax.tree.leaves(state.params)[0].shape[0]
   summaries, raws = [], []
   for s in range(num_seeds):
     params = jax.tree.map(lambda x: x[s], state.params)
     normalizer = jax.tree.map(lambda x: x[s], state.normalizer)
-    raw = jax.device_get(runner(params, normalizer, jax.random.fold_in(key, s)))
+    enc = encoder_params
+    if enc is None and reader is not None:
+      enc = jax.tree.map(lambda x: x[s], state.encoder.params)
+    raw = jax.device_get(runner(params, normalizer, jax.random.fold_in(key, s), enc))
     raws.append(raw)
     summaries.append(summarize(trainer.env.unwrapped.scene, raw))
   return summaries, raws
 
 
-def write_eval(run_dir: Path, cfg, summaries: list[dict], raws: list[dict], step: int, deterministic: bool) -> dict:
-  """Writes eval.json and eval_trajectories.png into the run directory; returns the JSON record."""
+def write_eval(run_dir: Path, cfg, summaries: list[dict], raws: list[dict], step: int, deterministic: bool,
+               name: str = "eval", encoder: str | None = None) -> dict:
+  """Writes <name>.json and <name>_trajectories.png into `run_dir`; returns the JSON record.
+
+  `encoder` says which code the policy read (default: the run's own, see `evaluate_seeds`).
+  """
   rates = [s["success_rate"] for s in summaries]
   record = {
       "scene": cfg.scene,
       "modality": cfg.modality,
+      "code_read_by_policy": encoder or ("online encoder" if cfg.encoder == "online" else "ground truth"),
       "lidar": cfg.lidar,
       "env_steps_per_seed": step,
       "deterministic": deterministic,
@@ -158,7 +189,8 @@ def write_eval(run_dir: Path, cfg, summaries: list[dict], raws: list[dict], step
       "success_rate_min_over_seeds": float(np.min(rates)),
       "per_seed": summaries,
   }
-  (run_dir / "eval.json").write_text(json.dumps(record, indent=1) + "\n")
+  run_dir.mkdir(parents=True, exist_ok=True)
+  (run_dir / f"{name}.json").write_text(json.dumps(record, indent=1) + "\n")
   raw = raws[0]
   paths, oks = [], []
   for j in range(raw["trajectory"].shape[1]):
@@ -166,15 +198,18 @@ def write_eval(run_dir: Path, cfg, summaries: list[dict], raws: list[dict], step
     last = int(alive.sum()) + 1  # poses while alive plus the final one
     paths.append(raw["trajectory"][:last, j, :2])
     oks.append(bool(raw["success"][j] > 0))
-  plot_trajectories(load_scene(cfg.scene), paths, oks, run_dir / "eval_trajectories.png",
+  plot_trajectories(load_scene(cfg.scene), paths, oks, run_dir / f"{name}_trajectories.png",
                     title=f"{cfg.scene}, {cfg.modality}: seed {cfg.seed}, {step:,} steps, "
                           f"success {summaries[0]['success_rate']:.1%}")
   return record
 
 
 def format_summary(record: dict) -> str:
+  policy = "deterministic" if record["deterministic"] else "stochastic"
+  code = f", reading the {record.get('code_read_by_policy', 'ground truth')} code" if record["modality"] == "grid" \
+      else ""
   lines = [f"evaluation: {record['scene']} / {record['modality']} after {record['env_steps_per_seed']:,} env steps "
-           f"per seed ({'deterministic' if record['deterministic'] else 'stochastic'} policy)"]
+           f"per seed ({policy} policy{code})"]
   for seed, s in zip(record["seeds"], record["per_seed"]):
     lo, hi = s["success_rate_ci95"]
     ns = s["normalized_steps"]["mean"]

@@ -31,12 +31,28 @@ from eden_jax.ppo.config import (ConfigError, TrainConfig, check_resume, load_ru
                                  validate)
 
 
-def build_trainer(cfg: TrainConfig):
+def build_trainer(cfg: TrainConfig, encoder_sensors: bool = False):
+  """The Trainer of `cfg`; its env also reads the encoder's sensors when `cfg.encoder` is online or
+  `encoder_sensors` is set (to evaluate a ground-truth policy with an encoder drop-in).
+
+  Raises EncoderCheckpointError for an `encoder_init` that does not fit this env.
+  """
+  from eden_jax.encoder.online import ARCHITECTURES, ENCODER_SENSORS
+  from eden_jax.encoder.store import EncoderCheckpointError, load_encoder
   from eden_jax.envs import make_env
   from eden_jax.ppo.training import Trainer
 
-  env = make_env(cfg.scene, modality=cfg.modality, lidar=cfg.lidar, max_steps=cfg.max_steps)
-  return Trainer(env, cfg)
+  extra = ENCODER_SENSORS if (cfg.encoder == "online" or encoder_sensors) else ()
+  env = make_env(cfg.scene, modality=cfg.modality, lidar=cfg.lidar, max_steps=cfg.max_steps, extra_sensors=extra)
+  params = None
+  if cfg.encoder == "online" and cfg.encoder_init:
+    inner = env.unwrapped
+    module, params, _ = load_encoder(cfg.encoder_init, sum(inner.sensors.size(n) for n in ENCODER_SENSORS),
+                                     inner.sensors.size("grid") + inner.sensors.size("head_direction"))
+    if module.cfg != ARCHITECTURES[cfg.encoder_arch]:
+      raise EncoderCheckpointError(f"encoder {cfg.encoder_init} has another architecture than encoder-arch "
+                                   f"{cfg.encoder_arch!r} ({module.cfg})")
+  return Trainer(env, cfg, params)
 
 
 def parse_config(argv: list[str] | None) -> tuple[TrainConfig, bool]:
@@ -105,16 +121,32 @@ def _chunk_summary(metrics: dict, num_seeds: int) -> dict:
   return out
 
 
+def save_online_encoder(trainer, state, path: Path, step: int) -> None:
+  """The first seed's online encoder in the drop-in format (`eden_jax.encoder.store`)."""
+  from eden_jax.encoder.store import save_encoder
+
+  cfg = trainer.cfg
+  params = jax.tree.map(lambda x: x[0], state.encoder.params)
+  save_encoder(path, params, trainer.online.module.cfg, trainer.online.input_size, cfg.scene,
+               trained_by="online", run_dir=str(cfg.run_dir), env_steps=step, seed=cfg.seed)
+
+
 def train(cfg: TrainConfig, resuming: bool) -> int:
   from tqdm import tqdm
 
   from eden_jax import evaluate
   from eden_jax.ppo import checkpoint
 
+  from eden_jax.encoder.store import EncoderCheckpointError
+
+  try:
+    trainer = build_trainer(cfg)
+  except EncoderCheckpointError as e:
+    print(f"error: {e}", file=sys.stderr)
+    return 2
   run_dir = Path(cfg.run_dir)
   run_dir.mkdir(parents=True, exist_ok=True)
   (run_dir / "config.json").write_text(cfg.to_json() + "\n")
-  trainer = build_trainer(cfg)
   seeds = [cfg.seed + i for i in range(cfg.num_seeds)]
   state = trainer.init_seeds(seeds)
   mngr = checkpoint.manager(run_dir)
@@ -189,6 +221,8 @@ def train(cfg: TrainConfig, resuming: bool) -> int:
   bar.close()
   if last_saved != it * batch:
     checkpoint.save(mngr, it * batch, state, cfg)
+  if trainer.online is not None:
+    save_online_encoder(trainer, state, run_dir / "encoder", it * batch)
 
   summaries, raws = evaluate.evaluate_seeds(trainer, state, eval_key, cfg.eval_episodes)
   record = evaluate.write_eval(run_dir, cfg, summaries, raws, it * batch, True)

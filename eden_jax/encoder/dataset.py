@@ -35,16 +35,18 @@ class DatasetError(ValueError):
 
 
 def collect(scene: str, num_windows: int, length: int, key: jax.Array, policy=None, max_steps: int = 400,
-            batch: int = 256) -> dict:
+            batch: int = 256, modality: str = "grid", lidar: bool = False) -> dict:
   """Windows of `length` steps from `num_windows` envs driven by `policy(obs, key) -> action`.
 
-  `policy` sees the env's `grid` observation (the ground-truth policy's input);
-  None means uniformly random accelerations (the paper's random agent).
+  `policy` sees the env's observation of `modality` (+ LiDAR): the input of the
+  policy that drives it; None means uniformly random accelerations (the
+  paper's random agent).
   """
   if num_windows <= 0 or length <= 0:
     raise ValueError(f"num_windows and length must be positive, got {num_windows}, {length}")
-  env = make_env(scene, modality="grid", max_steps=max_steps, extra_sensors=("landmarks", "velocity", "grid",
-                                                                              "head_direction"))
+  batch = min(batch, num_windows)
+  env = make_env(scene, modality=modality, lidar=lidar, max_steps=max_steps,
+                 extra_sensors=("landmarks", "velocity", "grid", "head_direction"))
 
   @jax.jit
   def run(k):

@@ -93,19 +93,24 @@ def reset_carry(carry, done: jnp.ndarray, grid0: jnp.ndarray, hd0: jnp.ndarray):
 
 
 def unroll(encoder: GridEncoder, params, carry, inputs: jnp.ndarray, dones: jnp.ndarray, grid0: jnp.ndarray,
-           hd0: jnp.ndarray):
+           hd0: jnp.ndarray, dropout_key: jax.Array | None = None):
   """Runs the encoder over a time-major sequence [T, B, in], resetting the carry where dones[t] [T, B].
 
   `dones[t]` marks that step t starts a new episode, whose start code is
-  grid0[t], hd0[t] ([T, B, 72], [T, B, 2]). Returns (final carry, predictions [T, B, 74]).
+  grid0[t], hd0[t] ([T, B, 72], [T, B, 2]). With a `dropout_key` the encoder
+  runs in training mode (dropout on, a fresh key per step). Returns
+  (final carry, predictions [T, B, 74]).
   """
+  steps = jnp.arange(inputs.shape[0])
 
   def step(c, xs):
-    x, d, g0, h0 = xs
+    x, d, g0, h0, t = xs
     c = reset_carry(c, d, g0, h0)
-    return encoder.apply(params, c, x)
+    if dropout_key is None:
+      return encoder.apply(params, c, x)
+    return encoder.apply(params, c, x, train=True, rngs={"dropout": jax.random.fold_in(dropout_key, t)})
 
-  return jax.lax.scan(step, carry, (inputs, dones, grid0, hd0))
+  return jax.lax.scan(step, carry, (inputs, dones, grid0, hd0, steps))
 
 
 def count_params(params) -> int:

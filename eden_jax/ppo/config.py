@@ -70,6 +70,29 @@ class TrainConfig:
   """Episodes per evaluation (vmapped, one per env)."""
   run_dir: str = ""
   """Run directory (default: runs/<scene>-<modality>-<time>)."""
+  encoder: str = "none"
+  """none: the policy reads the ground-truth grid code; online: it reads the grid-cell encoder's prediction,
+  and the encoder learns inside the same training iteration (grid modality only)."""
+  encoder_arch: str = "miniworld"
+  """Encoder architecture: miniworld (the paper's MiniWorld encoder) or gazebo."""
+  encoder_init: str = ""
+  """Folder of a trained encoder (encoder.json + params.npz) to start the online encoder from."""
+  encoder_mix: tuple[float, ...] = (0.1, 0.4)
+  """Schedule from ground truth to prediction, as two fractions of total-steps: the policy reads the ground
+  truth before the first, the prediction after the second, a linear mix in between."""
+  encoder_learning_rate: float = 1e-3
+  """Adam step size of the encoder's MSE update."""
+  encoder_envs: int = 0
+  """Envs (picked at random each iteration) whose rollout sequences train the encoder; 0: all."""
+  encoder_epochs: int = 1
+  """Passes of the encoder's update over those sequences per iteration."""
+  encoder_minibatches: int = 1
+  """Gradient steps per pass (the envs split evenly)."""
+  encoder_rl_grad: bool = False
+  """Let the PPO loss's gradient into the encoder (PPO minibatches become whole env sequences, and the
+  encoder's MSE joins the PPO loss instead of a separate update)."""
+  encoder_loss_coef: float = 1.0
+  """Weight of the encoder's MSE in the joint loss (with encoder-rl-grad)."""
 
   @property
   def batch_size(self) -> int:
@@ -85,8 +108,7 @@ class TrainConfig:
     unknown = set(raw) - names
     if unknown:
       raise ConfigError(f"config.json has unknown fields {sorted(unknown)}")
-    if "hidden" in raw:
-      raw["hidden"] = tuple(raw["hidden"])
+    raw = {k: tuple(v) if isinstance(v, list) else v for k, v in raw.items()}
     return cls(**raw)
 
 
@@ -148,12 +170,47 @@ def validate(cfg: TrainConfig) -> None:
     load_scene(cfg.scene)
   except SceneError as e:
     raise ConfigError(str(e)) from None
+  _validate_encoder(cfg)
+
+
+def _validate_encoder(cfg: TrainConfig) -> None:
+  from eden_jax.encoder.online import ARCHITECTURES
+
+  if cfg.encoder not in ("none", "online"):
+    raise ConfigError(f"unknown encoder mode {cfg.encoder!r}; choose none or online")
+  if cfg.encoder == "none":
+    return
+  if cfg.modality != "grid":
+    raise ConfigError(f"encoder online predicts the grid code: it needs modality grid, not {cfg.modality!r}")
+  if cfg.encoder_arch not in ARCHITECTURES:
+    raise ConfigError(f"unknown encoder-arch {cfg.encoder_arch!r}; choose {', '.join(ARCHITECTURES)}")
+  if len(cfg.encoder_mix) != 2 or not 0.0 <= cfg.encoder_mix[0] <= cfg.encoder_mix[1] <= 1.0:
+    raise ConfigError(f"encoder-mix needs two fractions 0 <= begin <= end <= 1, got {cfg.encoder_mix}")
+  for name in ("encoder_learning_rate", "encoder_epochs", "encoder_minibatches", "encoder_loss_coef"):
+    if not getattr(cfg, name) > 0:
+      raise ConfigError(f"{name.replace('_', '-')} must be positive, got {getattr(cfg, name)}")
+  n = cfg.encoder_envs or cfg.num_envs
+  if not 0 <= cfg.encoder_envs <= cfg.num_envs:
+    raise ConfigError(f"encoder-envs must be between 0 and num-envs = {cfg.num_envs}, got {cfg.encoder_envs}")
+  if n % cfg.encoder_minibatches:
+    raise ConfigError(f"encoder-minibatches {cfg.encoder_minibatches} does not divide the {n} encoder envs")
+  if cfg.encoder_rl_grad and (cfg.minibatch_size % cfg.rollout_length
+                              or cfg.num_envs % (cfg.minibatch_size // cfg.rollout_length)):
+    raise ConfigError(
+        f"encoder-rl-grad trains on whole env sequences: minibatch-size {cfg.minibatch_size} must be a multiple "
+        f"of rollout-length {cfg.rollout_length} whose quotient divides num-envs {cfg.num_envs}")
+  if cfg.encoder_init and not Path(cfg.encoder_init).is_dir():
+    raise ConfigError(f"encoder-init {cfg.encoder_init} is not a folder (expected encoder.json + params.npz)")
 
 
 def check_resume(stored: TrainConfig, requested: dict) -> TrainConfig:
   """The stored config with the allowed changes applied; ConfigError for any other change."""
   bad = {k: (getattr(stored, k), v) for k, v in requested.items()
          if k not in RESUMABLE_CHANGES and k != "run_dir" and getattr(stored, k) != v}
+  if stored.encoder == "online" and requested.get("total_steps", stored.total_steps) != stored.total_steps:
+    raise ConfigError(f"cannot change total-steps ({stored.total_steps} -> {requested['total_steps']}) when "
+                      "resuming an encoder-online run: its ground-truth-to-prediction schedule is a fraction "
+                      "of total-steps")
   if bad:
     desc = ", ".join(f"{k.replace('_', '-')}: run has {a!r}, asked {b!r}" for k, (a, b) in bad.items())
     raise ConfigError(f"cannot resume with a different config ({desc}); only "

@@ -11,6 +11,10 @@ One iteration (pure, one seed):
 
 `Trainer.run` scans `iterations_per_call` iterations inside one jitted call
 and vmaps over seeds: the leading axis of every `TrainState` leaf is the seed.
+
+With ``encoder="online"`` the rollout also steps the grid-cell encoder and the
+policy reads its prediction, and the encoder learns beside PPO
+(`eden_jax.encoder.online` says how).
 """
 
 from __future__ import annotations
@@ -25,6 +29,7 @@ import jax.numpy as jnp
 import optax
 from brax.training.acme import running_statistics
 
+from eden_jax.encoder.online import EncoderState, OnlineEncoder
 from eden_jax.networks import make_actor_critic
 from eden_jax.ppo.config import TrainConfig
 from eden_jax.ppo.losses import compute_gae, explained_variance, ppo_loss
@@ -43,6 +48,7 @@ class TrainState:
   episode_return: jax.Array  # [num_envs] return so far of each env's current episode
   rng: jax.Array
   iteration: jax.Array  # int32: completed iterations; env steps = iteration * batch_size
+  encoder: EncoderState | None = None  # the online encoder (None when the policy reads the ground truth)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -51,8 +57,11 @@ class Trainer:
 
   env: object
   cfg: TrainConfig
+  encoder_params: dict | None = None  # a trained encoder to start the online one from
 
   def __post_init__(self):
+    online = OnlineEncoder(self.env, self.cfg, self.encoder_params) if self.cfg.encoder == "online" else None
+    object.__setattr__(self, "online", online)
     net, dist = make_actor_critic(self.env.action_size, self.cfg.hidden)
     object.__setattr__(self, "net", net)
     object.__setattr__(self, "dist", dist)
@@ -82,7 +91,9 @@ class Trainer:
     obs_size = self.env.observation_size
     params = self.net.init(k_net, jnp.zeros((1, obs_size)))
     env_state = jax.vmap(self.env.reset)(jax.random.split(k_env, self.cfg.num_envs))
+    encoder = None if self.online is None else self.online.init(jax.random.fold_in(key, 7), env_state)
     return TrainState(
+        encoder=encoder,
         params=params,
         opt_state=self.tx.init(params),
         normalizer=running_statistics.init_state(jnp.zeros((obs_size,))),
@@ -102,40 +113,56 @@ class Trainer:
 
   # -- one iteration -------------------------------------------------------------------
 
-  def _rollout(self, ts: TrainState, key):
-    env, cfg = self.env, self.cfg
+  def _rollout(self, ts: TrainState, key, w):
+    env, cfg, online = self.env, self.cfg, self.online
 
     def step(carry, k):
-      env_state, ep_ret = carry
-      logits, _ = self.net.apply(ts.params, self.normalize(ts.normalizer, env_state.obs))
+      env_state, ep_ret, enc_carry = carry
+      obs = env_state.obs
+      extra = {}
+      if online is not None:
+        enc_carry, pred, x, start = online.step(ts.encoder.params, enc_carry, env_state)
+        target = obs[..., :online.code_size]
+        extra = {"enc_input": x, "start": start, "target": target,
+                 "enc_sq_error": jnp.mean((pred - target) ** 2, axis=-1)}
+        if cfg.encoder_rl_grad:
+          extra["gt_obs"] = obs
+        obs = online.mix(obs, pred, w)
+      logits, _ = self.net.apply(ts.params, self.normalize(ts.normalizer, obs))
       raw = self.dist.sample_no_postprocessing(logits, k)
       nxt = jax.vmap(env.step)(env_state, self.dist.postprocess(raw))
       ep_ret = ep_ret + nxt.reward
       done = nxt.done
+      terminal_obs = nxt.info["terminal_obs"]
+      if online is not None:
+        terminal_obs = online.mix(terminal_obs, pred, w)  # see eden_jax.encoder.online on this choice
       out = {
-          "obs": env_state.obs,
+          "obs": obs,
           "raw_action": raw,
           "log_prob": self.dist.log_prob(logits, raw),
           "reward": nxt.reward,
           "done": done,
           "truncation": nxt.info["truncation"],
-          "terminal_obs": nxt.info["terminal_obs"],
+          "terminal_obs": terminal_obs,
           "finished_return": ep_ret * done,
           "success": nxt.metrics["success"],
           "collision": nxt.metrics["collision"],
           "finished_length": nxt.info["episode_end"]["steps"] * done,
+          **extra,
       }
-      return (nxt, ep_ret * (1.0 - done)), out
+      return (nxt, ep_ret * (1.0 - done), enc_carry), out
 
-    (env_state, ep_ret), traj = jax.lax.scan(step, (ts.env_state, ts.episode_return),
-                                              jax.random.split(key, cfg.rollout_length))
-    return env_state, ep_ret, traj
+    enc_carry = None if online is None else ts.encoder.carry
+    (env_state, ep_ret, enc_carry), traj = jax.lax.scan(step, (ts.env_state, ts.episode_return, enc_carry),
+                                                         jax.random.split(key, cfg.rollout_length))
+    return env_state, ep_ret, enc_carry, traj
 
   def iteration(self, ts: TrainState):
     """One PPO iteration for one seed: (new TrainState, metrics dict of scalars)."""
-    cfg = self.cfg
+    cfg, online = self.cfg, self.online
     rng, k_roll, k_sgd = jax.random.split(ts.rng, 3)
-    env_state, ep_ret, traj = self._rollout(ts, k_roll)
+    w = jnp.zeros(()) if online is None else online.mix_weight(ts.iteration)
+    env_state, ep_ret, enc_carry, traj = self._rollout(ts, k_roll, w)
 
     normalizer = ts.normalizer
     if cfg.normalize_observations:
@@ -145,13 +172,49 @@ class Trainer:
     _, next_values = self.net.apply(ts.params, self.normalize(normalizer, traj["terminal_obs"]))
     adv, target = compute_gae(traj["reward"], values, next_values, traj["done"], traj["truncation"],
                               cfg.gamma, cfg.gae_lambda)
-
     batch = {"obs": obs_n, "raw_action": traj["raw_action"], "log_prob": traj["log_prob"],
              "advantage": adv, "target": target}
-    batch = jax.tree.map(lambda x: x.reshape((cfg.batch_size,) + x.shape[2:]), batch)
-    n_mb = cfg.batch_size // cfg.minibatch_size
     loss_fn = functools.partial(ppo_loss, apply_fn=self.net.apply, dist=self.dist, clip_eps=cfg.clip_eps,
                                 vf_coef=cfg.vf_coef, ent_coef=cfg.entropy_coef)
+
+    encoder, enc_metrics = None, {}
+    if online is not None and cfg.encoder_rl_grad:
+      params, opt_state, enc_params, enc_opt, loss_metrics = self._joint_update(ts, traj, batch, normalizer, w,
+                                                                                 loss_fn, k_sgd)
+      encoder = EncoderState(params=enc_params, opt_state=enc_opt, carry=enc_carry)
+    else:
+      params, opt_state, loss_metrics = self._ppo_update(ts, batch, loss_fn, k_sgd)
+      if online is not None:
+        enc_params, enc_opt, enc_metrics = online.update(ts.encoder, ts.encoder.carry, traj,
+                                                         jax.random.fold_in(k_sgd, 1))
+        encoder = EncoderState(params=enc_params, opt_state=enc_opt, carry=enc_carry)
+
+    episodes = jnp.sum(traj["done"])
+    per_episode = lambda x: jnp.sum(x) / jnp.maximum(episodes, 1.0)
+    metrics = {k: jnp.mean(v) for k, v in loss_metrics.items()}
+    metrics.update(enc_metrics)
+    metrics.update({
+        "loss/explained_variance": explained_variance(values.reshape(-1), target.reshape(-1)),
+        "train/episodes": episodes,
+        "train/episode_return": per_episode(traj["finished_return"]),
+        "train/episode_length": per_episode(traj["finished_length"]),
+        "train/success_rate": per_episode(traj["success"]),
+        "train/collisions_per_step": jnp.mean(traj["collision"]),
+        "train/reward_per_step": jnp.mean(traj["reward"]),
+    })
+    if online is not None:
+      # The error of the predictions the policy acted on in this rollout (before this iteration's update).
+      metrics["encoder/rollout_mse"] = jnp.mean(traj["enc_sq_error"])
+      metrics["encoder/mix"] = w
+    new = TrainState(params=params, opt_state=opt_state, normalizer=normalizer, env_state=env_state,
+                     episode_return=ep_ret, rng=rng, iteration=ts.iteration + 1, encoder=encoder)
+    return new, metrics
+
+  def _ppo_update(self, ts: TrainState, batch: dict, loss_fn, key):
+    """epochs x minibatches of shuffled transitions through the PPO loss."""
+    cfg = self.cfg
+    batch = jax.tree.map(lambda x: x.reshape((cfg.batch_size,) + x.shape[2:]), batch)
+    n_mb = cfg.batch_size // cfg.minibatch_size
     grad_fn = jax.grad(lambda p, b, k: loss_fn(p, batch=b, key=k), has_aux=True)
 
     def sgd_step(carry, mb):
@@ -159,7 +222,7 @@ class Trainer:
       key, k = jax.random.split(key)
       grads, metrics = grad_fn(params, mb, k)
       updates, opt_state = self.tx.update(grads, opt_state, params)
-      metrics["loss/grad_norm"] = jnp.sqrt(sum(jnp.sum(g**2) for g in jax.tree.leaves(grads)))
+      metrics["loss/grad_norm"] = optax.global_norm(grads)
       return (optax.apply_updates(params, updates), opt_state, key), metrics
 
     def epoch(carry, k):
@@ -170,23 +233,52 @@ class Trainer:
       (params, opt_state, _), metrics = jax.lax.scan(sgd_step, (params, opt_state, k_loss), mbs)
       return (params, opt_state), metrics
 
-    (params, opt_state), loss_metrics = jax.lax.scan(epoch, (ts.params, ts.opt_state),
-                                                     jax.random.split(k_sgd, cfg.epochs))
-    episodes = jnp.sum(traj["done"])
-    per_episode = lambda x: jnp.sum(x) / jnp.maximum(episodes, 1.0)
-    metrics = {k: jnp.mean(v) for k, v in loss_metrics.items()}
-    metrics.update({
-        "loss/explained_variance": explained_variance(values.reshape(-1), target.reshape(-1)),
-        "train/episodes": episodes,
-        "train/episode_return": per_episode(traj["finished_return"]),
-        "train/episode_length": per_episode(traj["finished_length"]),
-        "train/success_rate": per_episode(traj["success"]),
-        "train/collisions_per_step": jnp.mean(traj["collision"]),
-        "train/reward_per_step": jnp.mean(traj["reward"]),
-    })
-    new = TrainState(params=params, opt_state=opt_state, normalizer=normalizer, env_state=env_state,
-                     episode_return=ep_ret, rng=rng, iteration=ts.iteration + 1)
-    return new, metrics
+    (params, opt_state), metrics = jax.lax.scan(epoch, (ts.params, ts.opt_state), jax.random.split(key, cfg.epochs))
+    return params, opt_state, metrics
+
+  def _joint_update(self, ts: TrainState, traj: dict, batch: dict, normalizer, w, loss_fn, key):
+    """PPO + encoder MSE on minibatches of whole env sequences, the policy's input recomputed by the encoder."""
+    cfg, online = self.cfg, self.online
+    envs_per_mb = cfg.minibatch_size // cfg.rollout_length
+    n_mb = cfg.num_envs // envs_per_mb
+    seqs = {**{k: v for k, v in batch.items() if k != "obs"}, "gt_obs": traj["gt_obs"],
+            "inputs": traj["enc_input"], "starts": traj["start"], "targets": traj["target"]}
+    carry0 = ts.encoder.carry
+
+    def total_loss(joint, mb, c0, k):
+      policy_params, enc_params = joint
+      mse, pred = online.sequence_loss(enc_params, c0, mb)
+      obs = self.normalize(normalizer, online.mix(mb["gt_obs"], pred, w))
+      flat = {"obs": obs, **{n: mb[n] for n in ("raw_action", "log_prob", "advantage", "target")}}
+      flat = jax.tree.map(lambda x: x.reshape((-1,) + x.shape[2:]), flat)
+      loss, metrics = loss_fn(policy_params, batch=flat, key=k)
+      metrics["encoder/loss"] = mse
+      return loss + cfg.encoder_loss_coef * mse, metrics
+
+    grad_fn = jax.grad(total_loss, has_aux=True)
+
+    def sgd_step(carry, xs):
+      (pp, po, ep, eo), key = carry
+      mb, c0 = xs
+      key, k = jax.random.split(key)
+      (g_p, g_e), metrics = grad_fn((pp, ep), mb, c0, k)
+      up, po = self.tx.update(g_p, po, pp)
+      ue, eo = online.tx.update(g_e, eo, ep)
+      metrics["loss/grad_norm"] = optax.global_norm(g_p)
+      metrics["encoder/grad_norm"] = optax.global_norm(g_e)
+      return ((optax.apply_updates(pp, up), po, optax.apply_updates(ep, ue), eo), key), metrics
+
+    def epoch(carry, k):
+      k_perm, k_loss = jax.random.split(k)
+      perm = jax.random.permutation(k_perm, cfg.num_envs).reshape(n_mb, envs_per_mb)
+      mbs = jax.tree.map(lambda x: jnp.moveaxis(x[:, perm], 1, 0), seqs)  # [n_mb, T, envs_per_mb, ...]
+      c0s = jax.tree.map(lambda c: c[perm], carry0)
+      (state, _), metrics = jax.lax.scan(sgd_step, (carry, k_loss), (mbs, c0s))
+      return state, metrics
+
+    init = (ts.params, ts.opt_state, ts.encoder.params, ts.encoder.opt_state)
+    (pp, po, ep, eo), metrics = jax.lax.scan(epoch, init, jax.random.split(key, cfg.epochs))
+    return pp, po, ep, eo, metrics
 
   # -- many iterations, many seeds -------------------------------------------------------
 

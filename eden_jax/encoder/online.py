@@ -1,0 +1,152 @@
+"""The encoder trained online, inside the PPO training iteration (``--encoder online``).
+
+Per rollout step and env (all inside the jitted iteration):
+
+1. where the env's state is an episode's first step (``info['steps'] == 0``)
+   the carry is reset to the paper's h0 from the ground-truth code there;
+2. the encoder reads the landmark features + velocity and predicts the code;
+3. the policy reads the env's observation with its first 74 entries (grid
+   code + heading) replaced by (1 - w) ground truth + w prediction, w the
+   schedule: 0 before `encoder_mix[0]`, 1 after `encoder_mix[1]` (fractions of
+   the run's total steps), linear in between.
+
+After the rollout, beside the PPO update, the encoder takes
+`encoder_epochs` x `encoder_minibatches` Adam steps on the MSE of its
+predictions over the rollout's sequences of `encoder_envs` envs picked at
+random, unrolled from the carries it had when the rollout began (truncated
+backpropagation through time, resets where episodes start).
+
+With `encoder_rl_grad` the PPO loss's gradient also reaches the encoder: PPO
+minibatches become whole env sequences, the policy's input is recomputed
+from the encoder inside the loss, and the encoder's MSE (weight
+`encoder_loss_coef`) is added to the PPO loss; the separate update is skipped.
+
+Truncated episodes bootstrap their value from the pre-reset pose; there the
+code part of that observation mixes the ground truth with the encoder's last
+prediction (the landmarks of that pose are not read: it would cost a second
+landmark sensor reading every step).
+"""
+
+from __future__ import annotations
+
+import flax.struct
+import jax
+import jax.numpy as jnp
+import optax
+
+from eden_jax.networks.grid_encoder import (GAZEBO_ENCODER, MINIWORLD_ENCODER, initial_carry, init_encoder,
+                                            reset_carry, unroll)
+
+ARCHITECTURES = {"miniworld": MINIWORLD_ENCODER, "gazebo": GAZEBO_ENCODER}
+ENCODER_SENSORS = ("landmarks", "velocity")  # the encoder's input, in this order
+
+
+@flax.struct.dataclass
+class EncoderState:
+  """The online encoder's part of a TrainState (one seed)."""
+
+  params: dict
+  opt_state: optax.OptState
+  carry: tuple  # (c, h), each [num_envs, lstm_size]: the carry before the env's current state
+
+
+class EncoderReader:
+  """Steps an encoder per env and splices its prediction into the policy's observation."""
+
+  def __init__(self, env, module):
+    inner = env.unwrapped
+    self.grid_cells = inner.sensors.size("grid")
+    self.code_size = self.grid_cells + inner.sensors.size("head_direction")
+    self.input_size = sum(inner.sensors.size(n) for n in ENCODER_SENSORS)
+    if inner.obs_sensors[:2] != ("grid", "head_direction"):
+      raise ValueError("the encoder replaces the grid code: it needs the env's grid modality, "
+                       f"not {inner.config.modality!r}")
+    missing = [n for n in ENCODER_SENSORS if n not in inner.config.extra_sensors]
+    if missing:
+      raise ValueError(f"the encoder needs the env's extra sensors {missing}")
+    self.module = module
+    self.lstm_size = module.cfg.lstm_size
+
+  def fresh_carry(self, obs):
+    return initial_carry(obs[..., :self.grid_cells], obs[..., self.grid_cells:self.code_size], self.lstm_size)
+
+  def inputs(self, env_state):
+    sens = env_state.info["sensors"]
+    return jnp.concatenate([sens[n] for n in ENCODER_SENSORS], axis=-1)
+
+  def step(self, params, carry, env_state):
+    """(carry, prediction, input, start flag) for a batch of env states (carry reset at episode starts)."""
+    obs = env_state.obs
+    start = (env_state.info["steps"] == 0).astype(jnp.float32)
+    carry = reset_carry(carry, start, obs[..., :self.grid_cells], obs[..., self.grid_cells:self.code_size])
+    x = self.inputs(env_state)
+    carry, pred = self.module.apply(params, carry, x)
+    return carry, pred, x, start
+
+  def mix(self, obs, pred, w):
+    """The policy's observation: the code part of `obs` replaced by (1 - w) obs + w pred."""
+    c = self.code_size
+    return jnp.concatenate([(1.0 - w) * obs[..., :c] + w * pred, obs[..., c:]], axis=-1)
+
+
+class OnlineEncoder(EncoderReader):
+  """The pure functions of the online encoder for one env and training config."""
+
+  def __init__(self, env, cfg, params=None):
+    self.arch = ARCHITECTURES[cfg.encoder_arch]
+    inner = env.unwrapped
+    size = sum(inner.sensors.size(n) for n in ENCODER_SENSORS)
+    module, _ = init_encoder(jax.random.PRNGKey(0), self.arch, size)
+    super().__init__(env, module)
+    self.cfg = cfg
+    self.initial_params = params  # a trained encoder to start from, or None
+    self.tx = optax.chain(optax.clip_by_global_norm(cfg.max_grad_norm), optax.adam(cfg.encoder_learning_rate))
+    self.total_iterations = -(-cfg.total_steps // cfg.batch_size)
+
+  def init(self, key, env_state) -> EncoderState:
+    params = self.initial_params
+    if params is None:
+      _, params = init_encoder(key, self.arch, self.input_size)
+    return EncoderState(params=params, opt_state=self.tx.init(params), carry=self.fresh_carry(env_state.obs))
+
+  def mix_weight(self, iteration):
+    """w of the schedule at the start of `iteration` (0-based)."""
+    lo, hi = self.cfg.encoder_mix
+    frac = iteration / self.total_iterations
+    if hi <= lo:
+      return jnp.where(frac >= lo, 1.0, 0.0)
+    return jnp.clip((frac - lo) / (hi - lo), 0.0, 1.0)
+
+  # -- learning ----------------------------------------------------------------------------
+
+  def sequence_loss(self, params, carry0, seq):
+    """MSE over time-major sequences {inputs, starts, targets} [T, B, ...]; (loss, predictions)."""
+    g, c = self.grid_cells, self.code_size
+    tgt = seq["targets"]
+    _, pred = unroll(self.module, params, carry0, seq["inputs"], seq["starts"], tgt[..., :g], tgt[..., g:c])
+    return jnp.mean((pred - tgt) ** 2), pred
+
+  def update(self, es: EncoderState, carry0, traj, key):
+    """The separate MSE update on the rollout's sequences; (params, opt_state, metrics)."""
+    cfg = self.cfg
+    num_envs = traj["enc_input"].shape[1]
+    n = cfg.encoder_envs or num_envs
+    n_mb = cfg.encoder_minibatches
+    seq = {"inputs": traj["enc_input"], "starts": traj["start"], "targets": traj["target"]}
+    grad_fn = jax.value_and_grad(lambda p, c, s: self.sequence_loss(p, c, s)[0])
+
+    def sgd(carry, idx):
+      params, opt_state = carry
+      sub = jax.tree.map(lambda a: a[:, idx], seq)
+      c0 = jax.tree.map(lambda a: a[idx], carry0)
+      loss, grads = grad_fn(params, c0, sub)
+      updates, opt_state = self.tx.update(grads, opt_state, params)
+      return (optax.apply_updates(params, updates), opt_state), loss
+
+    def epoch(carry, k):
+      envs = jax.random.permutation(k, num_envs)[:n].reshape(n_mb, n // n_mb)
+      return jax.lax.scan(sgd, carry, envs)
+
+    (params, opt_state), losses = jax.lax.scan(epoch, (es.params, es.opt_state),
+                                               jax.random.split(key, cfg.encoder_epochs))
+    return params, opt_state, {"encoder/loss": jnp.mean(losses)}

@@ -1,0 +1,180 @@
+"""The grid-cell encoder results: the paper's sequential pipeline and the online mode, in one scene.
+
+    python experiments/encoder_pipeline.py [--scene complex_room] [--smoke] [--work DIR]
+
+1. a policy trained on the ground-truth grid code (fast preset);
+2. ``python -m eden_jax.encoder collect`` (half from that policy, half from a random agent),
+   ``train`` (MSE on sub-sequences of varying length, the paper's h0), ``evaluate``
+   (the policy fed the prediction, 1,000 episodes) and ``analyze`` (heatmaps,
+   gridness, decoding, darkness);
+3. ``python -m eden_jax.train --encoder online`` (seeds side by side in one
+   program), evaluated reading its own prediction over 1,000 episodes, and analyzed.
+
+Writes experiments/results/encoder_<scene>_<device>.json (every headline number,
+parameter counts) and the figures beside it. ``--smoke`` runs every step at a
+CPU size in a few minutes (nothing written to results/).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import sys
+import time
+from pathlib import Path
+
+import jax
+
+from eden_jax import train
+from eden_jax.encoder import __main__ as encoder_cli
+
+RESULTS = Path(__file__).parent / "results"
+
+
+def _device() -> str:
+  dev = jax.devices()[0]
+  return f"cpu-{__import__('os').cpu_count()}core" if dev.platform == "cpu" else dev.device_kind.replace(" ", "_")
+
+
+def _check(rc: int, what: str) -> None:
+  if rc != 0:
+    raise SystemExit(f"{what} failed with exit code {rc}")
+
+
+def main(argv=None) -> int:
+  p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+  p.add_argument("--scene", default="complex_room")
+  p.add_argument("--smoke", action="store_true")
+  p.add_argument("--work", type=Path, default=Path("runs/encoder_pipeline"))
+  p.add_argument("--gt-steps", type=int, default=60_000_000, help="env steps of the ground-truth policy")
+  p.add_argument("--online-steps", type=int, default=120_000_000, help="env steps per seed of the online run")
+  p.add_argument("--online-seeds", type=int, default=3)
+  p.add_argument("--encoder-minutes", type=float, default=4.0, help="training-time cap of the supervised encoder")
+  p.add_argument("--skip", nargs="*", default=[], choices=("gt", "collect", "train", "dropin", "online"),
+                 help="stages not run (their outputs in --work, if any, are reused)")
+  p.add_argument("--results", type=Path, default=RESULTS, help="where the JSON and figures go")
+  p.add_argument("--online-args", nargs=argparse.REMAINDER, default=[],
+                 help="extra options for the online training run (put last)")
+  args = p.parse_args(argv)
+  work = args.work / ("smoke" if args.smoke else args.scene)
+  work.mkdir(parents=True, exist_ok=True)
+  scene = args.scene
+  if args.smoke:
+    gt_opts = ["--total-steps", "200000", "--eval-episodes", "100"]
+    collect_opts = ["--windows", "64", "--length", "100", "--max-steps", "100"]
+    train_opts = ["--steps", "40", "--batch", "8", "--steps-per-call", "20"]
+    eval_opts = ["--episodes", "100"]
+    analyze_opts = ["--windows", "32", "--length", "100", "--darkness-after", "50"]
+    online_opts = ["--total-steps", "200000", "--num-seeds", "2", "--eval-episodes", "100"]
+  else:
+    gt_opts = ["--total-steps", str(args.gt_steps)]
+    collect_opts = []
+    train_opts = ["--max-minutes", str(args.encoder_minutes)]
+    eval_opts = []
+    analyze_opts = []
+    online_opts = ["--total-steps", str(args.online_steps), "--num-seeds", str(args.online_seeds)]
+  timing = {}
+
+  def stage(name, fn):
+    t0 = time.perf_counter()
+    if name in args.skip:
+      print(f"== {name}: reusing {work}", flush=True)
+      return
+    print(f"== {name}", flush=True)
+    fn()
+    timing[name] = time.perf_counter() - t0
+
+  gt, data, enc, online = work / "gt", work / "data.npz", work / "encoder", work / "online"
+  stage("gt", lambda: _check(train.main(["--scene", scene, "--modality", "grid", "--run-dir", str(gt), *gt_opts]),
+                             "ground-truth policy"))
+  stage("collect", lambda: _check(encoder_cli.main(["collect", "--scene", scene, "--out", str(data), "--policy",
+                                                    str(gt), *collect_opts]), "collect"))
+  stage("train", lambda: _check(encoder_cli.main(["train", "--scene", scene, "--dataset", str(data), "--out",
+                                                  str(enc), *train_opts]), "encoder training"))
+  stage("dropin", lambda: (_check(encoder_cli.main(["evaluate", "--run", str(gt), "--encoder", str(enc),
+                                                    *eval_opts]), "drop-in evaluation"),
+                           _check(encoder_cli.main(["analyze", "--encoder", str(enc), *analyze_opts]),
+                                  "analysis")))
+  stage("online", lambda: (_check(train.main(["--scene", scene, "--modality", "grid", "--encoder", "online",
+                                              "--run-dir", str(online), *online_opts, *args.online_args]),
+                                  "online training"),
+                           _check(encoder_cli.main(["analyze", "--encoder", str(online / "encoder"),
+                                                    *analyze_opts]), "online analysis")))
+
+  record = collate(scene, gt, enc, online, timing, args.smoke)
+  print(json.dumps({k: record.get(k) for k in ("parameters_policy", "parameters_encoder", "dropin", "online")}, indent=1))
+  if args.smoke:
+    print(f"smoke run: results left in {work}")
+    return 0
+  tag = f"encoder_{Path(scene).stem}_{_device()}"
+  results = args.results
+  results.mkdir(parents=True, exist_ok=True)
+  path = results / f"{tag}.json"
+  if path.exists():  # a partial run (--skip) keeps what an earlier one measured
+    old = json.loads(path.read_text())
+    record = {**old, **{k: v for k, v in record.items() if v is not None}}
+  (results / f"{tag}.json").write_text(json.dumps(record, indent=1) + "\n")
+  for src, name in ((enc / "analysis", "dropin"), (online / "encoder" / "analysis", "online")):
+    for fig in ("heatmaps", "gridness", "decoding", "darkness"):
+      if (src / f"{fig}.png").is_file():
+        shutil.copy(src / f"{fig}.png", results / f"{tag}_{name}_{fig}.png")
+  for src, name in ((enc / "dropin_eval_trajectories.png", "dropin_trajectories"),
+                    (online / "eval_trajectories.png", "online_trajectories")):
+    if src.is_file():
+      shutil.copy(src, results / f"{tag}_{name}.png")
+  print(f"wrote {path} and figures")
+  return 0
+
+
+def _json(path: Path):
+  return json.loads(path.read_text()) if path.is_file() else None
+
+
+def _eval_part(ev: dict | None) -> dict | None:
+  if ev is None:
+    return None
+  per = ev["per_seed"]
+  return {"success_rate": [s["success_rate"] for s in per], "success_rate_ci95": [s["success_rate_ci95"] for s in per],
+          "spl": [s["spl"]["mean"] for s in per], "mean_reward": [s["mean_reward"]["mean"] for s in per],
+          "mean_steps": [s["mean_steps"]["mean"] for s in per], "code_mse": [s.get("code_mse") for s in per],
+          "episodes": per[0]["episodes"], "env_steps_per_seed": ev["env_steps_per_seed"]}
+
+
+def collate(scene: str, gt: Path, enc: Path, online: Path, timing: dict, smoke: bool) -> dict:
+  """Every headline number of the stages that have run (None for those that have not)."""
+  from eden_jax.encoder.store import load_encoder
+  from eden_jax.networks.grid_encoder import count_params
+  from eden_jax.ppo import checkpoint
+  from eden_jax.ppo.config import load_run_config
+
+  record = {"scene": scene, "device": jax.devices()[0].device_kind, "smoke": smoke, "stage_seconds": timing}
+  if (gt / "config.json").is_file():
+    cfg = load_run_config(gt)
+    trainer = train.build_trainer(cfg)
+    _, state = checkpoint.restore(checkpoint.manager(gt), trainer.init_seeds([cfg.seed]))
+    record["parameters_policy"] = count_params(jax.tree.map(lambda x: x[0], state.params))
+    record["ground_truth_policy"] = _eval_part(_json(gt / "eval.json"))
+  if (enc / "encoder.json").is_file():
+    _, params, rec = load_encoder(enc)
+    record["parameters_encoder"] = count_params(params)
+    record["supervised_encoder"] = {k: rec.get(k) for k in (
+        "steps", "planned_steps", "stopped_early", "batch", "seconds", "val_loss", "val_median_position_error_m",
+        "val_median_heading_error_deg", "dataset_meta")}
+  dropin = _json(enc / "dropin_eval.json")
+  record["dropin"] = _eval_part(dropin)
+  if dropin is not None:
+    record["dropin"]["ground_truth_same_starts"] = dropin["ground_truth_same_starts"]
+  record["dropin_analysis"] = _json(enc / "analysis" / "summary.json")
+  record["online"] = _eval_part(_json(online / "eval.json"))
+  if record["online"] is not None:
+    record["online"]["config"] = _json(online / "config.json")
+    curve = [json.loads(l) for l in (online / "metrics.jsonl").read_text().splitlines() if l]
+    record["online"]["curve"] = [{k: r.get(k) for k in ("step", "train/success_rate", "encoder/rollout_mse",
+                                                          "encoder/mix", "perf/sps")} for r in curve if "iteration" in r]
+  record["online_analysis"] = _json(online / "encoder" / "analysis" / "summary.json")
+  return record
+
+
+if __name__ == "__main__":
+  sys.exit(main())

@@ -1,0 +1,82 @@
+"""The online encoder inside the PPO iteration: it learns, resumes, and takes the RL gradient when asked."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from eden_jax import train
+from eden_jax.encoder.online import ENCODER_SENSORS
+from eden_jax.envs import make_env
+from eden_jax.ppo import checkpoint
+from eden_jax.ppo.config import preset
+from eden_jax.ppo.training import Trainer
+
+SMALL = dict(num_envs=16, rollout_length=16, minibatch_size=64, max_steps=60, encoder="online")
+
+
+def _trainer(**kw):
+  cfg = preset("fast", "cpu", **{**SMALL, **kw})
+  env = make_env("open_room", max_steps=cfg.max_steps, extra_sensors=ENCODER_SENSORS)
+  return Trainer(env, cfg)
+
+
+@pytest.fixture(scope="module")
+def online_trainer():
+  return _trainer(total_steps=16 * 16 * 40, encoder_epochs=4, encoder_learning_rate=3e-3, encoder_mix=(0.0, 0.0))
+
+
+def _close(a, b, atol=0.0):
+  return all(np.allclose(np.asarray(x), np.asarray(y), atol=atol, rtol=0) for x, y in
+             zip(jax.tree.leaves(a), jax.tree.leaves(b)))
+
+
+def test_online_encoder_loss_falls_on_a_tiny_run(online_trainer):
+  ts = online_trainer.init_seeds([0])
+  ts, m = online_trainer.run(ts, 40)
+  mse = np.asarray(m["encoder/rollout_mse"])[:, 0]
+  assert np.all(np.asarray(m["encoder/mix"]) == 1.0)  # the policy read only the prediction
+  assert mse[-5:].mean() < 0.8 * mse[:3].mean(), mse
+
+
+def test_resume_covers_the_encoder(online_trainer, tmp_path):
+  straight, _ = online_trainer.run(online_trainer.init_seeds([1]), 4)
+  half, _ = online_trainer.run(online_trainer.init_seeds([1]), 2)
+  mngr = checkpoint.manager(tmp_path)
+  checkpoint.save(mngr, 2 * 256, half, online_trainer.cfg)
+  _, restored = checkpoint.restore(mngr, online_trainer.init_seeds([5]))
+  assert _close(restored.encoder, half.encoder)  # params, Adam moments and the per-env carry
+  resumed, _ = online_trainer.run(restored, 2)
+  assert _close(resumed.encoder.params, straight.encoder.params, atol=1e-6)
+  assert _close(resumed.params, straight.params, atol=1e-6)
+
+
+def test_rl_gradient_reaches_the_encoder_only_through_what_the_policy_reads():
+  # A negligible MSE weight isolates the PPO gradient: it moves the encoder when the policy reads
+  # the prediction (w = 1), and not at all when it reads the ground truth (w = 0).
+  moved = {}
+  for name, mix in (("reads prediction", (0.0, 0.0)), ("reads ground truth", (1.0, 1.0))):
+    tr = _trainer(total_steps=16 * 16 * 4, encoder_rl_grad=True, encoder_loss_coef=1e-12, encoder_mix=mix)
+    ts = tr.init_seeds([2])
+    new, m = tr.run(jax.tree.map(jnp.copy, ts), 1)  # run donates its input
+    delta = max(float(np.max(np.abs(np.asarray(a) - np.asarray(b))))
+                for a, b in zip(jax.tree.leaves(new.encoder.params), jax.tree.leaves(ts.encoder.params)))
+    moved[name] = delta
+  assert moved["reads prediction"] > 1e-4, moved
+  assert moved["reads ground truth"] < 1e-6, moved
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--encoder", "online", "--modality", "position"], "needs modality grid"),
+    (["--encoder", "offline"], "unknown encoder mode"),
+    (["--encoder", "online", "--encoder-mix", "0.5", "0.2"], "encoder-mix"),
+    (["--encoder", "online", "--encoder-envs", "10", "--encoder-minibatches", "3", "--num-envs", "16"],
+     "does not divide"),
+    (["--encoder", "online", "--encoder-rl-grad", "--rollout-length", "48", "--minibatch-size", "1024"],
+     "whole env sequences"),
+    (["--encoder", "online", "--encoder-init", "/nonexistent/encoder"], "not a folder"),
+])
+def test_bad_encoder_options_fail_before_compiling(args, message, capsys, tmp_path):
+  assert train.main(["--run-dir", str(tmp_path / "r"), *args]) == 2
+  assert message in capsys.readouterr().err
+  assert not (tmp_path / "r").exists()
