@@ -163,7 +163,8 @@ def train(cfg: TrainConfig, resuming: bool) -> int:
   batch = cfg.batch_size
   total_iters = math.ceil(cfg.total_steps / batch)
   it = int(np.asarray(state.iteration)[0])
-  print(f"run {run_dir}: {cfg.scene} / {cfg.modality}{' + lidar' if cfg.lidar else ''}, preset {cfg.preset}, "
+  online = " + online encoder" if cfg.encoder == "online" else ""
+  print(f"run {run_dir}: {cfg.scene} / {cfg.modality}{' + lidar' if cfg.lidar else ''}{online}, preset {cfg.preset}, "
         f"{cfg.num_seeds} seed(s) x {cfg.num_envs} envs, {total_iters} iterations of {batch:,} steps, "
         f"on {jax.devices()[0].device_kind}", flush=True)
   # disable=None: a bar on a terminal, none in logs.
