@@ -97,6 +97,38 @@ def bench_env(scene: str, num_envs: int, steps: int, modality: str, sensors: str
   }
 
 
+def bench_render(scene: str, num_envs: int, frames: int, size: int, repeats: int, seed: int = 0) -> dict:
+  """Camera frames/s: a jitted scan of `frames` vmapped renders from random collision-free poses."""
+  from eden_jax.envs.camera import Camera, CameraConfig
+
+  env = make_env(scene, auto_reset=False)
+  cam = Camera(env.scene, CameraConfig(width=size, height=size))
+  poses = jax.vmap(lambda k: env.start_state(k).info["pose"])(jax.random.split(jax.random.PRNGKey(seed), num_envs))
+
+  def run(poses, key):
+    def body(acc, k):
+      p = poses + jax.random.normal(k, poses.shape) * jnp.array([0.0, 0.0, 0.3])  # turn on the spot
+      img = jax.vmap(cam.render)(p)
+      return acc + jnp.sum(img[:, ::17, ::17].astype(jnp.int32)), None  # keep every frame live
+
+    return jax.lax.scan(body, jnp.zeros((), jnp.int32), jax.random.split(key, frames))[0]
+
+  fn = jax.jit(run)
+  t0 = time.perf_counter()
+  compiled = fn.lower(poses, jax.random.PRNGKey(1)).compile()
+  compile_s = time.perf_counter() - t0
+  jax.block_until_ready(compiled(poses, jax.random.PRNGKey(2)))
+  times = []
+  for r in range(repeats):
+    t0 = time.perf_counter()
+    jax.block_until_ready(compiled(poses, jax.random.PRNGKey(3 + r)))
+    times.append(time.perf_counter() - t0)
+  med = sorted(times)[len(times) // 2]
+  return {"bench": "render", "scene": scene, "image": [size, size, 3], "num_envs": num_envs, "scan_frames": frames,
+          "repeats": repeats, "compile_s": round(compile_s, 3), "seconds_median": med,
+          "frames_per_s": num_envs * frames / med, **_device_record()}
+
+
 def network_flops_per_env_step(cfg, obs_size: int, action_size: int = 2) -> dict:
   """Multiply-adds of the actor-critic, counted layer by layer, per env step of training.
 
@@ -104,8 +136,18 @@ def network_flops_per_env_step(cfg, obs_size: int, action_size: int = 2) -> dict
   terminal obs), and per epoch one forward and backward pass (backward = 2
   forwards); a FLOP is 2 multiply-adds.
   """
-  widths = [obs_size, *cfg.hidden]
-  macs = sum(a * b for a, b in zip(widths, widths[1:])) + widths[-1] * (2 * action_size + 1)
+  if cfg.modality == "image":
+    from eden_jax.networks.cnn import CONVS, PROJECTION
+
+    side, ch, macs = cfg.image_size, 3, 0
+    for feat, k, s in CONVS:
+      side = (side - k) // s + 1
+      macs += side * side * feat * k * k * ch
+      ch = feat
+    macs += side * side * ch * PROJECTION + (PROJECTION + obs_size) * (2 * action_size + 1)
+  else:
+    widths = [obs_size, *cfg.hidden]
+    macs = sum(a * b for a, b in zip(widths, widths[1:])) + widths[-1] * (2 * action_size + 1)
   forward = 2 * macs
   per_step = forward * (3 + 3 * cfg.epochs)
   return {"forward_flops_per_sample": forward, "network_flops_per_env_step": per_step}
@@ -149,7 +191,8 @@ def bench_train(preset_name: str, scene: str, modality: str, num_seeds: int, ite
   med = sorted(times)[len(times) // 2]
   steps = iterations * cfg.batch_size * num_seeds
   sps = steps / med
-  net = network_flops_per_env_step(cfg, trainer.env.observation_size)
+  size = trainer.env.observation_size
+  net = network_flops_per_env_step(cfg, size["vector"] if isinstance(size, dict) else size)
   rec = {
       "bench": "train",
       "preset": preset_name,
@@ -197,6 +240,13 @@ def main(argv: list[str] | None = None) -> None:
   t.add_argument("--repeats", type=int, default=3)
   t.add_argument("--num-envs", type=int, default=None)
   t.add_argument("--out", type=Path, default=None)
+  r = sub.add_parser("render", help="camera frames/s (vmapped ray-cast renders)")
+  r.add_argument("--scene", default="complex_room")
+  r.add_argument("--num-envs", type=int, nargs="+", default=[256])
+  r.add_argument("--frames", type=int, default=20, help="frames per env per timed scan")
+  r.add_argument("--size", type=int, default=96)
+  r.add_argument("--repeats", type=int, default=3)
+  r.add_argument("--out", type=Path, default=None)
   o = sub.add_parser("online", help="the online encoder's cost: train steps/s with it and without, same settings")
   o.add_argument("--preset", default="fast", choices=("fast", "paper"))
   o.add_argument("--scene", default="complex_room")
@@ -210,6 +260,23 @@ def main(argv: list[str] | None = None) -> None:
   o.add_argument("--encoder-rl-grad", action="store_true")
   o.add_argument("--out", type=Path, default=None)
   args = p.parse_args(argv)
+
+  if args.what == "render":
+    records = []
+    for n in args.num_envs:
+      if n < 1 or args.size < 1:
+        p.error(f"--num-envs and --size must be >= 1, got {n}, {args.size}")
+      rec = bench_render(args.scene, n, args.frames, args.size, args.repeats)
+      records.append(rec)
+      print(f"{rec['device']}: {args.scene} {args.size}x{args.size} N={n}: {rec['frames_per_s']:,.0f} frames/s "
+            f"(compile {rec['compile_s']:.1f} s)", flush=True)
+    r0 = records[0]
+    dev = f"cpu-{r0['cpu_count']}core" if r0["platform"] == "cpu" else r0["device"].replace(" ", "_")
+    out = args.out or Path("experiments/results") / f"bench_render_{args.scene}_{args.size}_{dev}.json"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(records, indent=1) + "\n")
+    print(f"wrote {out}")
+    return
 
   if args.what == "online":
     over = {} if args.num_envs is None else {"num_envs": args.num_envs}

@@ -39,11 +39,15 @@ def build_trainer(cfg: TrainConfig, encoder_sensors: bool = False):
   """
   from eden_jax.encoder.online import ARCHITECTURES, ENCODER_SENSORS
   from eden_jax.encoder.store import EncoderCheckpointError, load_encoder
-  from eden_jax.envs import make_env
+  from eden_jax.envs import SensorConfig, make_env
+  from eden_jax.envs.camera import CameraConfig
   from eden_jax.ppo.training import Trainer
 
   extra = ENCODER_SENSORS if (cfg.encoder == "online" or encoder_sensors) else ()
-  env = make_env(cfg.scene, modality=cfg.modality, lidar=cfg.lidar, max_steps=cfg.max_steps, extra_sensors=extra)
+  sensors = SensorConfig(detector_miss_rate=cfg.detector_miss_rate, detector_noise=cfg.detector_noise,
+                         camera=CameraConfig(width=cfg.image_size, height=cfg.image_size))
+  env = make_env(cfg.scene, modality=cfg.modality, lidar=cfg.lidar, max_steps=cfg.max_steps, extra_sensors=extra,
+                 sensors=sensors)
   params = None
   if cfg.encoder == "online" and cfg.encoder_init:
     inner = env.unwrapped

@@ -41,7 +41,9 @@ MODALITIES = {
     "position": ("position", "velocity"),
     "detector": ("detector", "velocity"),
     "landmarks": ("landmarks", "velocity"),
+    "image": ("image", "velocity"),
 }
+IMAGE_MODALITIES = ("image",)  # their obs is {"image": uint8 [H, W, 3], "vector": float32 [...]}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -49,7 +51,7 @@ class EnvConfig:
   """Settings of one navigation env (defaults: the paper's MiniWorld tier)."""
 
   modality: str = "grid"
-  """Observation: grid | position | detector | landmarks (see MODALITIES)."""
+  """Observation: grid | position | detector | landmarks | image (see MODALITIES)."""
   lidar: bool = False
   """Append the LiDAR ranges to the observation."""
   extra_sensors: tuple[str, ...] = ()
@@ -119,8 +121,29 @@ class NavEnv(Env):
   # -- brax Env interface ----------------------------------------------------------
 
   @property
-  def observation_size(self) -> int:
-    return sum(self.sensors.size(n) for n in self.obs_sensors)
+  def vector_sensors(self) -> tuple[str, ...]:
+    """The observation's sensors that are vectors (all of them but the image)."""
+    return tuple(n for n in self.obs_sensors if n != "image")
+
+  @property
+  def observation_size(self):
+    """Size of the observation vector; for an image modality {"image": (H, W, 3), "vector": size}."""
+    vec = sum(self.sensors.size(n) for n in self.vector_sensors)
+    if "image" in self.obs_sensors:
+      return {"image": self.sensors.shape("image"), "vector": vec}
+    return vec
+
+  def _zero_obs(self):
+    size = self.observation_size
+    if isinstance(size, dict):
+      return {"image": jnp.zeros(size["image"], jnp.uint8), "vector": jnp.zeros(size["vector"])}
+    return jnp.zeros(size)
+
+  def _compose(self, readings: dict):
+    vec = jnp.concatenate([readings[n] for n in self.vector_sensors])
+    if "image" in self.obs_sensors:
+      return {"image": readings["image"], "vector": vec}
+    return vec
 
   @property
   def action_size(self) -> int:
@@ -166,19 +189,19 @@ class NavEnv(Env):
         "reward/goal": zero,
         "nonfinite_action": zero,
     }
-    return State(None, jnp.zeros(self.observation_size), zero, zero, metrics, info)
+    return State(None, self._zero_obs(), zero, zero, metrics, info)
 
   def observe(self, state: State) -> State:
     """Fills `obs` and info['sensors'] for the state's pose, reading each sensor once."""
     info = state.info
     readings = self._read(set(self.obs_sensors) | set(self.config.extra_sensors), info)
-    obs = jnp.concatenate([readings[n] for n in self.obs_sensors])
+    obs = self._compose(readings)
     return state.replace(obs=obs, info={**info, "sensors": {n: readings[n] for n in self.config.extra_sensors}})
 
   def observation(self, state: State) -> jax.Array:
     """The observation at the state's pose (what `observe` puts in `obs`), without the extras."""
     readings = self._read(set(self.obs_sensors), state.info)
-    return jnp.concatenate([readings[n] for n in self.obs_sensors])
+    return self._compose(readings)
 
   def transition(self, state: State, action: jax.Array) -> State:
     """Motion, collision, reward and episode flags; `obs` is left to `observe`."""

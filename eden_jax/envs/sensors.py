@@ -16,6 +16,7 @@ of boxes instead of every tag and the floor.
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import jax
 import jax.numpy as jnp
@@ -24,10 +25,11 @@ import numpy as np
 from mujoco import mjx
 
 from eden_jax import gridcode
+from eden_jax.envs.camera import Camera, CameraConfig
 from eden_jax.scenes import GROUP_GOAL, GROUP_OBSTACLE, Scene
 
 # Observation pieces and their sizes (landmark size depends on the scene).
-SENSOR_NAMES = ("grid", "head_direction", "position", "detector", "landmarks", "velocity", "lidar")
+SENSOR_NAMES = ("grid", "head_direction", "position", "detector", "landmarks", "velocity", "lidar", "image")
 _OCCLUSION_EPS = 5e-3  # m: a hit closer than the target by more than this occludes it
 _NEAR = 1e-2  # m: points closer than this in front of the camera are not projected
 
@@ -56,6 +58,8 @@ class SensorConfig:
   """Probability that the goal detector misses a visible goal."""
   detector_noise: float = 0.0
   """Std of Gaussian noise on the detected normalized image x."""
+  camera: CameraConfig = CameraConfig()
+  """The egocentric RGB camera (the image modality)."""
 
 
 class Sensors:
@@ -82,7 +86,23 @@ class Sensors:
     ang = 2 * np.pi * np.arange(cfg.lidar_beams) / cfg.lidar_beams
     self._lidar_angles = ang.astype(np.float32)
 
+  @functools.cached_property
+  def camera(self) -> Camera:
+    return Camera(self.scene, self.cfg.camera)
+
+  def shape(self, name: str) -> tuple[int, ...]:
+    """Shape of one reading: (size,) for vectors, (height, width, 3) uint8 for the image."""
+    if name == "image":
+      return (self.cfg.camera.height, self.cfg.camera.width, 3)
+    return (self.size(name),)
+
+  def image(self, pose: jnp.ndarray) -> jnp.ndarray:
+    """uint8 RGB image (height, width, 3) of the egocentric camera (`eden_jax.envs.camera`)."""
+    return self.camera.render(pose)
+
   def size(self, name: str) -> int:
+    if name == "image":
+      return int(np.prod(self.shape("image")))
     return {
         "grid": self.cells.spacing.shape[0],
         "head_direction": 2,

@@ -23,7 +23,14 @@ class TrainConfig:
   scene: str = "open_room"
   """Scene name (open_room, complex_room, ...) or the path of a scene .json."""
   modality: str = "grid"
-  """Policy input: grid (ground-truth grid code + heading), position, or detector; all get velocity."""
+  """Policy input: grid (ground-truth grid code + heading), position, detector (an ideal goal detector), or
+  image (the ray-cast RGB camera, read by the paper's CNN); all get velocity."""
+  image_size: int = 96
+  """Side of the square camera image (image modality)."""
+  detector_miss_rate: float = 0.0
+  """Probability that the goal detector misses a visible goal (detector modality)."""
+  detector_noise: float = 0.0
+  """Std of Gaussian noise on the detected goal's normalized image x (detector modality)."""
   lidar: bool = False
   """Append the 36 LiDAR ranges to the observation."""
   total_steps: int = 2_000_000
@@ -163,7 +170,22 @@ def validate(cfg: TrainConfig) -> None:
   if cfg.gamma > 1 or cfg.gae_lambda > 1:
     raise ConfigError(f"gamma and gae-lambda must be <= 1, got {cfg.gamma}, {cfg.gae_lambda}")
   if cfg.modality not in MODALITIES or cfg.modality == "landmarks":
-    raise ConfigError(f"unknown modality {cfg.modality!r} for a policy; choose grid, position or detector")
+    raise ConfigError(f"unknown modality {cfg.modality!r} for a policy; choose grid, position, detector or image")
+  if cfg.modality != "image" and cfg.image_size != 96:
+    raise ConfigError(f"image-size applies to the image modality only, not to {cfg.modality!r}")
+  if cfg.modality != "detector" and (cfg.detector_miss_rate or cfg.detector_noise):
+    raise ConfigError(f"detector-miss-rate and detector-noise apply to the detector modality only, "
+                      f"not to {cfg.modality!r}")
+  if not 0.0 <= cfg.detector_miss_rate <= 1.0 or cfg.detector_noise < 0:
+    raise ConfigError(f"detector-miss-rate must lie in [0, 1] and detector-noise be >= 0, got "
+                      f"{cfg.detector_miss_rate}, {cfg.detector_noise}")
+  if cfg.modality == "image":
+    from eden_jax.networks.cnn import check_image_size
+
+    try:
+      check_image_size(cfg.image_size, cfg.image_size)
+    except ValueError as e:
+      raise ConfigError(f"image-size {cfg.image_size}: {e}") from None
   if cfg.preset not in ("paper", "fast"):
     raise ConfigError(f"unknown preset {cfg.preset!r}; choose paper or fast")
   try:

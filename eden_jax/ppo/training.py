@@ -28,9 +28,11 @@ import jax
 import jax.numpy as jnp
 import optax
 from brax.training.acme import running_statistics
+from brax.training.distribution import NormalTanhDistribution
 
 from eden_jax.encoder.online import EncoderState, OnlineEncoder
 from eden_jax.networks import make_actor_critic
+from eden_jax.networks.cnn import ImageActorCritic
 from eden_jax.ppo.config import TrainConfig
 from eden_jax.ppo.losses import compute_gae, explained_variance, ppo_loss
 
@@ -62,7 +64,13 @@ class Trainer:
   def __post_init__(self):
     online = OnlineEncoder(self.env, self.cfg, self.encoder_params) if self.cfg.encoder == "online" else None
     object.__setattr__(self, "online", online)
-    net, dist = make_actor_critic(self.env.action_size, self.cfg.hidden)
+    images = isinstance(self.env.observation_size, dict)
+    object.__setattr__(self, "images", images)
+    if images:
+      net = ImageActorCritic(self.env.action_size)
+      dist = NormalTanhDistribution(event_size=self.env.action_size)
+    else:
+      net, dist = make_actor_critic(self.env.action_size, self.cfg.hidden)
     object.__setattr__(self, "net", net)
     object.__setattr__(self, "dist", dist)
     tx = optax.chain(optax.clip_by_global_norm(self.cfg.max_grad_norm),
@@ -72,9 +80,21 @@ class Trainer:
   # -- policy --------------------------------------------------------------------------
 
   def normalize(self, normalizer, obs):
+    """Normalized observations; an image observation's uint8 image passes untouched (the CNN scales it)."""
     if not self.cfg.normalize_observations:
       return obs
+    if self.images:
+      return {**obs, "vector": running_statistics.normalize(obs["vector"], normalizer, max_abs_value=OBS_CLIP)}
     return running_statistics.normalize(obs, normalizer, max_abs_value=OBS_CLIP)
+
+  def _vector(self, obs):
+    return obs["vector"] if self.images else obs
+
+  def _values(self, params, obs_n):
+    """Values of time-major observations [T, N, ...]; images one time step at a time (memory)."""
+    if self.images:
+      return jax.lax.map(lambda o: self.net.apply(params, o)[1], obs_n)
+    return self.net.apply(params, obs_n)[1]
 
   def policy(self, params, normalizer, obs, key, deterministic: bool = False):
     """Actions in [-1, 1] for observations [..., obs]; the mode when deterministic."""
@@ -88,9 +108,9 @@ class Trainer:
   def init(self, key: jax.Array) -> TrainState:
     """A fresh TrainState for one seed."""
     k_net, k_env, k_run = jax.random.split(key, 3)
-    obs_size = self.env.observation_size
-    params = self.net.init(k_net, jnp.zeros((1, obs_size)))
     env_state = jax.vmap(self.env.reset)(jax.random.split(k_env, self.cfg.num_envs))
+    params = self.net.init(k_net, jax.tree.map(lambda x: x[:1], env_state.obs))
+    obs_size = self._vector(env_state.obs).shape[-1]
     encoder = None if self.online is None else self.online.init(jax.random.fold_in(key, 7), env_state)
     return TrainState(
         encoder=encoder,
@@ -166,10 +186,11 @@ class Trainer:
 
     normalizer = ts.normalizer
     if cfg.normalize_observations:
-      normalizer = running_statistics.update(normalizer, traj["obs"].reshape(-1, traj["obs"].shape[-1]))
+      vec = self._vector(traj["obs"])
+      normalizer = running_statistics.update(normalizer, vec.reshape(-1, vec.shape[-1]))
     obs_n = self.normalize(normalizer, traj["obs"])
-    _, values = self.net.apply(ts.params, obs_n)
-    _, next_values = self.net.apply(ts.params, self.normalize(normalizer, traj["terminal_obs"]))
+    values = self._values(ts.params, obs_n)
+    next_values = self._values(ts.params, self.normalize(normalizer, traj["terminal_obs"]))
     adv, target = compute_gae(traj["reward"], values, next_values, traj["done"], traj["truncation"],
                               cfg.gamma, cfg.gae_lambda)
     batch = {"obs": obs_n, "raw_action": traj["raw_action"], "log_prob": traj["log_prob"],
@@ -222,7 +243,7 @@ class Trainer:
       key, k = jax.random.split(key)
       grads, metrics = grad_fn(params, mb, k)
       updates, opt_state = self.tx.update(grads, opt_state, params)
-      metrics["loss/grad_norm"] = optax.global_norm(grads)
+      metrics["loss/grad_norm"] = optax.tree_utils.tree_l2_norm(grads)
       return (optax.apply_updates(params, updates), opt_state, key), metrics
 
     def epoch(carry, k):
@@ -264,8 +285,8 @@ class Trainer:
       (g_p, g_e), metrics = grad_fn((pp, ep), mb, c0, k)
       up, po = self.tx.update(g_p, po, pp)
       ue, eo = online.tx.update(g_e, eo, ep)
-      metrics["loss/grad_norm"] = optax.global_norm(g_p)
-      metrics["encoder/grad_norm"] = optax.global_norm(g_e)
+      metrics["loss/grad_norm"] = optax.tree_utils.tree_l2_norm(g_p)
+      metrics["encoder/grad_norm"] = optax.tree_utils.tree_l2_norm(g_e)
       return ((optax.apply_updates(pp, up), po, optax.apply_updates(ep, ue), eo), key), metrics
 
     def epoch(carry, k):

@@ -1,0 +1,101 @@
+"""The image and detector baselines: the CNN policy, image observations in the trainer, the size table."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from eden_jax import train
+from eden_jax.analysis.model_sizes import PAPER, mb, model_sizes
+from eden_jax.envs import SensorConfig, make_env
+from eden_jax.envs.camera import CameraConfig
+from eden_jax.networks.cnn import ImageActorCritic, check_image_size, conv_output_size
+from eden_jax.ppo.config import preset
+from eden_jax.ppo.training import Trainer
+
+SMALL = 36  # the smallest image the paper's convolutions take
+
+
+def test_the_convolutions_flatten_a_96_pixel_image_to_4096_features():
+  assert conv_output_size(96) == 8 and 8 * 8 * 64 == 4096
+  assert conv_output_size(SMALL) == 1 and conv_output_size(SMALL - 1) == 0
+  check_image_size(SMALL, SMALL)
+  with pytest.raises(ValueError, match="at least 36 x 36"):
+    check_image_size(35, 96)
+
+
+def test_parameter_counts_by_hand_and_against_the_papers_table():
+  sizes = model_sizes()
+  conv = (8 * 8 * 3 * 32 + 32) + (4 * 4 * 32 * 64 + 64) + (3 * 3 * 64 * 64 + 64)
+  heads = lambda n: n * 4 + 4 + n + 1  # actor (2 x 2 Gaussian parameters) and critic
+  assert sizes["image"]["policy"] == conv + 4096 * 256 + 256 + heads(256 + 2)
+  mlp = lambda n: (n * 128 + 128) + 2 * (128 * 128 + 128) + (128 * 64 + 64) + heads(64)
+  assert sizes["position"]["policy"] == mlp(6) and sizes["grid"]["policy"] == mlp(76)
+  for m in sizes:  # the paper's MB (fp32, MiB) within rounding
+    assert abs(mb(sizes[m]["policy"]) - PAPER[m][0]) <= 0.02, m
+  assert abs(mb(sizes["grid"]["encoder"]) - PAPER["grid"][2]) <= 0.02
+
+
+@pytest.fixture(scope="module")
+def image_trainer():
+  cfg = preset("fast", "cpu", modality="image", image_size=SMALL, num_envs=8, rollout_length=8, minibatch_size=32,
+               max_steps=40)
+  env = make_env("open_room", modality="image", max_steps=40, sensors=SensorConfig(camera=CameraConfig(SMALL, SMALL)))
+  return Trainer(env, cfg)
+
+
+def test_image_observations_stay_uint8_in_the_rollout_and_train(image_trainer):
+  tr = image_trainer
+  ts = tr.init_seeds([0])
+  one = jax.tree.map(lambda x: x[0], ts)
+  _, _, _, traj = jax.jit(lambda s: tr._rollout(s, jax.random.PRNGKey(1), 0.0))(one)
+  assert traj["obs"]["image"].dtype == jnp.uint8 and traj["obs"]["image"].shape == (8, 8, SMALL, SMALL, 3)
+  assert traj["terminal_obs"]["image"].dtype == jnp.uint8
+  assert int(jnp.max(traj["obs"]["image"])) > 0
+  ts, m = tr.run(ts, 2)
+  assert np.all(np.isfinite(np.asarray(m["loss/total"])))
+  # The CNN read the image: its gradient moved the first convolution.
+  fresh = tr.init_seeds([0])
+  k0 = lambda s: np.asarray(s.params["params"]["conv_0"]["kernel"])
+  assert not np.allclose(k0(ts), k0(fresh))
+
+
+def test_the_policy_depends_on_the_image():
+  net = ImageActorCritic(2)
+  rng = np.random.default_rng(0)
+  a = {"image": jnp.asarray(rng.integers(0, 255, (2, SMALL, SMALL, 3)), jnp.uint8), "vector": jnp.zeros((2, 2))}
+  params = net.init(jax.random.PRNGKey(0), a)
+  b = {**a, "image": a["image"][::-1]}
+  la, va = net.apply(params, a)
+  lb, vb = net.apply(params, b)
+  np.testing.assert_allclose(np.asarray(va)[::-1], np.asarray(vb), rtol=1e-5)
+  assert not np.allclose(np.asarray(va)[0], np.asarray(va)[1])
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--modality", "image", "--image-size", "20"], "at least 36 x 36"),
+    (["--modality", "grid", "--image-size", "64"], "image modality only"),
+    (["--modality", "position", "--detector-noise", "0.1"], "detector modality only"),
+    (["--modality", "detector", "--detector-miss-rate", "1.5"], "detector-miss-rate"),
+    (["--modality", "image", "--encoder", "online"], "needs modality grid"),
+])
+def test_bad_baseline_options_fail_before_compiling(args, message, capsys, tmp_path):
+  assert train.main(["--run-dir", str(tmp_path / "r"), *args]) == 2
+  assert message in capsys.readouterr().err
+  assert not (tmp_path / "r").exists()
+
+
+def test_detector_miss_rate_and_noise(scenes):
+  from eden_jax.envs.sensors import Sensors
+  from eden_jax import gridcode
+
+  scene = scenes["open_room"]
+  grid = gridcode.GridCodeConfig()
+  pose = jnp.asarray([scene.goal_xy[0] - 3.0, scene.goal_xy[1], 0.0])  # facing the goal from 3 m
+  ideal = Sensors(scene, grid, SensorConfig()).detector(pose, jax.random.PRNGKey(0))
+  assert float(ideal[1]) > 0.99  # seen dead ahead: (sin 0, cos 0)
+  blind = Sensors(scene, grid, SensorConfig(detector_miss_rate=1.0))
+  assert np.all(np.asarray(blind.detector(pose, jax.random.PRNGKey(0))) == 0)
+  noisy = Sensors(scene, grid, SensorConfig(detector_noise=0.2))
+  u = [float(np.arcsin(noisy.detector(pose, jax.random.PRNGKey(i))[0]) * 2 / np.pi) for i in range(200)]
+  assert 0.15 < np.std(u) < 0.25 and abs(np.mean(u)) < 0.05
