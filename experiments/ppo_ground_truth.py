@@ -1,4 +1,4 @@
-"""PPO on the ground-truth grid code and on the position baseline, in both MiniWorld rooms.
+"""PPO on the ground-truth grid code and on the baselines (position, detector, image), in both MiniWorld rooms.
 
 ``python experiments/ppo_ground_truth.py`` trains every (scene, modality) with
 ``--num-seeds`` seeds in one program each (fast preset), evaluates each seed
@@ -85,6 +85,8 @@ def main(argv=None) -> int:
       steps = 20_000 if args.smoke else budget[scene]
       extra = ["--num-envs", "16", "--rollout-length", "16", "--minibatch-size", "128", "--eval-episodes", "50",
                "--iterations-per-call", "5"] if args.smoke else []
+      if args.smoke and modality == "image":
+        extra += ["--image-size", "36"]  # the smallest the CNN takes: a CPU-sized check
       t0 = time.perf_counter()
       rc = train.main(["--scene", scene, "--modality", modality, "--num-seeds", str(args.num_seeds),
                        "--total-steps", str(steps), "--run-dir", str(run_dir), *extra])
