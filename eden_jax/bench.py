@@ -133,8 +133,9 @@ def network_flops_per_env_step(cfg, obs_size: int, action_size: int = 2) -> dict
   """Multiply-adds of the actor-critic, counted layer by layer, per env step of training.
 
   Per env step: one forward pass in the rollout, two for the values (obs and
-  terminal obs), and per epoch one forward and backward pass (backward = 2
-  forwards); a FLOP is 2 multiply-adds.
+  terminal obs; one for images, whose rollout pass gives the value), and per
+  epoch one forward and backward pass (backward = 2 forwards); a FLOP is 2
+  multiply-adds.
   """
   if cfg.modality == "image":
     from eden_jax.networks.cnn import CONVS, PROJECTION
@@ -149,7 +150,8 @@ def network_flops_per_env_step(cfg, obs_size: int, action_size: int = 2) -> dict
     widths = [obs_size, *cfg.hidden]
     macs = sum(a * b for a, b in zip(widths, widths[1:])) + widths[-1] * (2 * action_size + 1)
   forward = 2 * macs
-  per_step = forward * (3 + 3 * cfg.epochs)
+  # Vectors: rollout, values, terminal values; images reuse the rollout's value (eden_jax.ppo.training).
+  per_step = forward * ((2 if cfg.modality == "image" else 3) + 3 * cfg.epochs)
   return {"forward_flops_per_sample": forward, "network_flops_per_env_step": per_step}
 
 

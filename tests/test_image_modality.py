@@ -50,7 +50,7 @@ def test_image_observations_stay_uint8_in_the_rollout_and_train(image_trainer):
   one = jax.tree.map(lambda x: x[0], ts)
   _, _, _, traj = jax.jit(lambda s: tr._rollout(s, jax.random.PRNGKey(1), 0.0))(one)
   assert traj["obs"]["image"].dtype == jnp.uint8 and traj["obs"]["image"].shape == (8, 8, SMALL, SMALL, 3)
-  assert traj["terminal_obs"]["image"].dtype == jnp.uint8
+  assert traj["terminal_obs"] is None and traj["next_value"].shape == (8, 8)  # no second image buffer
   assert int(jnp.max(traj["obs"]["image"])) > 0
   ts, m = tr.run(ts, 2)
   assert np.all(np.isfinite(np.asarray(m["loss/total"])))

@@ -91,9 +91,6 @@ class Trainer:
     return obs["vector"] if self.images else obs
 
   def _values(self, params, obs_n):
-    """Values of time-major observations [T, N, ...]; images one time step at a time (memory)."""
-    if self.images:
-      return jax.lax.map(lambda o: self.net.apply(params, o)[1], obs_n)
     return self.net.apply(params, obs_n)[1]
 
   def policy(self, params, normalizer, obs, key, deterministic: bool = False):
@@ -148,7 +145,7 @@ class Trainer:
         if cfg.encoder_rl_grad:
           extra["gt_obs"] = obs
         obs = online.mix(obs, pred, w)
-      logits, _ = self.net.apply(ts.params, self.normalize(ts.normalizer, obs))
+      logits, value = self.net.apply(ts.params, self.normalize(ts.normalizer, obs))
       raw = self.dist.sample_no_postprocessing(logits, k)
       nxt = jax.vmap(env.step)(env_state, self.dist.postprocess(raw))
       ep_ret = ep_ret + nxt.reward
@@ -156,6 +153,12 @@ class Trainer:
       terminal_obs = nxt.info["terminal_obs"]
       if online is not None:
         terminal_obs = online.mix(terminal_obs, pred, w)  # see eden_jax.encoder.online on this choice
+      if self.images:
+        # Images: the values come from the rollout's own forward passes, so that no second image
+        # buffer (the terminal observations) is stored and no extra pass over the rollout is made.
+        extra["value"] = value
+        extra["next_value"] = self.net.apply(ts.params, self.normalize(ts.normalizer, terminal_obs))[1]
+        terminal_obs = None
       out = {
           "obs": obs,
           "raw_action": raw,
@@ -189,8 +192,11 @@ class Trainer:
       vec = self._vector(traj["obs"])
       normalizer = running_statistics.update(normalizer, vec.reshape(-1, vec.shape[-1]))
     obs_n = self.normalize(normalizer, traj["obs"])
-    values = self._values(ts.params, obs_n)
-    next_values = self._values(ts.params, self.normalize(normalizer, traj["terminal_obs"]))
+    if self.images:
+      values, next_values = traj["value"], traj["next_value"]
+    else:
+      values = self._values(ts.params, obs_n)
+      next_values = self._values(ts.params, self.normalize(normalizer, traj["terminal_obs"]))
     adv, target = compute_gae(traj["reward"], values, next_values, traj["done"], traj["truncation"],
                               cfg.gamma, cfg.gae_lambda)
     batch = {"obs": obs_n, "raw_action": traj["raw_action"], "log_prob": traj["log_prob"],
