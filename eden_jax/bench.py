@@ -45,6 +45,20 @@ def _device_record() -> dict:
   }
 
 
+def _device_tag(rec: dict) -> str:
+  """The device part of a results file name: cpu-<n>core or the card's name."""
+  return f"cpu-{rec['cpu_count']}core" if rec["platform"] == "cpu" else rec["device"].replace(" ", "_")
+
+
+def _write(out: Path | None, default_stem: str, record) -> Path:
+  """Writes `record` as JSON to `out` or experiments/results/<default_stem>.json; returns the path."""
+  out = out or Path("experiments/results") / f"{default_stem}.json"
+  out.parent.mkdir(parents=True, exist_ok=True)
+  out.write_text(json.dumps(record, indent=1) + "\n")
+  print(f"wrote {out}")
+  return out
+
+
 def bench_env(scene: str, num_envs: int, steps: int, modality: str, sensors: str, lidar: bool,
               repeats: int, seed: int = 0) -> dict:
   """Env steps/s of a jitted `lax.scan` of `steps` vmapped steps with random actions."""
@@ -272,12 +286,7 @@ def main(argv: list[str] | None = None) -> None:
       records.append(rec)
       print(f"{rec['device']}: {args.scene} {args.size}x{args.size} N={n}: {rec['frames_per_s']:,.0f} frames/s "
             f"(compile {rec['compile_s']:.1f} s)", flush=True)
-    r0 = records[0]
-    dev = f"cpu-{r0['cpu_count']}core" if r0["platform"] == "cpu" else r0["device"].replace(" ", "_")
-    out = args.out or Path("experiments/results") / f"bench_render_{args.scene}_{args.size}_{dev}.json"
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(records, indent=1) + "\n")
-    print(f"wrote {out}")
+    _write(args.out, f"bench_render_{args.scene}_{args.size}_{_device_tag(records[0])}", records)
     return
 
   if args.what == "online":
@@ -293,13 +302,9 @@ def main(argv: list[str] | None = None) -> None:
     ratio = gt["env_steps_per_s"] / on["env_steps_per_s"]
     rec = {"bench": "online_encoder_cost", "time_per_env_step_ratio_online_over_ground_truth": ratio,
            "target_ratio_at_most": 1.5, "ground_truth": gt, "online": on}
-    dev = f"cpu-{gt['cpu_count']}core" if gt["platform"] == "cpu" else gt["device"].replace(" ", "_")
-    out = args.out or Path("experiments/results") / f"bench_online_encoder_{args.preset}_{args.scene}_{dev}.json"
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(rec, indent=1) + "\n")
     print(f"{gt['device']}: ground truth {gt['env_steps_per_s']:,.0f} env steps/s, online encoder "
           f"{on['env_steps_per_s']:,.0f}: {ratio:.2f}x the time per env step")
-    print(f"wrote {out}")
+    _write(args.out, f"bench_online_encoder_{args.preset}_{args.scene}_{_device_tag(gt)}", rec)
     return
 
   if args.what == "train":
@@ -308,14 +313,10 @@ def main(argv: list[str] | None = None) -> None:
       rec = bench_train(args.preset, args.scene, args.modality, args.num_seeds, args.iterations, args.repeats, over)
     except ValueError as e:
       p.error(str(e))
-    dev = f"cpu-{rec['cpu_count']}core" if rec["platform"] == "cpu" else rec["device"].replace(" ", "_")
-    out = args.out or Path("experiments/results") / f"bench_train_{args.preset}_{args.scene}_{args.modality}_{dev}.json"
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(rec, indent=1) + "\n")
     print(f"{rec['device']}: train {args.preset} {args.scene} {args.modality} x{args.num_seeds} seeds: "
           f"{rec['env_steps_per_s']:,.0f} env steps/s (compile {rec['compile_s']:.1f} s), "
           f"networks {rec['network_tflops_achieved']:.2f} TFLOP/s")
-    print(f"wrote {out}")
+    _write(args.out, f"bench_train_{args.preset}_{args.scene}_{args.modality}_{_device_tag(rec)}", rec)
     return
 
   if args.what == "env":
@@ -327,12 +328,7 @@ def main(argv: list[str] | None = None) -> None:
       records.append(rec)
       print(f"{rec['device']}: {args.scene} {args.modality} sensors={args.sensors} N={n}: "
             f"{rec['steps_per_s_median']:,.0f} steps/s (compile {rec['compile_s']:.1f} s)", flush=True)
-    r0 = records[0]
-    device = f"cpu-{r0['cpu_count']}core" if r0["platform"] == "cpu" else r0["device"].replace(" ", "_")
-    out = args.out or Path("experiments/results") / f"bench_env_{args.scene}_{args.sensors}_{device}.json"
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(records, indent=1) + "\n")
-    print(f"wrote {out}")
+    _write(args.out, f"bench_env_{args.scene}_{args.sensors}_{_device_tag(records[0])}", records)
 
 
 if __name__ == "__main__":

@@ -37,7 +37,7 @@ def build_trainer(cfg: TrainConfig, encoder_sensors: bool = False):
 
   Raises EncoderCheckpointError for an `encoder_init` that does not fit this env.
   """
-  from eden_jax.encoder.online import ARCHITECTURES, ENCODER_SENSORS
+  from eden_jax.encoder.online import ARCHITECTURES, ENCODER_SENSORS, encoder_sizes
   from eden_jax.encoder.store import EncoderCheckpointError, load_encoder
   from eden_jax.envs import SensorConfig, make_env
   from eden_jax.envs.camera import CameraConfig
@@ -50,9 +50,7 @@ def build_trainer(cfg: TrainConfig, encoder_sensors: bool = False):
                  sensors=sensors)
   params = None
   if cfg.encoder == "online" and cfg.encoder_init:
-    inner = env.unwrapped
-    module, params, _ = load_encoder(cfg.encoder_init, sum(inner.sensors.size(n) for n in ENCODER_SENSORS),
-                                     inner.sensors.size("grid") + inner.sensors.size("head_direction"))
+    module, params, _ = load_encoder(cfg.encoder_init, *encoder_sizes(env))
     if module.cfg != ARCHITECTURES[cfg.encoder_arch]:
       raise EncoderCheckpointError(f"encoder {cfg.encoder_init} has another architecture than encoder-arch "
                                    f"{cfg.encoder_arch!r} ({module.cfg})")

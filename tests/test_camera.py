@@ -11,7 +11,6 @@ import mujoco
 import numpy as np
 import pytest
 
-import eden_jax
 from eden_jax.envs.camera import CEILING, FLOOR, Camera
 
 POSES = {

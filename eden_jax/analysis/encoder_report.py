@@ -156,10 +156,9 @@ def analyze_encoder(module, params, scene: Scene, cells, data: dict, out_dir: st
   by_step = {"position_error_m": _by_index(pos_err, step, t_max), "heading_error_rad": _by_index(hd_err, step, t_max)}
   (out / "decoding.json").write_text(json.dumps({"lattice_m": 0.05, **by_step}) + "\n")
 
-  dark_pred = run(darken(data["inputs"], darkness_after, landmark_size))
-  dark_err, _ = decoding_errors(dark_pred, poses, table, g)
-  since = steps_since_landmark(data["inputs"], data["starts"], landmark_size)
   dark_inputs = darken(data["inputs"], darkness_after, landmark_size)
+  dark_err, _ = decoding_errors(run(dark_inputs), poses, table, g)
+  since = steps_since_landmark(data["inputs"], data["starts"], landmark_size)
   since_dark = steps_since_landmark(dark_inputs, data["starts"], landmark_size)
   cap = int(min(since_dark.max(), 400))
   dark = {"darkness_after_step": darkness_after,

@@ -100,7 +100,7 @@ def cmd_train(args) -> int:
   from eden_jax.analysis.decoding import code_table
   from eden_jax.analysis.encoder_report import decoding_errors
   from eden_jax.encoder.dataset import load_dataset
-  from eden_jax.encoder.online import ARCHITECTURES
+  from eden_jax.encoder.online import ARCHITECTURES, encoder_sizes
   from eden_jax.encoder.store import save_encoder
   from eden_jax.encoder.supervised import (SupervisedConfig, SupervisedState, make_optimizer, predict_windows,
                                            train_steps)
@@ -109,10 +109,9 @@ def cmd_train(args) -> int:
 
   out = Path(args.out)
   env = make_env(args.scene, extra_sensors=("landmarks",))
-  sensors = env.unwrapped.sensors
-  input_size = sensors.size("landmarks") + sensors.size("velocity")
-  grid_cells = sensors.size("grid")
-  arrays, meta = load_dataset(args.dataset, args.scene, input_size, grid_cells + sensors.size("head_direction"))
+  input_size, output_size = encoder_sizes(env)
+  grid_cells = env.unwrapped.sensors.size("grid")
+  arrays, meta = load_dataset(args.dataset, args.scene, input_size, output_size)
   t_win = arrays["inputs"].shape[1]
   cfg = SupervisedConfig(steps=args.steps or (20_000 if _on_gpu() else 300), batch=args.batch or
                          (256 if _on_gpu() else 32), min_length=args.min_length,
@@ -127,7 +126,7 @@ def cmd_train(args) -> int:
   n_val = max(1, int(round(arrays["inputs"].shape[0] * args.val_fraction)))
   if n_val >= arrays["inputs"].shape[0]:
     raise UsageError(f"dataset {args.dataset} has too few windows ({arrays['inputs'].shape[0]}) for a validation split")
-  dev = lambda a: jnp.asarray(a)
+  dev = jnp.asarray
   train_data = {k: dev(arrays[k][:-n_val]) for k in ("inputs", "targets", "starts")}
   val = {k: arrays[k][-n_val:][:256] for k in arrays}
   settings = {"dataset": str(args.dataset), "scene": args.scene, "arch": args.arch, "seed": args.seed,
@@ -217,15 +216,13 @@ def cmd_train(args) -> int:
 
 def cmd_evaluate(args) -> int:
   from eden_jax import evaluate
-  from eden_jax.encoder.online import EncoderReader
+  from eden_jax.encoder.online import EncoderReader, encoder_sizes
   from eden_jax.encoder.store import load_encoder
 
   cfg, trainer, step, state = _load_policy_run(Path(args.run), encoder_sensors=True)
   if cfg.modality != "grid":
     raise UsageError(f"run {args.run} reads the {cfg.modality!r} modality; the encoder replaces the grid code")
-  inner = trainer.env.unwrapped
-  module, params, record = load_encoder(args.encoder, sum(inner.sensors.size(n) for n in ("landmarks", "velocity")),
-                                        inner.sensors.size("grid") + inner.sensors.size("head_direction"))
+  module, params, record = load_encoder(args.encoder, *encoder_sizes(trainer.env))
   if Path(record.get("scene", "")).stem != Path(cfg.scene).stem:
     raise UsageError(f"encoder {args.encoder} was trained in {record.get('scene')!r}, the policy in {cfg.scene!r}")
   reader = EncoderReader(trainer.env, module)
@@ -252,6 +249,7 @@ def cmd_evaluate(args) -> int:
 def cmd_analyze(args) -> int:
   from eden_jax.analysis.encoder_report import analyze_encoder
   from eden_jax.encoder.dataset import collect
+  from eden_jax.encoder.online import encoder_sizes
   from eden_jax.encoder.store import load_encoder
   from eden_jax.envs import make_env
 
@@ -259,8 +257,7 @@ def cmd_analyze(args) -> int:
   _, _, record = load_encoder(enc_dir)
   scene = args.scene or record.get("scene")
   env = make_env(scene, extra_sensors=("landmarks",)).unwrapped
-  module, params, record = load_encoder(enc_dir, env.sensors.size("landmarks") + env.sensors.size("velocity"),
-                                        env.sensors.size("grid") + env.sensors.size("head_direction"))
+  module, params, record = load_encoder(enc_dir, *encoder_sizes(env))
   n = args.windows or (2000 if _on_gpu() else 128)
   if not 0 < args.darkness_after < args.length:
     raise UsageError(f"--darkness-after {args.darkness_after} must lie inside the window of {args.length} steps")

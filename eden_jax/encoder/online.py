@@ -34,11 +34,19 @@ import jax
 import jax.numpy as jnp
 import optax
 
-from eden_jax.networks.grid_encoder import (GAZEBO_ENCODER, MINIWORLD_ENCODER, initial_carry, init_encoder,
-                                            reset_carry, unroll)
+from eden_jax.encoder.supervised import sequence_loss
+from eden_jax.networks.grid_encoder import (GAZEBO_ENCODER, MINIWORLD_ENCODER, GridEncoder, initial_carry,
+                                            init_encoder, reset_carry)
 
 ARCHITECTURES = {"miniworld": MINIWORLD_ENCODER, "gazebo": GAZEBO_ENCODER}
 ENCODER_SENSORS = ("landmarks", "velocity")  # the encoder's input, in this order
+
+
+def encoder_sizes(env) -> tuple[int, int]:
+  """(input size, output size) of an encoder for `env`: landmark features + velocity; grid code + heading."""
+  sensors = env.unwrapped.sensors
+  return (sum(sensors.size(n) for n in ENCODER_SENSORS),
+          sensors.size("grid") + sensors.size("head_direction"))
 
 
 @flax.struct.dataclass
@@ -56,8 +64,7 @@ class EncoderReader:
   def __init__(self, env, module):
     inner = env.unwrapped
     self.grid_cells = inner.sensors.size("grid")
-    self.code_size = self.grid_cells + inner.sensors.size("head_direction")
-    self.input_size = sum(inner.sensors.size(n) for n in ENCODER_SENSORS)
+    self.input_size, self.code_size = encoder_sizes(env)
     if inner.obs_sensors[:2] != ("grid", "head_direction"):
       raise ValueError("the encoder replaces the grid code: it needs the env's grid modality, "
                        f"not {inner.config.modality!r}")
@@ -94,10 +101,7 @@ class OnlineEncoder(EncoderReader):
 
   def __init__(self, env, cfg, params=None):
     self.arch = ARCHITECTURES[cfg.encoder_arch]
-    inner = env.unwrapped
-    size = sum(inner.sensors.size(n) for n in ENCODER_SENSORS)
-    module, _ = init_encoder(jax.random.PRNGKey(0), self.arch, size)
-    super().__init__(env, module)
+    super().__init__(env, GridEncoder(self.arch))
     self.cfg = cfg
     self.initial_params = params  # a trained encoder to start from, or None
     self.tx = optax.chain(optax.clip_by_global_norm(cfg.max_grad_norm), optax.adam(cfg.encoder_learning_rate))
@@ -121,10 +125,7 @@ class OnlineEncoder(EncoderReader):
 
   def sequence_loss(self, params, carry0, seq):
     """MSE over time-major sequences {inputs, starts, targets} [T, B, ...]; (loss, predictions)."""
-    g, c = self.grid_cells, self.code_size
-    tgt = seq["targets"]
-    _, pred = unroll(self.module, params, carry0, seq["inputs"], seq["starts"], tgt[..., :g], tgt[..., g:c])
-    return jnp.mean((pred - tgt) ** 2), pred
+    return sequence_loss(self.module, params, seq, self.grid_cells, carry=carry0)
 
   def update(self, es: EncoderState, carry0, traj, key):
     """The separate MSE update on the rollout's sequences; (params, opt_state, metrics)."""

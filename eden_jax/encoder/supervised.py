@@ -87,10 +87,14 @@ def sample_batch(key, data: dict, batch: int, min_length: int, max_length: int, 
           "mask": (t[:, None] < length[None, :]).astype(jnp.float32)}
 
 
-def sequence_loss(encoder: GridEncoder, params, seq: dict, grid_cells: int, dropout_key=None):
-  """Masked MSE of the encoder's predictions over time-major sequences; (loss, predictions)."""
+def sequence_loss(encoder: GridEncoder, params, seq: dict, grid_cells: int, dropout_key=None, carry=None):
+  """Masked MSE of the encoder's predictions over time-major sequences; (loss, predictions).
+
+  The carry starts from `carry`, or (None) from the paper's h0 of the first step's target.
+  """
   tgt = seq["targets"]
-  carry = initial_carry(tgt[0, :, :grid_cells], tgt[0, :, grid_cells:], encoder.cfg.lstm_size)
+  if carry is None:
+    carry = initial_carry(tgt[0, :, :grid_cells], tgt[0, :, grid_cells:], encoder.cfg.lstm_size)
   _, pred = unroll(encoder, params, carry, seq["inputs"], seq["starts"], tgt[..., :grid_cells],
                    tgt[..., grid_cells:], dropout_key)
   err = jnp.mean((pred - tgt) ** 2, axis=-1)
