@@ -113,7 +113,8 @@ def main(argv=None) -> int:
   path = results / f"{tag}.json"
   if path.exists():  # a partial run (--skip) keeps what an earlier one measured
     old = json.loads(path.read_text())
-    record = {**old, **{k: v for k, v in record.items() if v is not None}}
+    record = {**old, **{k: v for k, v in record.items() if v is not None},
+              "stage_seconds": {**old.get("stage_seconds", {}), **timing}}
   (results / f"{tag}.json").write_text(json.dumps(record, indent=1) + "\n")
   for src, name in ((enc / "analysis", "dropin"), (online / "encoder" / "analysis", "online")):
     for fig in ("heatmaps", "gridness", "decoding", "darkness"):

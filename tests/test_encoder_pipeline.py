@@ -110,6 +110,9 @@ def test_the_pipeline_commands_end_to_end(tmp_path, capsys):
   assert cli.main(base + ["--steps", "40", "--resume"]) == 0
   rows = [json.loads(l) for l in (enc / "metrics.jsonl").read_text().splitlines()]
   assert [r["step"] for r in rows] == [10, 20, 30, 40]  # resumed at 20, nothing redone or lost
+  seconds = [r["seconds"] for r in rows]
+  assert seconds == sorted(seconds)  # training time adds up over the resume instead of restarting at 0
+  assert json.loads((enc / "encoder.json").read_text())["seconds"] >= seconds[-1]
   assert cli.main(base + ["--steps", "40", "--resume", "--learning-rate", "0.1"]) == 2
   assert "other settings" in capsys.readouterr().err
   assert cli.main(["evaluate", "--run", str(run), "--encoder", str(enc), "--episodes", "8"]) == 0

@@ -148,6 +148,7 @@ def cmd_train(args) -> int:
   mngr = ocp.CheckpointManager(out.absolute() / "checkpoints", options=ocp.CheckpointManagerOptions(
       max_to_keep=2, create=True, enable_async_checkpointing=False))
   metrics_path = out / "metrics.jsonl"
+  seconds_before = 0.0  # training seconds of the runs this one resumes (wall time is summed over them)
   if args.resume and mngr.latest_step() is not None:
     step0 = mngr.latest_step()
     state = mngr.restore(step0, args=ocp.args.StandardRestore(jax.tree.map(ocp.utils.to_shape_dtype_struct,
@@ -155,6 +156,7 @@ def cmd_train(args) -> int:
     keep = [l for l in metrics_path.read_text().splitlines() if l and json.loads(l)["step"] <= step0] \
         if metrics_path.exists() else []
     metrics_path.write_text("".join(l + "\n" for l in keep))
+    seconds_before = json.loads(keep[-1])["seconds"] if keep else 0.0
     print(f"resuming {out} at step {step0:,}")
   elif metrics_path.exists():
     metrics_path.unlink()
@@ -184,7 +186,7 @@ def cmd_train(args) -> int:
         return 3
       step += k
       row = {"step": step, "train_loss": float(losses.mean()), "val_loss": val_loss(state.params),
-             "seconds": time.perf_counter() - t0}
+             "seconds": seconds_before + time.perf_counter() - t0}
       with metrics_path.open("a") as f:
         f.write(json.dumps(row) + "\n")
       if (step // cfg.steps_per_call) % 10 == 0 or step >= cfg.steps or (
@@ -205,7 +207,7 @@ def cmd_train(args) -> int:
            "val_median_heading_error_deg": float(np.degrees(np.median(hd_err)))}
   save_encoder(out, state.params, module.cfg, input_size, args.scene, trained_by="supervised", steps=step,
                planned_steps=cfg.steps, stopped_early=stopped_early, dataset=str(args.dataset), dataset_meta=meta,
-               batch=cfg.batch, seconds=time.perf_counter() - t0, **final)
+               batch=cfg.batch, seconds=seconds_before + time.perf_counter() - t0, **final)
   print(f"held-out MSE {final['val_loss']:.4f}, median position error {final['val_median_position_error_m']:.3f} m, "
         f"median heading error {final['val_median_heading_error_deg']:.1f} deg")
   print(f"wrote {out}/encoder.json, params.npz, metrics.jsonl, checkpoints/")
