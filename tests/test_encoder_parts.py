@@ -57,6 +57,32 @@ def test_carry_reset_on_done_equals_a_fresh_carry():
   np.testing.assert_array_equal(np.asarray(out[1][0]), 0.0)
 
 
+def test_unroll_equals_stepping_the_encoder_through_time():
+  # unroll runs the MLPs on the whole sequence and scans only the LSTM cell; a Python loop of
+  # whole encoder steps (the rollout's path) must give the same predictions and final carry.
+  for cfg in (None, GAZEBO_ENCODER):
+    enc, params = init_encoder(jax.random.PRNGKey(4), *(() if cfg is None else (cfg,)), input_size=40)
+    T, B = 9, 2
+    k = jax.random.split(jax.random.PRNGKey(5), 4)
+    x = jax.random.normal(k[0], (T, B, 40))
+    g0 = jax.random.uniform(k[1], (T, B, 72))
+    hd0 = jax.random.normal(k[2], (T, B, 2))
+    dones = jnp.zeros((T, B)).at[4, 0].set(1.0)
+    carry = (jax.random.normal(k[3], (B, 72)), jnp.zeros((B, 72)))
+    final, pred = unroll(enc, params, carry, x, dones, g0, hd0)
+    c, preds = carry, []
+    for t in range(T):
+      c = reset_carry(c, dones[t], g0[t], hd0[t])
+      c, p = enc.apply(params, c, x[t])
+      preds.append(p)
+    np.testing.assert_allclose(np.asarray(pred), np.stack([np.asarray(p) for p in preds]), atol=1e-5)
+    np.testing.assert_allclose(np.asarray(final[1]), np.asarray(c[1]), atol=1e-5)
+    # Dropout (the Gazebo tier) changes the training-mode output; evaluation mode has none.
+    if cfg is not None:
+      _, noisy = unroll(enc, params, carry, x, dones, g0, hd0, dropout_key=jax.random.PRNGKey(6))
+      assert not np.allclose(np.asarray(noisy), np.asarray(pred))
+
+
 def test_ideal_grid_cells_score_high_gridness_and_smoothed_noise_low():
   xs = (np.arange(50) + 0.5) * 0.2  # 10 m in 20 cm bins
   gx, gy = np.meshgrid(xs, xs, indexing="ij")

@@ -51,26 +51,50 @@ _ACTIVATIONS: dict[str, Callable] = {"elu": nn.elu, "gelu": nn.gelu}
 
 
 class GridEncoder(nn.Module):
-  """One step: (carry, x [..., in]) -> (carry, prediction [..., 74] in [-1, 1])."""
+  """One step: (carry, x [..., in]) -> (carry, prediction [..., 74] in [-1, 1]).
+
+  `part` runs one piece, with the same parameters: "in" the input MLP
+  (x -> LSTM input, any leading dims), "cell" the LSTM ((carry, z) ->
+  (carry, h)), "out" the output MLP and head (h -> prediction). Only the cell
+  is recurrent, so `unroll` applies the two MLPs to whole sequences at once and
+  scans the cell alone: two matrix products per time step instead of seven.
+  """
 
   cfg: EncoderConfig = MINIWORLD_ENCODER
 
   @nn.compact
-  def __call__(self, carry, x, train: bool = False):
-    cfg = self.cfg
-    if cfg.activation not in _ACTIVATIONS:
-      raise ValueError(f"unknown encoder activation {cfg.activation!r}; choose {', '.join(_ACTIVATIONS)}")
-    act = _ACTIVATIONS[cfg.activation]
+  def __call__(self, carry, x, train: bool = False, part: str = "step"):
+    if self.cfg.activation not in _ACTIVATIONS:
+      raise ValueError(f"unknown encoder activation {self.cfg.activation!r}; choose {', '.join(_ACTIVATIONS)}")
+    if part == "in":
+      return self._in(x)
+    if part == "cell":
+      return self._cell(carry, x)
+    if part == "out":
+      return self._out(x, train)
+    if part != "step":
+      raise ValueError(f"unknown encoder part {part!r}; choose step, in, cell, out")
+    carry, y = self._cell(carry, self._in(x))
+    return carry, self._out(y, train)
+
+  def _in(self, x):
+    cfg, act = self.cfg, _ACTIVATIONS[self.cfg.activation]
     for i, w in enumerate(cfg.hidden_in):
       x = nn.Dense(w, name=f"in_{i}")(x)
       x = act(nn.LayerNorm(name=f"in_ln_{i}")(x) if cfg.layer_norm else x)
-    carry, y = nn.OptimizedLSTMCell(cfg.lstm_size, name="lstm")(carry, x)
+    return x
+
+  def _cell(self, carry, z):
+    return nn.OptimizedLSTMCell(self.cfg.lstm_size, name="lstm")(carry, z)
+
+  def _out(self, y, train):
+    cfg, act = self.cfg, _ACTIVATIONS[self.cfg.activation]
     for i, w in enumerate(cfg.hidden_out):
       y = nn.Dense(w, name=f"out_{i}")(y)
       y = act(nn.LayerNorm(name=f"out_ln_{i}")(y) if cfg.layer_norm else y)
       if cfg.dropout > 0:
-        y = nn.Dropout(cfg.dropout, deterministic=not train)(y)
-    return carry, jnp.tanh(nn.Dense(cfg.output_size, name="head")(y))
+        y = nn.Dropout(cfg.dropout, deterministic=not train, name=f"out_dropout_{i}")(y)
+    return jnp.tanh(nn.Dense(cfg.output_size, name="head")(y))
 
 
 def initial_carry(grid0: jnp.ndarray, hd0: jnp.ndarray, lstm_size: int = 72):
@@ -98,19 +122,20 @@ def unroll(encoder: GridEncoder, params, carry, inputs: jnp.ndarray, dones: jnp.
 
   `dones[t]` marks that step t starts a new episode, whose start code is
   grid0[t], hd0[t] ([T, B, 72], [T, B, 2]). With a `dropout_key` the encoder
-  runs in training mode (dropout on, a fresh key per step). Returns
-  (final carry, predictions [T, B, 74]).
+  runs in training mode (dropout on). The input and output MLPs see the whole
+  sequence in one call; only the LSTM cell is scanned. Returns (final carry,
+  predictions [T, B, 74]), the same as stepping the encoder through time.
   """
-  steps = jnp.arange(inputs.shape[0])
+  z = encoder.apply(params, None, inputs, part="in")
 
   def step(c, xs):
-    x, d, g0, h0, t = xs
-    c = reset_carry(c, d, g0, h0)
-    if dropout_key is None:
-      return encoder.apply(params, c, x)
-    return encoder.apply(params, c, x, train=True, rngs={"dropout": jax.random.fold_in(dropout_key, t)})
+    z_t, d, g0, h0 = xs
+    return encoder.apply(params, reset_carry(c, d, g0, h0), z_t, part="cell")
 
-  return jax.lax.scan(step, carry, (inputs, dones, grid0, hd0, steps))
+  carry, hs = jax.lax.scan(step, carry, (z, dones, grid0, hd0))
+  if dropout_key is None:
+    return carry, encoder.apply(params, None, hs, part="out")
+  return carry, encoder.apply(params, None, hs, train=True, part="out", rngs={"dropout": dropout_key})
 
 
 def count_params(params) -> int:
