@@ -255,6 +255,8 @@ def main(argv: list[str] | None = None) -> None:
   t.add_argument("--iterations", type=int, default=10, help="training iterations per timed call")
   t.add_argument("--repeats", type=int, default=3)
   t.add_argument("--num-envs", type=int, default=None)
+  t.add_argument("--cnn-dtype", default=None, choices=("float32", "bfloat16"), help="image modality")
+  t.add_argument("--cnn-space-to-depth", action="store_true", help="image modality")
   t.add_argument("--out", type=Path, default=None)
   r = sub.add_parser("render", help="camera frames/s (vmapped ray-cast renders)")
   r.add_argument("--scene", default="complex_room")
@@ -291,6 +293,10 @@ def main(argv: list[str] | None = None) -> None:
 
   if args.what == "online":
     over = {} if args.num_envs is None else {"num_envs": args.num_envs}
+    if args.cnn_dtype is not None:
+      over["cnn_dtype"] = args.cnn_dtype
+    if args.cnn_space_to_depth:
+      over["cnn_space_to_depth"] = True
     enc = {"encoder": "online", "encoder_envs": args.encoder_envs, "encoder_epochs": args.encoder_epochs,
            "encoder_minibatches": args.encoder_minibatches, "encoder_rl_grad": args.encoder_rl_grad}
     try:
@@ -309,11 +315,16 @@ def main(argv: list[str] | None = None) -> None:
 
   if args.what == "train":
     over = {} if args.num_envs is None else {"num_envs": args.num_envs}
+    if args.cnn_dtype is not None:
+      over["cnn_dtype"] = args.cnn_dtype
+    if args.cnn_space_to_depth:
+      over["cnn_space_to_depth"] = True
     try:
       rec = bench_train(args.preset, args.scene, args.modality, args.num_seeds, args.iterations, args.repeats, over)
     except ValueError as e:
       p.error(str(e))
-    print(f"{rec['device']}: train {args.preset} {args.scene} {args.modality} x{args.num_seeds} seeds: "
+    variant = "".join(f" {k}={v}" for k, v in over.items())
+    print(f"{rec['device']}: train {args.preset} {args.scene} {args.modality}{variant} x{args.num_seeds} seeds: "
           f"{rec['env_steps_per_s']:,.0f} env steps/s (compile {rec['compile_s']:.1f} s), "
           f"networks {rec['network_tflops_achieved']:.2f} TFLOP/s")
     _write(args.out, f"bench_train_{args.preset}_{args.scene}_{args.modality}_{_device_tag(rec)}", rec)

@@ -60,6 +60,20 @@ def test_image_observations_stay_uint8_in_the_rollout_and_train(image_trainer):
   assert not np.allclose(k0(ts), k0(fresh))
 
 
+def test_fast_cnn_variants_train():
+  # The GPU variants run through the whole trainer (bfloat16 convolutions, space-to-depth) with float32 losses.
+  cfg = preset("fast", "cpu", modality="image", image_size=SMALL, num_envs=8, rollout_length=8, minibatch_size=32,
+               max_steps=40, cnn_dtype="bfloat16", cnn_space_to_depth=True)
+  env = make_env("open_room", modality="image", max_steps=40, sensors=SensorConfig(camera=CameraConfig(SMALL, SMALL)))
+  tr = Trainer(env, cfg)
+  ts = tr.init_seeds([0])
+  before = np.asarray(ts.params["params"]["conv_0"]["kernel"])  # run() donates the state
+  ts, m = tr.run(ts, 1)
+  assert m["loss/total"].dtype == jnp.float32 and np.all(np.isfinite(np.asarray(m["loss/total"])))
+  assert ts.params["params"]["conv_0"]["kernel"].dtype == jnp.float32
+  assert not np.allclose(np.asarray(ts.params["params"]["conv_0"]["kernel"]), before)
+
+
 def test_the_policy_depends_on_the_image():
   net = ImageActorCritic(2)
   rng = np.random.default_rng(0)
@@ -72,9 +86,47 @@ def test_the_policy_depends_on_the_image():
   assert not np.allclose(np.asarray(va)[0], np.asarray(va)[1])
 
 
+@pytest.mark.parametrize("size", [96, 36, 41])
+def test_cnn_variants_compute_the_same_function(size):
+  # The reference: flax's own nn.Conv stack with the same parameters (what the paper's CNN is).
+  import flax.linen as nn
+
+  from eden_jax.networks.cnn import CONVS
+
+  rng = np.random.default_rng(size)
+  obs = {"image": jnp.asarray(rng.integers(0, 255, (3, size, size, 3)), jnp.uint8),
+         "vector": jnp.asarray(rng.normal(size=(3, 2)), jnp.float32)}
+  base = ImageActorCritic(2)
+  params = base.init(jax.random.PRNGKey(1), obs)
+  x = obs["image"].astype(jnp.float32) / 255.0
+  for i, (feat, k, st) in enumerate(CONVS):
+    x = nn.relu(nn.Conv(feat, (k, k), strides=(st, st), padding="VALID").apply(
+        {"params": params["params"][f"conv_{i}"]}, x))
+  ref = np.asarray(x.reshape(3, -1))
+  out = {}
+  for name, net in {"direct": base, "s2d": ImageActorCritic(2, space_to_depth=True),
+                    "bf16": ImageActorCritic(2, dtype=jnp.bfloat16),
+                    "bf16+s2d": ImageActorCritic(2, dtype=jnp.bfloat16, space_to_depth=True)}.items():
+    assert jax.tree.map(jnp.shape, net.init(jax.random.PRNGKey(1), obs)) == jax.tree.map(jnp.shape, params)
+    out[name] = net.apply(params, obs)
+  # The extractor of the direct path is nn.Conv's; its value head reads those features.
+  w = params["params"]
+  proj = np.maximum(ref @ np.asarray(w["projection"]["kernel"]) + np.asarray(w["projection"]["bias"]), 0)
+  h = np.concatenate([proj, np.asarray(obs["vector"])], -1)
+  value = h @ np.asarray(w["critic"]["kernel"])[:, 0] + np.asarray(w["critic"]["bias"])[0]
+  np.testing.assert_allclose(np.asarray(out["direct"][1]), value, rtol=1e-4, atol=1e-5)
+  np.testing.assert_allclose(np.asarray(out["s2d"][1]), value, rtol=1e-4, atol=1e-5)
+  np.testing.assert_allclose(np.asarray(out["s2d"][0]), np.asarray(out["direct"][0]), atol=1e-5)
+  for name in ("bf16", "bf16+s2d"):  # bfloat16 keeps ~3 significant digits
+    assert out[name][1].dtype == jnp.float32
+    np.testing.assert_allclose(np.asarray(out[name][1]), value, atol=0.05 * np.abs(value).max() + 1e-3)
+
+
 @pytest.mark.parametrize("args, message", [
     (["--modality", "image", "--image-size", "20"], "at least 36 x 36"),
     (["--modality", "grid", "--image-size", "64"], "image modality only"),
+    (["--modality", "grid", "--cnn-space-to-depth"], "image modality only"),
+    (["--modality", "image", "--image-size", "36", "--cnn-dtype", "float16"], "cnn-dtype"),
     (["--modality", "position", "--detector-noise", "0.1"], "detector modality only"),
     (["--modality", "detector", "--detector-miss-rate", "1.5"], "detector-miss-rate"),
     (["--modality", "image", "--encoder", "online"], "needs modality grid"),

@@ -10,11 +10,24 @@ layers after the extractor, which is what makes the paper's 4.29 MB).
 
 Images arrive as uint8 and are scaled to [0, 1] here, so rollout buffers keep
 them as uint8.
+
+Two ways to run it faster on a GPU, neither changing the parameters (names,
+shapes, count, initial values):
+
+- `dtype=bfloat16`: the convolutions and the projection compute in bfloat16
+  (parameters, heads and the loss stay float32);
+- `space_to_depth=True`: a convolution of kernel k and stride s (k a multiple
+  of s) runs as a stride-1 convolution of kernel k/s on the input cut into
+  s x s blocks stacked along the channels (and the kernel rearranged to match):
+  the same sums in another order, so the same function to float tolerance, but
+  well-shaped for the GPU (the 3-channel, stride-4 first layer becomes a
+  48-channel, stride-1 one, and its backward pass needs no dilated convolution).
 """
 
 from __future__ import annotations
 
 import flax.linen as nn
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -37,22 +50,65 @@ def check_image_size(height: int, width: int) -> None:
                      f"strides 4/2/1), got {height} x {width}")
 
 
+def _space_to_depth(x: jnp.ndarray, s: int) -> jnp.ndarray:
+  """[N, H, W, C] with H, W multiples of s -> [N, H/s, W/s, s*s*C] (block row, block column, channel order)."""
+  n, h, w, c = x.shape
+  x = x.reshape(n, h // s, s, w // s, s, c).transpose(0, 1, 3, 2, 4, 5)
+  return x.reshape(n, h // s, w // s, s * s * c)
+
+
+def _kernel_to_depth(kernel: jnp.ndarray, s: int) -> jnp.ndarray:
+  """Kernel [k, k, C, F] -> [k/s, k/s, s*s*C, F] matching `_space_to_depth`."""
+  k, _, c, f = kernel.shape
+  m = k // s
+  kernel = kernel.reshape(m, s, m, s, c, f).transpose(0, 2, 1, 3, 4, 5)
+  return kernel.reshape(m, m, s * s * c, f)
+
+
+class Conv(nn.Module):
+  """VALID convolution with bias, parameters as flax's nn.Conv names them (kernel [k, k, C, F], bias [F])."""
+
+  features: int
+  kernel: int
+  stride: int
+  space_to_depth: bool = False
+  dtype: jnp.dtype = jnp.float32
+
+  @nn.compact
+  def __call__(self, x):
+    k, s = self.kernel, self.stride
+    kernel = self.param("kernel", nn.initializers.orthogonal(np.sqrt(2)), (k, k, x.shape[-1], self.features))
+    bias = self.param("bias", nn.initializers.zeros, (self.features,))
+    x, kernel = x.astype(self.dtype), kernel.astype(self.dtype)
+    if self.space_to_depth and s > 1 and k % s == 0:
+      out_h, out_w = (x.shape[1] - k) // s + 1, (x.shape[2] - k) // s + 1
+      # The rows the output reads: (out - 1) s + k, a multiple of s; the rest is never read.
+      x = _space_to_depth(x[:, :(out_h - 1) * s + k, :(out_w - 1) * s + k], s)
+      kernel, s = _kernel_to_depth(kernel, s), 1
+    y = jax.lax.conv_general_dilated(x, kernel, (s, s), "VALID", dimension_numbers=("NHWC", "HWIO", "NHWC"))
+    return y + bias.astype(self.dtype)
+
+
 class ImageActorCritic(nn.Module):
   """{'image': uint8 [..., H, W, 3], 'vector': [..., V]} -> (distribution parameters, value)."""
 
   action_size: int
+  dtype: jnp.dtype = jnp.float32
+  """Compute dtype of the convolutions and the projection."""
+  space_to_depth: bool = False
+  """Strided convolutions as stride-1 ones on space-to-depth blocks (module docstring)."""
 
   @nn.compact
   def __call__(self, obs: dict) -> tuple[jnp.ndarray, jnp.ndarray]:
     img = obs["image"]
     batch = img.shape[:-3]
-    x = img.reshape((-1,) + img.shape[-3:]).astype(jnp.float32) / 255.0
+    x = img.reshape((-1,) + img.shape[-3:]).astype(self.dtype) / 255.0
     for i, (feat, k, s) in enumerate(CONVS):
-      x = nn.relu(nn.Conv(feat, (k, k), strides=(s, s), padding="VALID",
-                          kernel_init=nn.initializers.orthogonal(np.sqrt(2)), name=f"conv_{i}")(x))
+      x = nn.relu(Conv(feat, k, s, self.space_to_depth, self.dtype, name=f"conv_{i}")(x))
     x = x.reshape(x.shape[0], -1)
-    x = nn.relu(nn.Dense(PROJECTION, kernel_init=nn.initializers.orthogonal(np.sqrt(2)), name="projection")(x))
-    x = x.reshape(batch + (PROJECTION,))
+    x = nn.relu(nn.Dense(PROJECTION, kernel_init=nn.initializers.orthogonal(np.sqrt(2)), dtype=self.dtype,
+                         name="projection")(x))
+    x = x.reshape(batch + (PROJECTION,)).astype(jnp.float32)
     x = jnp.concatenate([x, obs["vector"]], axis=-1)
     logits = nn.Dense(2 * self.action_size, kernel_init=nn.initializers.orthogonal(0.01), name="actor")(x)
     value = nn.Dense(1, kernel_init=nn.initializers.orthogonal(1.0), name="critic")(x)

@@ -27,6 +27,12 @@ class TrainConfig:
   image (the ray-cast RGB camera, read by the paper's CNN); all get velocity."""
   image_size: int = 96
   """Side of the square camera image (image modality)."""
+  cnn_dtype: str = "float32"
+  """Compute dtype of the CNN's convolutions and projection (image modality): float32 or bfloat16; parameters,
+  heads and losses stay float32."""
+  cnn_space_to_depth: bool = False
+  """Run the CNN's strided convolutions as stride-1 ones on space-to-depth blocks (image modality; the same
+  function, other GPU kernels)."""
   detector_miss_rate: float = 0.0
   """Probability that the goal detector misses a visible goal (detector modality)."""
   detector_noise: float = 0.0
@@ -173,6 +179,10 @@ def validate(cfg: TrainConfig) -> None:
     raise ConfigError(f"unknown modality {cfg.modality!r} for a policy; choose grid, position, detector or image")
   if cfg.modality != "image" and cfg.image_size != 96:
     raise ConfigError(f"image-size applies to the image modality only, not to {cfg.modality!r}")
+  if cfg.cnn_dtype not in ("float32", "bfloat16"):
+    raise ConfigError(f"unknown cnn-dtype {cfg.cnn_dtype!r}; choose float32 or bfloat16")
+  if cfg.modality != "image" and (cfg.cnn_dtype != "float32" or cfg.cnn_space_to_depth):
+    raise ConfigError(f"cnn-dtype and cnn-space-to-depth apply to the image modality only, not to {cfg.modality!r}")
   if cfg.modality != "detector" and (cfg.detector_miss_rate or cfg.detector_noise):
     raise ConfigError(f"detector-miss-rate and detector-noise apply to the detector modality only, "
                       f"not to {cfg.modality!r}")

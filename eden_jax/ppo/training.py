@@ -67,7 +67,8 @@ class Trainer:
     images = isinstance(self.env.observation_size, dict)
     object.__setattr__(self, "images", images)
     if images:
-      net = ImageActorCritic(self.env.action_size)
+      net = ImageActorCritic(self.env.action_size, dtype=jnp.dtype(self.cfg.cnn_dtype),
+                             space_to_depth=self.cfg.cnn_space_to_depth)
       dist = NormalTanhDistribution(event_size=self.env.action_size)
     else:
       net, dist = make_actor_critic(self.env.action_size, self.cfg.hidden)
