@@ -272,9 +272,8 @@ def main(argv: list[str] | None = None) -> None:
   o.add_argument("--iterations", type=int, default=10)
   o.add_argument("--repeats", type=int, default=3)
   o.add_argument("--num-envs", type=int, default=None)
-  o.add_argument("--encoder-envs", type=int, default=0, help="as in the training config (0: all envs)")
-  o.add_argument("--encoder-epochs", type=int, default=1)
-  o.add_argument("--encoder-minibatches", type=int, default=1)
+  o.add_argument("--settings", nargs="+", default=["0:1:1"], metavar="ENVS:EPOCHS:MINIBATCHES",
+                 help="encoder-update settings to time against one ground-truth baseline (ENVS 0: all envs)")
   o.add_argument("--encoder-rl-grad", action="store_true")
   o.add_argument("--out", type=Path, default=None)
   args = p.parse_args(argv)
@@ -293,24 +292,32 @@ def main(argv: list[str] | None = None) -> None:
 
   if args.what == "online":
     over = {} if args.num_envs is None else {"num_envs": args.num_envs}
-    if args.cnn_dtype is not None:
-      over["cnn_dtype"] = args.cnn_dtype
-    if args.cnn_space_to_depth:
-      over["cnn_space_to_depth"] = True
-    enc = {"encoder": "online", "encoder_envs": args.encoder_envs, "encoder_epochs": args.encoder_epochs,
-           "encoder_minibatches": args.encoder_minibatches, "encoder_rl_grad": args.encoder_rl_grad}
+    settings = []
+    for text in args.settings:
+      try:
+        envs, epochs, minibatches = (int(v) for v in text.split(":"))
+      except ValueError:
+        p.error(f"--settings takes ENVS:EPOCHS:MINIBATCHES (e.g. 1024:2:1), got {text!r}")
+      settings.append({"encoder": "online", "encoder_envs": envs, "encoder_epochs": epochs,
+                       "encoder_minibatches": minibatches, "encoder_rl_grad": args.encoder_rl_grad})
     try:
       gt = bench_train(args.preset, args.scene, "grid", args.num_seeds, args.iterations, args.repeats, over)
-      on = bench_train(args.preset, args.scene, "grid", args.num_seeds, args.iterations, args.repeats,
-                       {**over, **enc})
+      print(f"{gt['device']}: ground truth {gt['env_steps_per_s']:,.0f} env steps/s", flush=True)
+      rows = []
+      for enc in settings:
+        on = bench_train(args.preset, args.scene, "grid", args.num_seeds, args.iterations, args.repeats,
+                         {**over, **enc})
+        ratio = gt["env_steps_per_s"] / on["env_steps_per_s"]
+        rows.append({**{k: enc[k] for k in ("encoder_envs", "encoder_epochs", "encoder_minibatches")},
+                     "time_per_env_step_ratio_online_over_ground_truth": ratio, "online": on})
+        print(f"  online encoder envs {enc['encoder_envs'] or 'all'}, epochs {enc['encoder_epochs']}, minibatches "
+              f"{enc['encoder_minibatches']}: {on['env_steps_per_s']:,.0f} env steps/s, {ratio:.2f}x the time per "
+              "env step", flush=True)
     except ValueError as e:
       p.error(str(e))
-    ratio = gt["env_steps_per_s"] / on["env_steps_per_s"]
-    rec = {"bench": "online_encoder_cost", "time_per_env_step_ratio_online_over_ground_truth": ratio,
-           "target_ratio_at_most": 1.5, "ground_truth": gt, "online": on}
-    print(f"{gt['device']}: ground truth {gt['env_steps_per_s']:,.0f} env steps/s, online encoder "
-          f"{on['env_steps_per_s']:,.0f}: {ratio:.2f}x the time per env step")
-    _write(args.out, f"bench_online_encoder_{args.preset}_{args.scene}_{_device_tag(gt)}", rec)
+    rec = {"bench": "online_encoder_cost", "target_ratio_at_most": 1.5, "ground_truth": gt, "settings": rows}
+    tag = f"_{args.num_envs}envs" if args.num_envs else ""
+    _write(args.out, f"bench_online_encoder_{args.preset}_{args.scene}{tag}_{_device_tag(gt)}", rec)
     return
 
   if args.what == "train":

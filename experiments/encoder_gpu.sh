@@ -5,15 +5,10 @@
 #   experiments/encoder_gpu.sh sequential OUT   # ground-truth policy, collect, supervised encoder, drop-in, analysis
 #   experiments/encoder_gpu.sh online OUT       # bench the online encoder's settings, train with the heaviest
 #                                               # one within 1.5x the ground-truth time, evaluate, analyze
+#                                               # (ONLINE_EXTRA: more training options, e.g. "--encoder-mix 0.25 0.6")
 #
 # Both write into OUT/res and tar OUT/res plus the run folders (no dataset, no TensorBoard) into OUT/<part>.tgz.
-set -uo pipefail
-part=$1
-out=$2
-res=$out/res
-mkdir -p "$res"
-export PYTHONUNBUFFERED=1
-nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
+source "$(dirname "$0")/gpu_common.sh"
 
 if [[ $part == sequential ]]; then
   timeout 560 python experiments/encoder_pipeline.py --work runs/ep --skip online --encoder-minutes "${MINUTES:-4.5}" \
@@ -21,31 +16,34 @@ if [[ $part == sequential ]]; then
   echo "pipeline exit $?"
   cp runs/ep/complex_room/encoder/metrics.jsonl "$res/supervised_metrics.jsonl"
 elif [[ $part == online ]]; then
-  # Lightest first: each is a full `bench online` (ground truth and online, same settings, same card).
-  i=0
-  for s in "1024 1 2" "1024 2 4" "0 1 1"; do
-    set -- $s
-    timeout 70 python -m eden_jax.bench online --iterations 5 --repeats 3 --encoder-envs "$1" --encoder-epochs "$2" --encoder-minibatches "$3" \
-      --out "$res/bench_online_$i.json" 2>&1 | tail -1
-    i=$((i + 1))
-  done
+  # A fresh machine has no sequential outputs: start from the committed record so that its drop-in part is kept.
+  cp experiments/results/encoder_complex_room_*.json "$res/" 2>/dev/null
+  rm -f "$res"/*first_pass*.json
+  # One ground-truth baseline per env count, then each encoder-update setting (ENVS:EPOCHS:MINIBATCHES), same card.
+  timeout 150 python -m eden_jax.bench online --iterations 5 --repeats 3 \
+    --settings 1024:1:1 1024:4:1 0:2:1 0:4:1 --out "$res/bench_online_4096.json" 2>&1 | grep -v "^wrote"
+  timeout 100 python -m eden_jax.bench online --iterations 3 --repeats 3 --num-envs 16384 \
+    --settings 0:1:1 0:4:1 --out "$res/bench_online_16384.json" 2>&1 | grep -v "^wrote"
   pick=$(python - "$res" <<'EOF'
 import json, pathlib, sys
-best = None
+rows = []
 for p in sorted(pathlib.Path(sys.argv[1]).glob("bench_online_*.json")):
-  r = json.loads(p.read_text())
-  c = r["online"]["config"]
-  work = (c["encoder_envs"] or c["num_envs"]) * c["encoder_epochs"]
-  if r["time_per_env_step_ratio_online_over_ground_truth"] <= 1.5 and (best is None or work > best[0]):
-    best = (work, c)
-c = best[1] if best else {"encoder_envs": 1024, "encoder_epochs": 1, "encoder_minibatches": 2}
-print(f"--encoder-envs {c['encoder_envs']} --encoder-epochs {c['encoder_epochs']} --encoder-minibatches {c['encoder_minibatches']}")
+  for r in json.loads(p.read_text())["settings"]:
+    c = r["online"]["config"]
+    work = (c["encoder_envs"] or c["num_envs"]) * c["encoder_epochs"]  # encoder sequences trained per iteration
+    rows.append((r["time_per_env_step_ratio_online_over_ground_truth"], work, c))
+inside = [r for r in rows if r[0] <= 1.5]
+# The most encoder training within the target; else the cheapest setting measured.
+ratio, _, c = max(inside, key=lambda r: r[1]) if inside else min(rows, key=lambda r: r[0])
+print(f"--num-envs {c['num_envs']} --encoder-envs {c['encoder_envs']} --encoder-epochs {c['encoder_epochs']} "
+      f"--encoder-minibatches {c['encoder_minibatches']}")
 EOF
 )
-  echo "online settings: $pick"
-  timeout "${ONLINE_TIMEOUT:-300}" python experiments/encoder_pipeline.py --work runs/ep \
-    --skip gt collect train dropin --results "$res" --online-args $pick > "$out/online.log" 2>&1
+  echo "online settings: $pick ${ONLINE_EXTRA:-}"
+  timeout "${ONLINE_TIMEOUT:-330}" python experiments/encoder_pipeline.py --work runs/ep \
+    --skip gt collect train dropin --results "$res" --online-args $pick ${ONLINE_EXTRA:-} > "$out/online.log" 2>&1
   echo "pipeline exit $?"
+  tail -5 "$out/online.log"
 fi
-tar czf "$out/$part.tgz" --exclude=tb --exclude=data.npz "$res" runs/ep 2>/dev/null
+tar czf "$out/$part.tgz" --exclude=tb --exclude=data.npz --exclude=checkpoints "$res" runs/ep 2>/dev/null
 ls -la "$out"

@@ -70,6 +70,8 @@ def main(argv=None) -> int:
   p.add_argument("--out", type=Path, default=Path("experiments/results"))
   p.add_argument("--work", type=Path, default=Path("runs/experiments"))
   p.add_argument("--smoke", action="store_true", help="tiny CPU-sized runs")
+  p.add_argument("--train-args", nargs=argparse.REMAINDER, default=[],
+                 help="extra options for every training run, e.g. --cnn-dtype bfloat16 (put last)")
   args = p.parse_args(argv)
   budget = {k: int(float(v)) for k, v in (s.split("=") for s in args.steps)}
   args.out.mkdir(parents=True, exist_ok=True)
@@ -89,7 +91,7 @@ def main(argv=None) -> int:
         extra += ["--image-size", "36"]  # the smallest the CNN takes: a CPU-sized check
       t0 = time.perf_counter()
       rc = train.main(["--scene", scene, "--modality", modality, "--num-seeds", str(args.num_seeds),
-                       "--total-steps", str(steps), "--run-dir", str(run_dir), *extra])
+                       "--total-steps", str(steps), "--run-dir", str(run_dir), *extra, *args.train_args])
       wall = time.perf_counter() - t0
       if rc != 0:
         print(f"{scene}/{modality}: training failed with exit code {rc}", file=sys.stderr)

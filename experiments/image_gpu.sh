@@ -1,0 +1,32 @@
+#!/usr/bin/env bash
+# The image modality's GPU results (issue 5), in parts that each fit a 10-minute GPU command:
+#
+#   experiments/image_gpu.sh bench OUT   # bench train --modality image for the CNN variants, same card
+#   CNN_ARGS="--cnn-dtype bfloat16" experiments/image_gpu.sh train OUT [SCENE] [SEEDS]
+#                                        # the image modality at the grid modality's budget
+#                                        # (open_room 20 M, complex_room 120 M env steps per seed)
+#
+# Both write into OUT/res; `train` writes its run folder under OUT/runs (checkpoints kept, TensorBoard not), so
+# a run cut by the command's limit can be carried to the next command and continued with
+# `python -m eden_jax.train --resume RUN_DIR` (the training is stopped with SIGINT, which checkpoints first).
+source "$(dirname "$0")/gpu_common.sh"
+
+if [[ $part == bench ]]; then
+  i=0
+  for v in "" "--cnn-dtype bfloat16" "--cnn-space-to-depth" "--cnn-dtype bfloat16 --cnn-space-to-depth"; do
+    timeout 100 python -m eden_jax.bench train --modality image --iterations 3 --repeats 3 $v \
+      --out "$res/bench_train_image_$i.json" 2>&1 | grep -v "^wrote"
+    i=$((i + 1))
+  done
+elif [[ $part == train ]]; then
+  scene=${3:-complex_room}
+  seeds=${4:-1}
+  steps=$([[ $scene == open_room ]] && echo 20e6 || echo 120e6)
+  timeout -s INT "${TRAIN_TIMEOUT:-540}" python experiments/ppo_ground_truth.py --scenes "$scene" --modalities image \
+    --num-seeds "$seeds" --steps "$scene=$steps" --out "$res" --work "$out/runs" --train-args ${CNN_ARGS:-} \
+    > "$out/train_$scene.log" 2>&1
+  echo "experiment exit $?"
+  tail -6 "$out/train_$scene.log"
+  rm -rf "$out"/runs/*/tb
+fi
+ls -la "$out" "$res"

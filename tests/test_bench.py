@@ -1,0 +1,31 @@
+"""The bench CLI on the CPU: it runs, writes the JSON it promises, and names bad input."""
+
+import json
+
+import pytest
+
+from eden_jax import bench
+
+
+def test_bench_online_times_settings_against_one_baseline(tmp_path, capsys):
+  out = tmp_path / "online.json"
+  bench.main(["online", "--scene", "open_room", "--num-envs", "16", "--iterations", "1", "--repeats", "1",
+              "--settings", "8:1:1", "0:1:2", "--out", str(out)])
+  rec = json.loads(out.read_text())
+  gt = rec["ground_truth"]
+  assert gt["config"]["encoder"] == "none" and len(rec["settings"]) == 2
+  for row, (envs, mb) in zip(rec["settings"], ((8, 1), (0, 2))):
+    c = row["online"]["config"]
+    assert (c["encoder"], c["encoder_envs"], c["encoder_minibatches"], c["num_envs"]) == ("online", envs, mb, 16)
+    assert row["time_per_env_step_ratio_online_over_ground_truth"] == pytest.approx(
+        gt["env_steps_per_s"] / row["online"]["env_steps_per_s"])
+
+
+@pytest.mark.parametrize("args, message", [
+    (["online", "--settings", "1024-1-1"], "ENVS:EPOCHS:MINIBATCHES"),
+    (["render", "--num-envs", "0"], "--num-envs"),
+])
+def test_bench_bad_input_exits_2(args, message, capsys):
+  with pytest.raises(SystemExit) as e:
+    bench.main(args)
+  assert e.value.code == 2 and message in capsys.readouterr().err
