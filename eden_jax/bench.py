@@ -60,10 +60,16 @@ def _write(out: Path | None, default_stem: str, record) -> Path:
 
 
 def bench_env(scene: str, num_envs: int, steps: int, modality: str, sensors: str, lidar: bool,
-              repeats: int, seed: int = 0) -> dict:
-  """Env steps/s of a jitted `lax.scan` of `steps` vmapped steps with random actions."""
-  extra = tuple(n for n in SENSOR_NAMES if n != "velocity") if sensors == "all" else ()
-  env = make_env(scene, modality=modality, lidar=lidar, extra_sensors=extra)
+              repeats: int, seed: int = 0, physics: bool = False) -> dict:
+  """Env steps/s of a jitted `lax.scan` of `steps` vmapped steps with random actions.
+
+  `physics`: the high-fidelity tier (the base moved by `mjx.step`, default `RobotConfig`).
+  """
+  from eden_jax.envs import RobotConfig
+
+  extra = tuple(n for n in SENSOR_NAMES if n not in ("velocity", "image")) if sensors == "all" else ()
+  env = make_env(scene, modality=modality, lidar=lidar, extra_sensors=extra,
+                 physics=RobotConfig() if physics else None)
 
   def rollout(state, key):
     def body(carry, k):
@@ -96,6 +102,7 @@ def bench_env(scene: str, num_envs: int, steps: int, modality: str, sensors: str
   med = sorted(times)[len(times) // 2]
   return {
       "bench": "env",
+      "tier": "physics" if physics else "kinematic",
       "scene": scene,
       "modality": modality,
       "lidar": lidar,
@@ -246,6 +253,7 @@ def main(argv: list[str] | None = None) -> None:
   e.add_argument("--sensors", choices=("modality", "all"), default="modality",
                  help="'all': also compute every other sensor each step (into info)")
   e.add_argument("--repeats", type=int, default=5)
+  e.add_argument("--physics", action="store_true", help="the high-fidelity tier: the base moved by mjx.step")
   e.add_argument("--out", type=Path, default=None, help="JSON file (default: experiments/results/bench_env_<device>.json)")
   t = sub.add_parser("train", help="env steps/s of the whole PPO training loop")
   t.add_argument("--preset", default="fast", choices=("fast", "paper"))
@@ -342,11 +350,13 @@ def main(argv: list[str] | None = None) -> None:
     for n in args.num_envs:
       if n < 1:
         p.error(f"--num-envs must be >= 1, got {n}")
-      rec = bench_env(args.scene, n, args.steps, args.modality, args.sensors, args.lidar, args.repeats)
+      rec = bench_env(args.scene, n, args.steps, args.modality, args.sensors, args.lidar, args.repeats,
+                      physics=args.physics)
       records.append(rec)
-      print(f"{rec['device']}: {args.scene} {args.modality} sensors={args.sensors} N={n}: "
+      print(f"{rec['device']}: {rec['tier']} {args.scene} {args.modality} sensors={args.sensors} N={n}: "
             f"{rec['steps_per_s_median']:,.0f} steps/s (compile {rec['compile_s']:.1f} s)", flush=True)
-    _write(args.out, f"bench_env_{args.scene}_{args.sensors}_{_device_tag(records[0])}", records)
+    tier = "_physics" if args.physics else ""
+    _write(args.out, f"bench_env{tier}_{args.scene}_{args.sensors}_{_device_tag(records[0])}", records)
 
 
 if __name__ == "__main__":

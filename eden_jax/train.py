@@ -39,15 +39,16 @@ def build_trainer(cfg: TrainConfig, encoder_sensors: bool = False):
   """
   from eden_jax.encoder.online import ARCHITECTURES, ENCODER_SENSORS, encoder_sizes
   from eden_jax.encoder.store import EncoderCheckpointError, load_encoder
-  from eden_jax.envs import SensorConfig, make_env
+  from eden_jax.envs import RobotConfig, SensorConfig, make_env
   from eden_jax.envs.camera import CameraConfig
   from eden_jax.ppo.training import Trainer
 
   extra = ENCODER_SENSORS if (cfg.encoder == "online" or encoder_sensors) else ()
   sensors = SensorConfig(detector_miss_rate=cfg.detector_miss_rate, detector_noise=cfg.detector_noise,
                          camera=CameraConfig(width=cfg.image_size, height=cfg.image_size))
+  robot = RobotConfig(odometry_noise=cfg.odometry_noise) if cfg.physics else None
   env = make_env(cfg.scene, modality=cfg.modality, lidar=cfg.lidar, max_steps=cfg.max_steps, extra_sensors=extra,
-                 sensors=sensors)
+                 sensors=sensors, physics=robot)
   params = None
   if cfg.encoder == "online" and cfg.encoder_init:
     module, params, _ = load_encoder(cfg.encoder_init, *encoder_sizes(env))

@@ -5,13 +5,14 @@ from __future__ import annotations
 import dataclasses
 
 from eden_jax.envs.nav_env import MODALITIES, EnvConfig, NavEnv
+from eden_jax.envs.physics import PhysicsNavEnv, RobotConfig
 from eden_jax.envs.sensors import SENSOR_NAMES, SensorConfig
 from eden_jax.envs.wrappers import AutoReset
 from eden_jax.scenes import load_scene
 
 
 def make_env(scene: str = "open_room", modality: str = "grid", lidar: bool = False, *, auto_reset: bool = True,
-             **overrides) -> AutoReset | NavEnv:
+             physics: RobotConfig | None = None, **overrides) -> AutoReset | NavEnv:
   """A navigation env for one scene (unbatched; batch it with `jax.vmap`).
 
   Args:
@@ -19,6 +20,8 @@ def make_env(scene: str = "open_room", modality: str = "grid", lidar: bool = Fal
     modality: grid | position | detector | landmarks.
     lidar: append the 36 LiDAR ranges to the observation.
     auto_reset: wrap in `AutoReset` (fresh random start after every episode).
+    physics: a `RobotConfig`: the high-fidelity tier, the agent a wheeled base moved by
+      MJX physics (`eden_jax.envs.physics`); None: the kinematic MiniWorld tier.
     **overrides: fields of `EnvConfig` (e.g. max_steps=200, v_max=0.3).
 
   Raises:
@@ -30,8 +33,9 @@ def make_env(scene: str = "open_room", modality: str = "grid", lidar: bool = Fal
   if unknown:
     raise ValueError(f"unknown env option(s) {', '.join(unknown)}; EnvConfig has {', '.join(sorted(fields))}")
   config = EnvConfig(modality=modality, lidar=lidar, **overrides)
-  env = NavEnv(load_scene(scene), config)
+  env = NavEnv(load_scene(scene), config) if physics is None else PhysicsNavEnv(load_scene(scene), config, physics)
   return AutoReset(env) if auto_reset else env
 
 
-__all__ = ["MODALITIES", "SENSOR_NAMES", "AutoReset", "EnvConfig", "NavEnv", "SensorConfig", "make_env"]
+__all__ = ["MODALITIES", "SENSOR_NAMES", "AutoReset", "EnvConfig", "NavEnv", "PhysicsNavEnv", "RobotConfig",
+           "SensorConfig", "make_env"]

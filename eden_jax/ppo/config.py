@@ -39,6 +39,11 @@ class TrainConfig:
   """Std of Gaussian noise on the detected goal's normalized image x (detector modality)."""
   lidar: bool = False
   """Append the 36 LiDAR ranges to the observation."""
+  physics: bool = False
+  """The high-fidelity tier: the agent is a Jackal-sized base moved by MJX physics (eden_jax.envs.physics),
+  Twist limits 1 m/s and pi/4 rad/s, 0.05 s per step; otherwise the kinematic MiniWorld tier."""
+  odometry_noise: float = 0.0
+  """Std of Gaussian noise on the velocity reading (physics tier)."""
   total_steps: int = 2_000_000
   """Env steps to train for, per seed."""
   seed: int = 0
@@ -179,6 +184,9 @@ def validate(cfg: TrainConfig) -> None:
     raise ConfigError(f"unknown modality {cfg.modality!r} for a policy; choose grid, position, detector or image")
   if cfg.modality != "image" and cfg.image_size != 96:
     raise ConfigError(f"image-size applies to the image modality only, not to {cfg.modality!r}")
+  if cfg.odometry_noise < 0 or (cfg.odometry_noise and not cfg.physics):
+    raise ConfigError(f"odometry-noise must be >= 0 and applies to the physics tier only (--physics), got "
+                      f"{cfg.odometry_noise}")
   if cfg.cnn_dtype not in ("float32", "bfloat16"):
     raise ConfigError(f"unknown cnn-dtype {cfg.cnn_dtype!r}; choose float32 or bfloat16")
   if cfg.modality != "image" and (cfg.cnn_dtype != "float32" or cfg.cnn_space_to_depth):

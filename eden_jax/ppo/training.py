@@ -36,6 +36,9 @@ from eden_jax.networks.cnn import ImageActorCritic
 from eden_jax.ppo.config import TrainConfig
 from eden_jax.ppo.losses import compute_gae, explained_variance, ppo_loss
 
+# Env metrics counted per step when the env reports them (the physics tier's Twist clipping and unstable steps).
+_EVENTS = ("twist_clipped", "physics_nonfinite")
+
 OBS_CLIP = 10.0  # normalized observations are clipped to +-OBS_CLIP
 
 
@@ -172,6 +175,7 @@ class Trainer:
           "success": nxt.metrics["success"],
           "collision": nxt.metrics["collision"],
           "finished_length": nxt.info["episode_end"]["steps"] * done,
+          **{f"event/{k}": nxt.metrics[k] for k in _EVENTS if k in nxt.metrics},
           **extra,
       }
       return (nxt, ep_ret * (1.0 - done), enc_carry), out
@@ -229,6 +233,7 @@ class Trainer:
         "train/success_rate": per_episode(traj["success"]),
         "train/collisions_per_step": jnp.mean(traj["collision"]),
         "train/reward_per_step": jnp.mean(traj["reward"]),
+        **{f"train/{k[6:]}_per_step": jnp.mean(v) for k, v in traj.items() if k.startswith("event/")},
     })
     if online is not None:
       # The error of the predictions the policy acted on in this rollout (before this iteration's update).

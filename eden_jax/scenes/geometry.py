@@ -40,12 +40,14 @@ def obstacle_distance(scene: Scene, xy: np.ndarray) -> np.ndarray:
   return best
 
 
-def free_cells(scene: Scene, resolution: float = 0.05, goal_clearance: float | None = None) -> np.ndarray:
+def free_cells(scene: Scene, resolution: float = 0.05, goal_clearance: float | None = None,
+               radius: float | None = None) -> np.ndarray:
   """Centres of grid cells where the agent fits anywhere inside the cell.
 
   A cell of side `resolution` is kept when its centre is at least
-  `agent_radius + resolution / sqrt(2)` from every obstacle (so every point of
-  the cell is collision-free), inside the arena, and farther than
+  `radius + resolution / sqrt(2)` from every obstacle (`radius`: the agent's,
+  or e.g. a robot's circumscribed radius; so every point of the cell is
+  collision-free), inside the arena, and farther than
   `goal_clearance + resolution / sqrt(2)` from the goal centre (default: the
   success radius, so no episode starts already solved).
 
@@ -60,9 +62,10 @@ def free_cells(scene: Scene, resolution: float = 0.05, goal_clearance: float | N
   gx, gy = np.meshgrid(xs, ys, indexing="ij")
   centres = np.stack([gx.ravel(), gy.ravel()], axis=1)
   clearance = scene.success_radius if goal_clearance is None else goal_clearance
-  ok = obstacle_distance(scene, centres) >= scene.agent_radius + half_diag + 1e-6
+  radius = scene.agent_radius if radius is None else radius
+  ok = obstacle_distance(scene, centres) >= radius + half_diag + 1e-6
   ok &= np.linalg.norm(centres - scene.goal_xy, axis=1) > clearance + half_diag
-  inset = scene.agent_radius + half_diag
+  inset = radius + half_diag
   ok &= (centres[:, 0] >= xmin + inset) & (centres[:, 0] <= xmax - inset)
   ok &= (centres[:, 1] >= ymin + inset) & (centres[:, 1] <= ymax - inset)
   if not ok.any():

@@ -1,0 +1,218 @@
+"""The high-fidelity tier's motion: a Jackal-sized wheeled base moved by MJX physics (`mjx.step`).
+
+The paper's Gazebo agent is a Clearpath Jackal driven by a Twist (v, w). Here
+the base is a box body (0.508 x 0.430 x 0.250 m, 17 kg, MuJoCo's inertia for a
+solid box) on three joints, slide x, slide y and hinge z, each driven by a
+velocity actuator (force-limited, so it cannot push through anything). Per
+control step of `control_dt` seconds:
+
+1. the action (accelerations) updates the normalized velocity as in the
+   paper's movement scheme (`eden_jax.envs.motion.update_velocity`); the Twist
+   is (v_max v, w_max w) in m/s and rad/s, so |v| <= 1 m/s, |w| <= pi/4 rad/s;
+   where the unclipped velocity left [-1, 1] it was clipped, and
+   ``metrics['twist_clipped']`` counts that step;
+2. `substeps` physics steps of `control_dt / substeps` seconds, each turning the
+   body-frame Twist into world-frame joint velocity targets at the current
+   heading (the base is non-holonomic: no sideways command);
+3. contacts between the chassis and the walls or objects are resolved by MJX
+   (the base stops at or slides along a wall; it never teleports); a contact
+   with penetration in any substep counts as a collision and costs r_c.
+
+The velocity sensor reads the simulated base (body-frame forward speed and yaw
+rate, normalized by v_max and w_max), with Gaussian odometry noise of std
+`odometry_noise`. A state that goes non-finite (an unstable physics setting)
+is not let into the batch: the step keeps the previous pose, ends the episode
+as a truncation, and sets ``metrics['physics_nonfinite']``.
+
+Episodes, rewards, sensors and the auto-reset are the kinematic tier's
+(`eden_jax.envs.nav_env`); only `transition`, the start state and the velocity
+reading differ. The scene's agent sphere and mocap body are replaced by the
+robot; its camera and LiDAR heights are kept.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from mujoco import mjx
+
+from eden_jax.envs import motion
+from eden_jax.envs.nav_env import EnvConfig, NavEnv
+from eden_jax.scenes import GROUP_OBSTACLE, Scene, geometry
+
+ROBOT_BODY, CHASSIS = "robot", "chassis"
+
+
+@dataclasses.dataclass(frozen=True)
+class RobotConfig:
+  """The simulated base (defaults: a Clearpath Jackal's size, mass and speed limits)."""
+
+  length: float = 0.508
+  """Chassis length along its forward axis (m)."""
+  width: float = 0.430
+  """Chassis width (m)."""
+  height: float = 0.250
+  """Chassis height (m)."""
+  mass: float = 17.0
+  """kg."""
+  v_max: float = 1.0
+  """Linear speed at normalized |v| = 1 (m/s)."""
+  w_max: float = math.pi / 4
+  """Yaw rate at normalized |w| = 1 (rad/s)."""
+  control_dt: float = 0.05
+  """Simulated seconds per env step."""
+  substeps: int = 5
+  """Physics steps per env step (timestep = control_dt / substeps)."""
+  kv_linear: float = 400.0
+  """Velocity-actuator gain of the slide joints (N per m/s)."""
+  kv_angular: float = 60.0
+  """... of the hinge (N m per rad/s)."""
+  force_limit: float = 400.0
+  """Largest actuator force (N) on each slide joint."""
+  torque_limit: float = 60.0
+  """Largest actuator torque (N m) on the hinge."""
+  odometry_noise: float = 0.0
+  """Std of Gaussian noise on the normalized velocity reading."""
+  solver_iterations: int = 8
+  """Constraint-solver iterations per physics step (MuJoCo's default 100 is far more than a base on a floor
+  against walls needs; 8 halves the step's cost on the CPU)."""
+
+  @property
+  def radius(self) -> float:
+    """Circumscribed radius of the chassis footprint (m): the clearance of a collision-free start."""
+    return 0.5 * math.hypot(self.length, self.width)
+
+
+def robot_model(scene: Scene, robot: RobotConfig) -> mujoco.MjModel:
+  """The scene's MJCF with its mocap agent replaced by the jointed, actuated base."""
+  if robot.substeps < 1 or robot.control_dt <= 0 or robot.solver_iterations < 1:
+    raise ValueError(f"physics needs substeps >= 1, control_dt > 0 and solver_iterations >= 1, got "
+                     f"{robot.substeps}, {robot.control_dt}, {robot.solver_iterations}")
+  spec = mujoco.MjSpec.from_file(str(scene.mjcf_path))
+  spec.option.timestep = robot.control_dt / robot.substeps
+  spec.option.iterations = robot.solver_iterations
+  spec.option.ls_iterations = robot.solver_iterations
+  agent = spec.body(scene.model.body(scene.agent_body).name)
+  spec.delete(agent)
+  z = robot.height / 2
+  body = spec.worldbody.add_body(name=ROBOT_BODY, pos=[0.0, 0.0, z])
+  for name, kind, axis in (("x", mujoco.mjtJoint.mjJNT_SLIDE, [1, 0, 0]), ("y", mujoco.mjtJoint.mjJNT_SLIDE, [0, 1, 0]),
+                           ("yaw", mujoco.mjtJoint.mjJNT_HINGE, [0, 0, 1])):
+    body.add_joint(name=name, type=kind, axis=axis)
+  body.add_geom(name=CHASSIS, type=mujoco.mjtGeom.mjGEOM_BOX, size=[robot.length / 2, robot.width / 2, z],
+                mass=robot.mass, rgba=[0.9, 0.7, 0.1, 1.0], contype=1, conaffinity=0)
+  quat = np.zeros(4)  # the camera looks along the body's +x, image up along +z (MJCF xyaxes="0 -1 0 0 0 1")
+  mujoco.mju_mat2Quat(quat, np.array([[0, 0, -1], [-1, 0, 0], [0, 1, 0]], np.float64).ravel())
+  body.add_camera(name="eye", pos=[0, 0, scene.camera_height - z], quat=quat, fovy=math.degrees(scene.fovy))
+  body.add_site(name="lidar", pos=[0, 0, scene.lidar_height - z], size=[0.02, 0.02, 0.02])
+  for joint, kv, limit in (("x", robot.kv_linear, robot.force_limit), ("y", robot.kv_linear, robot.force_limit),
+                           ("yaw", robot.kv_angular, robot.torque_limit)):
+    act = spec.add_actuator(name=f"v_{joint}", target=joint, trntype=mujoco.mjtTrn.mjTRN_JOINT)
+    act.set_to_velocity(kv=kv)
+    act.forcelimited = True
+    act.forcerange = [-limit, limit]
+  model = spec.compile()
+  obstacles = model.geom_group == GROUP_OBSTACLE
+  if not np.all(model.geom_conaffinity[obstacles] & 1):
+    raise ValueError(f"scene {scene.name}: obstacle geoms must have conaffinity 1 to stop the robot")
+  return model
+
+
+class PhysicsNavEnv(NavEnv):
+  """`NavEnv` with the agent moved by MJX physics instead of kinematic arcs (module docstring)."""
+
+  def __init__(self, scene: Scene, config: EnvConfig = EnvConfig(), robot: RobotConfig = RobotConfig()):
+    super().__init__(scene, config)
+    self.robot = robot
+    self.model = robot_model(scene, robot)
+    self._pm = mjx.put_model(self.model)
+    self._pd = mjx.make_data(self._pm)
+    self._chassis = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, CHASSIS)
+    self._spawn = geometry.free_cells(scene, config.spawn_resolution, radius=robot.radius)
+
+  def start_state(self, rng: jax.Array):
+    state = super().start_state(rng)
+    info = {**state.info, "qvel": jnp.zeros(3), "measured_velocity": jnp.zeros(2)}
+    metrics = {**state.metrics, "twist_clipped": jnp.zeros(()), "physics_nonfinite": jnp.zeros(())}
+    return state.replace(info=info, metrics=metrics)
+
+  def simulate(self, pose: jax.Array, qvel: jax.Array, twist: jax.Array):
+    """One control step of physics from `pose` (x, y, yaw) and joint velocities `qvel` under the Twist (v, w) in
+    m/s and rad/s: (pose, qvel, collided)."""
+    d = self._pd.replace(qpos=pose, qvel=qvel)
+
+    def substep(carry, _):
+      d, hit = carry
+      yaw = d.qpos[2]
+      d = d.replace(ctrl=jnp.stack([twist[0] * jnp.cos(yaw), twist[0] * jnp.sin(yaw), twist[1]]))
+      d = mjx.step(self._pm, d)
+      contact = d._impl.contact
+      touching = (contact.dist < 0) & ((contact.geom[:, 0] == self._chassis) | (contact.geom[:, 1] == self._chassis))
+      return (d, hit | jnp.any(touching)), None
+
+    (d, hit), _ = jax.lax.scan(substep, (d, jnp.zeros((), bool)), None, length=self.robot.substeps)
+    return d.qpos, d.qvel, hit
+
+  def transition(self, state, action: jax.Array):
+    if action.shape != (2,):
+      raise ValueError(
+          f"action must have shape (2,) = [linear, angular] acceleration for one env, got {action.shape}; "
+          "batch envs with jax.vmap"
+      )
+    cfg, robot = self.config, self.robot
+    finite = jnp.isfinite(action)
+    action = jnp.clip(jnp.where(finite, action, 0.0), -1.0, 1.0)
+    info = state.info
+    pose, steps = info["pose"], info["steps"] + 1
+    raw = info["velocity"] + jnp.asarray((cfg.beta_v, cfg.beta_w)) * action
+    vel = motion.update_velocity(info["velocity"], action, (cfg.beta_v, cfg.beta_w))
+    twist = vel * jnp.asarray((robot.v_max, robot.w_max))
+    qpos, qvel, collided = self.simulate(pose, info["qvel"], twist)
+    ok = jnp.all(jnp.isfinite(qpos)) & jnp.all(jnp.isfinite(qvel))
+    new_pose = jnp.where(ok, qpos.at[2].set((qpos[2] + jnp.pi) % (2 * jnp.pi) - jnp.pi), pose)
+    qvel = jnp.where(ok, qvel, 0.0)
+    collided &= ok
+    yaw = new_pose[2]
+    measured = jnp.stack([qvel[0] * jnp.cos(yaw) + qvel[1] * jnp.sin(yaw), qvel[2]]) / jnp.asarray(
+        (robot.v_max, robot.w_max))
+
+    success = (jnp.linalg.norm(new_pose[:2] - self.scene.goal_xy) <= self.scene.success_radius) & ok
+    truncation = ((steps >= cfg.max_steps) | ~ok) & ~success
+    f = lambda b: b.astype(jnp.float32)
+    r_step = jnp.full((), cfg.reward_step)
+    r_col = cfg.reward_collision * f(collided)
+    r_goal = f(success) * (cfg.reward_goal - cfg.goal_time_penalty * steps / cfg.max_steps)
+    info = {
+        **info,
+        "pose": new_pose,
+        "velocity": vel,
+        "qvel": qvel,
+        "measured_velocity": measured,
+        "steps": steps,
+        "path_length": info["path_length"] + jnp.linalg.norm(new_pose[:2] - pose[:2]),
+        "truncation": f(truncation),
+        "rng": jax.random.split(info["rng"])[0],
+    }
+    metrics = {
+        "collision": f(collided),
+        "success": f(success),
+        "reward/step": r_step,
+        "reward/collision": r_col,
+        "reward/goal": r_goal,
+        "nonfinite_action": f(~jnp.all(finite)),
+        "twist_clipped": f(jnp.any(jnp.abs(raw) > 1.0)),
+        "physics_nonfinite": f(~ok),
+    }
+    return state.replace(reward=r_step + r_col + r_goal, done=f(success | truncation), metrics=metrics, info=info)
+
+  def _read(self, names, info) -> dict:
+    key = jax.random.fold_in(info["rng"], 1)
+    vel = info["measured_velocity"]
+    if self.robot.odometry_noise > 0:
+      vel = vel + self.robot.odometry_noise * jax.random.normal(jax.random.fold_in(key, 2), (2,))
+    return {n: self.sensors.read(n, info["pose"], vel, key) for n in names}
