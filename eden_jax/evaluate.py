@@ -56,15 +56,17 @@ def make_episode_runner(trainer, episodes: int, num_trajectories: int = 8, deter
     s = jax.vmap(env.reset)(jax.random.split(k_reset, episodes))
     zeros = jnp.zeros(episodes)
     carry = None if reader is None else reader.fresh_carry(s.obs)
+    pcarry = trainer.initial_policy_carry(episodes)
 
     def body(c, k):
-      s, alive, ret, success, steps, path, sq_err, carry = c
+      s, alive, ret, success, steps, path, sq_err, carry, pcarry = c
       obs = s.obs
       if reader is not None:
         carry, pred, _, _ = reader.step(encoder_params, carry, s)
         sq_err = sq_err + alive * jnp.mean((pred - obs[..., :reader.code_size]) ** 2, axis=-1)
         obs = reader.mix(obs, pred, 1.0)
-      a = trainer.policy(params, normalizer, obs, k, deterministic)
+      start = (s.info["steps"] == 0).astype(jnp.float32)
+      pcarry, a = trainer.act(params, normalizer, pcarry, obs, start, k, deterministic)
       s = jax.vmap(env.step)(s, a)
       ret = ret + alive * s.reward
       ended = (alive > 0) & (s.done > 0)
@@ -72,10 +74,10 @@ def make_episode_runner(trainer, episodes: int, num_trajectories: int = 8, deter
       steps = jnp.where(ended, s.info["steps"], steps)
       path = jnp.where(ended, s.info["path_length"], path)
       alive = alive * (1.0 - ended)
-      return (s, alive, ret, success, steps, path, sq_err, carry), (s.info["pose"][:n], alive[:n])
+      return (s, alive, ret, success, steps, path, sq_err, carry, pcarry), (s.info["pose"][:n], alive[:n])
 
-    init = (s, jnp.ones(episodes), zeros, zeros, zeros, zeros, zeros, carry)
-    (_, _, ret, success, steps, path, sq_err, _), (poses, alive) = jax.lax.scan(
+    init = (s, jnp.ones(episodes), zeros, zeros, zeros, zeros, zeros, carry, pcarry)
+    (_, _, ret, success, steps, path, sq_err, _, _), (poses, alive) = jax.lax.scan(
         body, init, jax.random.split(k_act, horizon))
     start = s.info["pose"]
     return {

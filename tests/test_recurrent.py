@@ -39,3 +39,44 @@ def test_carry_reset_on_episode_start_equals_a_fresh_carry():
     c, lg, v = step(net, params, c, x[t], start[t])
     outs.append(lg)
   np.testing.assert_allclose(np.stack([np.asarray(o) for o in outs]), np.asarray(logits), atol=1e-5)
+
+
+def test_a_tiny_recurrent_run_raises_the_return():
+  from eden_jax.envs import make_env
+  from eden_jax.ppo.config import preset, validate
+  from eden_jax.ppo.training import Trainer
+
+  cfg = preset("fast", "cpu", scene="open_room", policy="recurrent")  # 64 envs x 64 steps, 16 envs per minibatch
+  validate(cfg)
+  tr = Trainer(make_env("open_room"), cfg)
+  ts = tr.init_seeds([0])
+  returns = []
+  for _ in range(6):  # 6 x 10 iterations x 4,096 steps = 246k steps
+    ts, m = tr.run(ts, 10)
+    returns.append(float(np.mean(np.asarray(m["train/episode_return"]))))
+  assert returns[-1] > returns[0] + 2.0, returns
+  assert float(np.asarray(m["train/success_rate"]).mean()) > 0.8
+  assert ts.policy_carry[0][1].shape == (1, 64, 128)  # per seed, per env: the actor's h
+
+
+def test_recurrent_cli_trains_evaluates_and_names_bad_settings(tmp_path, capsys):
+  import json
+
+  from eden_jax import train
+
+  run = tmp_path / "r"
+  args = ["--policy", "recurrent", "--run-dir", str(run), "--num-envs", "8", "--rollout-length", "8",
+          "--minibatch-size", "32", "--iterations-per-call", "2", "--eval-episodes", "8", "--max-steps", "30"]
+  assert train.main(args + ["--total-steps", "256"]) == 0
+  rec = json.loads((run / "eval.json").read_text())
+  assert rec["per_seed"][0]["episodes"] == 8
+  assert train.main(["--resume", str(run), "--total-steps", "512"]) == 0  # resume restores the policy carry
+  rows = [json.loads(l) for l in (run / "metrics.jsonl").read_text().splitlines() if l]
+  assert max(r["step"] for r in rows) == 512
+  assert train.main(["--policy", "recurrent", "--rollout-length", "8", "--minibatch-size", "4",
+                     "--run-dir", str(tmp_path / "b")]) == 2
+  assert "whole env sequences" in capsys.readouterr().err
+  assert train.main(["--policy", "lstm", "--run-dir", str(tmp_path / "c")]) == 2
+  from eden_jax.ppo.config import preset
+
+  assert preset("paper", policy="recurrent").rollout_length == 512

@@ -73,6 +73,9 @@ def cmd_collect(args) -> int:
     cfg, trainer, step, state = _load_policy_run(Path(args.policy))
     if Path(cfg.scene).stem != Path(args.scene).stem:
       raise UsageError(f"policy {args.policy} was trained in {cfg.scene!r}, not in {args.scene!r}")
+    if cfg.policy != "mlp" or cfg.physics:
+      raise UsageError(f"policy {args.policy}: collect drives the kinematic env with a memoryless policy; this run "
+                       f"has policy {cfg.policy!r}{' on the physics tier' if cfg.physics else ''}")
     params = jax.tree.map(lambda x: x[0], state.params)
     normalizer = jax.tree.map(lambda x: x[0], state.normalizer)
     policy = lambda obs, k: trainer.policy(params, normalizer, obs, k)

@@ -74,6 +74,10 @@ class TrainConfig:
   """Global gradient-norm clip."""
   normalize_observations: bool = True
   """Running mean/std normalization of observations (brax running_statistics)."""
+  policy: str = "mlp"
+  """mlp: the paper's MiniWorld policy (an MLP of --hidden; the CNN for images); recurrent: its Gazebo policy
+  (separate actor and critic, each 256, 256, 128 -> LSTM 128 -> 128, 64, tanh; PPO minibatches of whole env
+  sequences, minibatch-size a multiple of rollout-length)."""
   hidden: tuple[int, ...] = (128, 128, 128, 64)
   """Widths of the shared MLP trunk."""
   max_steps: int = 400
@@ -144,6 +148,8 @@ def preset(name: str, platform: str = "cpu", **overrides) -> TrainConfig:
   if name == "paper":
     base = dict(num_envs=10, rollout_length=1024, minibatch_size=128, epochs=10, learning_rate=3e-4,
                 iterations_per_call=1, checkpoint_every=5, total_steps=1_000_000)
+    if overrides.get("policy") == "recurrent":  # the paper's Gazebo recurrent PPO: rollouts of 512 steps
+      base.update(rollout_length=512, minibatch_size=1024)
   elif name == "fast":
     if platform == "cpu":
       base = dict(num_envs=64, rollout_length=64, minibatch_size=1024, epochs=4, iterations_per_call=10,
@@ -184,6 +190,16 @@ def validate(cfg: TrainConfig) -> None:
     raise ConfigError(f"unknown modality {cfg.modality!r} for a policy; choose grid, position, detector or image")
   if cfg.modality != "image" and cfg.image_size != 96:
     raise ConfigError(f"image-size applies to the image modality only, not to {cfg.modality!r}")
+  if cfg.policy not in ("mlp", "recurrent"):
+    raise ConfigError(f"unknown policy {cfg.policy!r}; choose mlp or recurrent")
+  if cfg.policy == "recurrent":
+    if cfg.modality == "image" or cfg.encoder == "online":
+      raise ConfigError("the recurrent policy reads vector observations: not the image modality or --encoder online")
+    envs = cfg.minibatch_size // cfg.rollout_length
+    if cfg.minibatch_size % cfg.rollout_length or envs == 0 or cfg.num_envs % envs:
+      raise ConfigError(
+          f"the recurrent policy trains on whole env sequences: minibatch-size {cfg.minibatch_size} must be a "
+          f"multiple of rollout-length {cfg.rollout_length} whose quotient divides num-envs {cfg.num_envs}")
   if cfg.odometry_noise < 0 or (cfg.odometry_noise and not cfg.physics):
     raise ConfigError(f"odometry-noise must be >= 0 and applies to the physics tier only (--physics), got "
                       f"{cfg.odometry_noise}")

@@ -33,6 +33,7 @@ from brax.training.distribution import NormalTanhDistribution
 from eden_jax.encoder.online import EncoderState, OnlineEncoder
 from eden_jax.networks import make_actor_critic
 from eden_jax.networks.cnn import ImageActorCritic
+from eden_jax.networks import recurrent
 from eden_jax.ppo.config import TrainConfig
 from eden_jax.ppo.losses import compute_gae, explained_variance, ppo_loss
 
@@ -54,6 +55,7 @@ class TrainState:
   rng: jax.Array
   iteration: jax.Array  # int32: completed iterations; env steps = iteration * batch_size
   encoder: EncoderState | None = None  # the online encoder (None when the policy reads the ground truth)
+  policy_carry: tuple | None = None  # the recurrent policy's per-env LSTM carries (None for the MLP policy)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -69,7 +71,11 @@ class Trainer:
     object.__setattr__(self, "online", online)
     images = isinstance(self.env.observation_size, dict)
     object.__setattr__(self, "images", images)
-    if images:
+    object.__setattr__(self, "recurrent", self.cfg.policy == "recurrent")
+    if self.recurrent:
+      net = recurrent.RecurrentActorCritic(self.env.action_size)
+      dist = NormalTanhDistribution(event_size=self.env.action_size)
+    elif images:
       net = ImageActorCritic(self.env.action_size, dtype=jnp.dtype(self.cfg.cnn_dtype),
                              space_to_depth=self.cfg.cnn_space_to_depth)
       dist = NormalTanhDistribution(event_size=self.env.action_size)
@@ -98,11 +104,24 @@ class Trainer:
     return self.net.apply(params, obs_n)[1]
 
   def policy(self, params, normalizer, obs, key, deterministic: bool = False):
-    """Actions in [-1, 1] for observations [..., obs]; the mode when deterministic."""
-    logits, _ = self.net.apply(params, self.normalize(normalizer, obs))
-    if deterministic:
-      return self.dist.mode(logits)
-    return self.dist.sample(logits, key)
+    """Actions in [-1, 1] for observations [..., obs]; the mode when deterministic (MLP and CNN policies)."""
+    if self.recurrent:
+      raise ValueError("the recurrent policy needs its carry: use Trainer.act")
+    return self.act(params, normalizer, None, obs, None, key, deterministic)[1]
+
+  def initial_policy_carry(self, n: int):
+    """The policy's carry for `n` envs (None for a policy without memory)."""
+    return recurrent.initial_carry(n) if self.recurrent else None
+
+  def act(self, params, normalizer, carry, obs, start, key, deterministic: bool = False):
+    """(carry, actions in [-1, 1]) for a batch of observations [B, ...]; `start` [B] marks episode starts
+    (the recurrent policy's carry is reset there); the mode when deterministic."""
+    obs_n = self.normalize(normalizer, obs)
+    if self.recurrent:
+      carry, logits, _ = recurrent.step(self.net, params, carry, obs_n, start)
+    else:
+      logits, _ = self.net.apply(params, obs_n)
+    return carry, self.dist.mode(logits) if deterministic else self.dist.sample(logits, key)
 
   # -- state ---------------------------------------------------------------------------
 
@@ -110,7 +129,10 @@ class Trainer:
     """A fresh TrainState for one seed."""
     k_net, k_env, k_run = jax.random.split(key, 3)
     env_state = jax.vmap(self.env.reset)(jax.random.split(k_env, self.cfg.num_envs))
-    params = self.net.init(k_net, jax.tree.map(lambda x: x[:1], env_state.obs))
+    if self.recurrent:
+      params = self.net.init(k_net, recurrent.initial_carry(1), env_state.obs[None, :1], jnp.zeros((1, 1)))
+    else:
+      params = self.net.init(k_net, jax.tree.map(lambda x: x[:1], env_state.obs))
     obs_size = self._vector(env_state.obs).shape[-1]
     encoder = None if self.online is None else self.online.init(jax.random.fold_in(key, 7), env_state)
     return TrainState(
@@ -122,6 +144,7 @@ class Trainer:
         episode_return=jnp.zeros(self.cfg.num_envs),
         rng=k_run,
         iteration=jnp.zeros((), jnp.int32),
+        policy_carry=self.initial_policy_carry(self.cfg.num_envs),
     )
 
   def init_seeds(self, seeds) -> TrainState:
@@ -138,7 +161,7 @@ class Trainer:
     env, cfg, online = self.env, self.cfg, self.online
 
     def step(carry, k):
-      env_state, ep_ret, enc_carry = carry
+      env_state, ep_ret, enc_carry, pol_carry = carry
       obs = env_state.obs
       extra = {}
       if online is not None:
@@ -149,7 +172,13 @@ class Trainer:
         if cfg.encoder_rl_grad:
           extra["gt_obs"] = obs
         obs = online.mix(obs, pred, w)
-      logits, value = self.net.apply(ts.params, self.normalize(ts.normalizer, obs))
+      if self.recurrent:
+        start = (env_state.info["steps"] == 0).astype(jnp.float32)
+        pol_carry, logits, value = recurrent.step(self.net, ts.params, pol_carry,
+                                                  self.normalize(ts.normalizer, obs), start)
+        extra["start"] = start
+      else:
+        logits, value = self.net.apply(ts.params, self.normalize(ts.normalizer, obs))
       raw = self.dist.sample_no_postprocessing(logits, k)
       nxt = jax.vmap(env.step)(env_state, self.dist.postprocess(raw))
       ep_ret = ep_ret + nxt.reward
@@ -157,7 +186,13 @@ class Trainer:
       terminal_obs = nxt.info["terminal_obs"]
       if online is not None:
         terminal_obs = online.mix(terminal_obs, pred, w)  # see eden_jax.encoder.online on this choice
-      if self.images:
+      if self.recurrent:
+        # The value of the observation the transition reached, read with the carry that saw this step.
+        extra["value"] = value
+        extra["next_value"] = recurrent.step(self.net, ts.params, pol_carry, self.normalize(ts.normalizer, terminal_obs),
+                                             jnp.zeros_like(done))[2]
+        terminal_obs = None
+      elif self.images:
         # Images: the values come from the rollout's own forward passes, so that no second image
         # buffer (the terminal observations) is stored and no extra pass over the rollout is made.
         extra["value"] = value
@@ -178,26 +213,26 @@ class Trainer:
           **{f"event/{k}": nxt.metrics[k] for k in _EVENTS if k in nxt.metrics},
           **extra,
       }
-      return (nxt, ep_ret * (1.0 - done), enc_carry), out
+      return (nxt, ep_ret * (1.0 - done), enc_carry, pol_carry), out
 
     enc_carry = None if online is None else ts.encoder.carry
-    (env_state, ep_ret, enc_carry), traj = jax.lax.scan(step, (ts.env_state, ts.episode_return, enc_carry),
-                                                         jax.random.split(key, cfg.rollout_length))
-    return env_state, ep_ret, enc_carry, traj
+    init = (ts.env_state, ts.episode_return, enc_carry, ts.policy_carry)
+    (env_state, ep_ret, enc_carry, pol_carry), traj = jax.lax.scan(step, init, jax.random.split(key, cfg.rollout_length))
+    return env_state, ep_ret, (enc_carry, pol_carry), traj
 
   def iteration(self, ts: TrainState):
     """One PPO iteration for one seed: (new TrainState, metrics dict of scalars)."""
     cfg, online = self.cfg, self.online
     rng, k_roll, k_sgd = jax.random.split(ts.rng, 3)
     w = jnp.zeros(()) if online is None else online.mix_weight(ts.iteration)
-    env_state, ep_ret, enc_carry, traj = self._rollout(ts, k_roll, w)
+    env_state, ep_ret, (enc_carry, pol_carry), traj = self._rollout(ts, k_roll, w)
 
     normalizer = ts.normalizer
     if cfg.normalize_observations:
       vec = self._vector(traj["obs"])
       normalizer = running_statistics.update(normalizer, vec.reshape(-1, vec.shape[-1]))
     obs_n = self.normalize(normalizer, traj["obs"])
-    if self.images:
+    if self.images or self.recurrent:
       values, next_values = traj["value"], traj["next_value"]
     else:
       values = self._values(ts.params, obs_n)
@@ -214,6 +249,8 @@ class Trainer:
       params, opt_state, enc_params, enc_opt, loss_metrics = self._joint_update(ts, traj, batch, normalizer, w,
                                                                                  loss_fn, k_sgd)
       encoder = EncoderState(params=enc_params, opt_state=enc_opt, carry=enc_carry)
+    elif self.recurrent:
+      params, opt_state, loss_metrics = self._sequence_update(ts, {**batch, "start": traj["start"]}, loss_fn, k_sgd)
     else:
       params, opt_state, loss_metrics = self._ppo_update(ts, batch, loss_fn, k_sgd)
       if online is not None:
@@ -240,7 +277,8 @@ class Trainer:
       metrics["encoder/rollout_mse"] = jnp.mean(traj["enc_sq_error"])
       metrics["encoder/mix"] = w
     new = TrainState(params=params, opt_state=opt_state, normalizer=normalizer, env_state=env_state,
-                     episode_return=ep_ret, rng=rng, iteration=ts.iteration + 1, encoder=encoder)
+                     episode_return=ep_ret, rng=rng, iteration=ts.iteration + 1, encoder=encoder,
+                     policy_carry=pol_carry)
     return new, metrics
 
   def _ppo_update(self, ts: TrainState, batch: dict, loss_fn, key):
@@ -264,6 +302,36 @@ class Trainer:
       mbs = jax.tree.map(lambda x: x[perm].reshape((n_mb, cfg.minibatch_size) + x.shape[1:]), batch)
       params, opt_state = carry
       (params, opt_state, _), metrics = jax.lax.scan(sgd_step, (params, opt_state, k_loss), mbs)
+      return (params, opt_state), metrics
+
+    (params, opt_state), metrics = jax.lax.scan(epoch, (ts.params, ts.opt_state), jax.random.split(key, cfg.epochs))
+    return params, opt_state, metrics
+
+  def _sequence_update(self, ts: TrainState, batch: dict, loss_fn, key):
+    """PPO on minibatches of whole env sequences [T, envs], the recurrent policy unrolled from the carries it
+    had when the rollout began (backpropagation through the rollout, resets where episodes start)."""
+    cfg = self.cfg
+    envs_per_mb = cfg.minibatch_size // cfg.rollout_length
+    n_mb = cfg.num_envs // envs_per_mb
+    grad_fn = jax.grad(lambda p, mb, c0, k: loss_fn(
+        p, apply_fn=lambda q, obs: self.net.apply(q, c0, obs, mb["start"])[1:], batch=mb, key=k), has_aux=True)
+
+    def sgd_step(carry, xs):
+      params, opt_state, key = carry
+      mb, c0 = xs
+      key, k = jax.random.split(key)
+      grads, metrics = grad_fn(params, mb, c0, k)
+      updates, opt_state = self.tx.update(grads, opt_state, params)
+      metrics["loss/grad_norm"] = optax.tree_utils.tree_l2_norm(grads)
+      return (optax.apply_updates(params, updates), opt_state, key), metrics
+
+    def epoch(carry, k):
+      k_perm, k_loss = jax.random.split(k)
+      perm = jax.random.permutation(k_perm, cfg.num_envs).reshape(n_mb, envs_per_mb)
+      mbs = jax.tree.map(lambda x: jnp.moveaxis(x[:, perm], 1, 0), batch)  # [n_mb, T, envs_per_mb, ...]
+      c0s = jax.tree.map(lambda c: c[perm], ts.policy_carry)
+      params, opt_state = carry
+      (params, opt_state, _), metrics = jax.lax.scan(sgd_step, (params, opt_state, k_loss), (mbs, c0s))
       return (params, opt_state), metrics
 
     (params, opt_state), metrics = jax.lax.scan(epoch, (ts.params, ts.opt_state), jax.random.split(key, cfg.epochs))
