@@ -45,6 +45,7 @@ def build_trainer(cfg: TrainConfig, encoder_sensors: bool = False):
 
   extra = ENCODER_SENSORS if (cfg.encoder == "online" or encoder_sensors) else ()
   sensors = SensorConfig(detector_miss_rate=cfg.detector_miss_rate, detector_noise=cfg.detector_noise,
+                         lidar_rays_per_beam=cfg.lidar_rays_per_beam, lidar_noise=cfg.lidar_noise,
                          camera=CameraConfig(width=cfg.image_size, height=cfg.image_size))
   robot = RobotConfig(odometry_noise=cfg.odometry_noise) if cfg.physics else None
   env = make_env(cfg.scene, modality=cfg.modality, lidar=cfg.lidar, max_steps=cfg.max_steps, extra_sensors=extra,

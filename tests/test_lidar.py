@@ -41,3 +41,10 @@ def test_lidar_noise_has_the_configured_spread(scenes):
 def test_bad_lidar_settings_are_named(scenes):
   with pytest.raises(ValueError, match="rays per beam"):
     Sensors(scenes["open_room"], GRID, SensorConfig(lidar_rays_per_beam=0))
+
+
+def test_lidar_options_need_lidar_in_the_training_config(tmp_path, capsys):
+  from eden_jax import train
+
+  assert train.main(["--lidar-noise", "0.1", "--run-dir", str(tmp_path / "r")]) == 2
+  assert "with --lidar only" in capsys.readouterr().err

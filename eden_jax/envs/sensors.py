@@ -54,6 +54,11 @@ class SensorConfig:
   """LiDAR beams, evenly spaced over 360 degrees starting straight ahead, counter-clockwise."""
   lidar_range: float = 5.0
   """LiDAR clip distance (m); readings are distance / range in [0, 1]."""
+  lidar_rays_per_beam: int = 1
+  """Rays per beam, spread evenly over the beam's 360 / beams degree sector; the beam reads their mean clipped
+  distance (a real LiDAR's many rays averaged into sectors, as the paper's Gazebo agent reads it)."""
+  lidar_noise: float = 0.0
+  """Std (m) of Gaussian noise on each beam's distance (then clipped to [0, range])."""
   detector_miss_rate: float = 0.0
   """Probability that the goal detector misses a visible goal."""
   detector_noise: float = 0.0
@@ -83,7 +88,12 @@ class Sensors:
     xmin, ymin, xmax, ymax = scene.arena
     self._lo = np.array([xmin, ymin], np.float32)
     self._span = np.array([xmax - xmin, ymax - ymin], np.float32)
-    ang = 2 * np.pi * np.arange(cfg.lidar_beams) / cfg.lidar_beams
+    if cfg.lidar_beams < 1 or cfg.lidar_rays_per_beam < 1 or cfg.lidar_noise < 0 or cfg.lidar_range <= 0:
+      raise ValueError(f"LiDAR needs beams >= 1, rays per beam >= 1, noise >= 0 and range > 0, got "
+                       f"{cfg.lidar_beams}, {cfg.lidar_rays_per_beam}, {cfg.lidar_noise}, {cfg.lidar_range}")
+    sector = 2 * np.pi / cfg.lidar_beams
+    offsets = ((np.arange(cfg.lidar_rays_per_beam) + 0.5) / cfg.lidar_rays_per_beam - 0.5) * sector
+    ang = sector * np.arange(cfg.lidar_beams)[:, None] + offsets[None, :]  # [beams, rays per beam]
     self._lidar_angles = ang.astype(np.float32)
 
   @functools.cached_property
@@ -151,13 +161,21 @@ class Sensors:
     xy = 2.0 * (pose[:2] - self._lo) / self._span - 1.0
     return jnp.concatenate([xy, gridcode.head_direction(pose[2])])
 
-  def lidar(self, pose: jnp.ndarray) -> jnp.ndarray:
-    """(beams,) distances clipped at `lidar_range` and divided by it, beam 0 straight ahead."""
+  def lidar(self, pose: jnp.ndarray, key: jax.Array | None = None) -> jnp.ndarray:
+    """(beams,) distances clipped at `lidar_range` and divided by it, beam 0 straight ahead, counter-clockwise.
+
+    Each beam averages the clipped distances of its `lidar_rays_per_beam` rays; with `key` and
+    `lidar_noise`, Gaussian noise is added before the final clip.
+    """
+    cfg = self.cfg
     origin = jnp.stack([pose[0], pose[1], jnp.full_like(pose[0], self.scene.lidar_height)])
-    a = pose[2] + self._lidar_angles
+    a = (pose[2] + self._lidar_angles).reshape(-1)
     dirs = jnp.stack([jnp.cos(a), jnp.sin(a), jnp.zeros_like(a)], axis=-1)
-    dist = self.ray_distance(origin, dirs, lidar=True)
-    return jnp.minimum(dist, self.cfg.lidar_range) / self.cfg.lidar_range
+    dist = jnp.minimum(self.ray_distance(origin, dirs, lidar=True), cfg.lidar_range)
+    dist = jnp.mean(dist.reshape(self._lidar_angles.shape), axis=-1)
+    if key is not None and cfg.lidar_noise > 0:
+      dist = jnp.clip(dist + cfg.lidar_noise * jax.random.normal(key, dist.shape), 0.0, cfg.lidar_range)
+    return dist / cfg.lidar_range
 
   def visible(self, pose: jnp.ndarray, points: jnp.ndarray, normals: jnp.ndarray | None = None,
               vertical: bool = True) -> jnp.ndarray:
@@ -218,4 +236,6 @@ class Sensors:
       return velocity
     if name == "detector":
       return self.detector(pose, key)
+    if name == "lidar":
+      return self.lidar(pose, jax.random.fold_in(key, 3))
     return getattr(self, name)(pose)

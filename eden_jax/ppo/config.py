@@ -39,6 +39,10 @@ class TrainConfig:
   """Std of Gaussian noise on the detected goal's normalized image x (detector modality)."""
   lidar: bool = False
   """Append the 36 LiDAR ranges to the observation."""
+  lidar_rays_per_beam: int = 1
+  """Rays averaged into each LiDAR beam's sector (the Gazebo setting: e.g. 10)."""
+  lidar_noise: float = 0.0
+  """Std (m) of Gaussian noise on each LiDAR beam."""
   physics: bool = False
   """The high-fidelity tier: the agent is a Jackal-sized base moved by MJX physics (eden_jax.envs.physics),
   Twist limits 1 m/s and pi/4 rad/s, 0.05 s per step; otherwise the kinematic MiniWorld tier."""
@@ -200,6 +204,11 @@ def validate(cfg: TrainConfig) -> None:
       raise ConfigError(
           f"the recurrent policy trains on whole env sequences: minibatch-size {cfg.minibatch_size} must be a "
           f"multiple of rollout-length {cfg.rollout_length} whose quotient divides num-envs {cfg.num_envs}")
+  if cfg.lidar_rays_per_beam < 1 or cfg.lidar_noise < 0:
+    raise ConfigError(f"lidar-rays-per-beam must be >= 1 and lidar-noise >= 0, got {cfg.lidar_rays_per_beam}, "
+                      f"{cfg.lidar_noise}")
+  if (cfg.lidar_rays_per_beam != 1 or cfg.lidar_noise) and not cfg.lidar:
+    raise ConfigError("lidar-rays-per-beam and lidar-noise apply with --lidar only")
   if cfg.odometry_noise < 0 or (cfg.odometry_noise and not cfg.physics):
     raise ConfigError(f"odometry-noise must be >= 0 and applies to the physics tier only (--physics), got "
                       f"{cfg.odometry_noise}")
