@@ -204,7 +204,7 @@ class NavEnv(Env):
     return self._compose(readings)
 
   def transition(self, state: State, action: jax.Array) -> State:
-    """Motion, collision, reward and episode flags; `obs` is left to `observe`."""
+    """Motion (`move`), reward and episode flags; `obs` is left to `observe`."""
     if action.shape != (2,):
       raise ValueError(
           f"action must have shape (2,) = [linear, angular] acceleration for one env, got {action.shape}; "
@@ -215,14 +215,10 @@ class NavEnv(Env):
     action = jnp.clip(jnp.where(finite, action, 0.0), -1.0, 1.0)
     info = state.info
     pose, steps = info["pose"], info["steps"] + 1
-    vel = motion.update_velocity(info["velocity"], action, (cfg.beta_v, cfg.beta_w))
-    moved = motion.arc_move(pose, vel[0] * cfg.v_max, vel[1] * cfg.w_max)
-    collided = self._move_collides(pose, vel)
-    new_pose = jnp.where(collided, pose, moved)
-    vel = vel.at[0].set(jnp.where(collided, 0.0, vel[0]))
+    new_pose, vel, collided, valid, more_info, more_metrics = self.move(info, action)
 
-    success = jnp.linalg.norm(new_pose[:2] - self.scene.goal_xy) <= self.scene.success_radius
-    truncation = (steps >= cfg.max_steps) & ~success
+    success = (jnp.linalg.norm(new_pose[:2] - self.scene.goal_xy) <= self.scene.success_radius) & valid
+    truncation = ((steps >= cfg.max_steps) | ~valid) & ~success
     f = lambda b: b.astype(jnp.float32)
     r_step = jnp.full((), cfg.reward_step)
     r_col = cfg.reward_collision * f(collided)
@@ -230,6 +226,7 @@ class NavEnv(Env):
 
     info = {
         **info,
+        **more_info,
         "pose": new_pose,
         "velocity": vel,
         "steps": steps,
@@ -244,6 +241,7 @@ class NavEnv(Env):
         "reward/collision": r_col,
         "reward/goal": r_goal,
         "nonfinite_action": f(~jnp.all(finite)),
+        **more_metrics,
     }
     return state.replace(
         reward=r_step + r_col + r_goal,
@@ -251,6 +249,19 @@ class NavEnv(Env):
         metrics=metrics,
         info=info,
     )
+
+  def move(self, info: dict, action: jax.Array):
+    """One step of motion under the clipped `action`: (pose, normalized velocity, collided, valid, more info,
+    more metrics). Kinematic: the velocity update and arc, a colliding move rejected with its linear velocity
+    zeroed; always valid (a tier whose step can fail, the physics one, says where it did)."""
+    cfg = self.config
+    pose = info["pose"]
+    vel = motion.update_velocity(info["velocity"], action, (cfg.beta_v, cfg.beta_w))
+    moved = motion.arc_move(pose, vel[0] * cfg.v_max, vel[1] * cfg.w_max)
+    collided = self._move_collides(pose, vel)
+    new_pose = jnp.where(collided, pose, moved)
+    vel = vel.at[0].set(jnp.where(collided, 0.0, vel[0]))
+    return new_pose, vel, collided, jnp.ones((), bool), {}, {}
 
   # -- internals ---------------------------------------------------------------------
 
@@ -270,4 +281,8 @@ class NavEnv(Env):
 
   def _read(self, names, info) -> dict:
     key = jax.random.fold_in(info["rng"], 1)  # sensor noise; the same key for a state's every reading
-    return {n: self.sensors.read(n, info["pose"], info["velocity"], key) for n in names}
+    return {n: self.sensors.read(n, info["pose"], self.velocity_reading(info, key), key) for n in names}
+
+  def velocity_reading(self, info: dict, key: jax.Array) -> jax.Array:
+    """What the velocity sensor reads: here the commanded normalized (v, w)."""
+    return info["velocity"]

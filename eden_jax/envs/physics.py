@@ -25,8 +25,8 @@ is not let into the batch: the step keeps the previous pose, ends the episode
 as a truncation, and sets ``metrics['physics_nonfinite']``.
 
 Episodes, rewards, sensors and the auto-reset are the kinematic tier's
-(`eden_jax.envs.nav_env`); only `transition`, the start state and the velocity
-reading differ. The scene's agent sphere and mocap body are replaced by the
+(`eden_jax.envs.nav_env`); only `move` (the motion inside `transition`), the
+start state and `velocity_reading` differ. The scene's agent sphere and mocap body are replaced by the
 robot; its camera and LiDAR heights are kept.
 """
 
@@ -158,61 +158,26 @@ class PhysicsNavEnv(NavEnv):
     (d, hit), _ = jax.lax.scan(substep, (d, jnp.zeros((), bool)), None, length=self.robot.substeps)
     return d.qpos, d.qvel, hit
 
-  def transition(self, state, action: jax.Array):
-    if action.shape != (2,):
-      raise ValueError(
-          f"action must have shape (2,) = [linear, angular] acceleration for one env, got {action.shape}; "
-          "batch envs with jax.vmap"
-      )
+  def move(self, info: dict, action: jax.Array):
+    """The physics step under the Twist of the updated velocity (see `NavEnv.move` for what it returns)."""
     cfg, robot = self.config, self.robot
-    finite = jnp.isfinite(action)
-    action = jnp.clip(jnp.where(finite, action, 0.0), -1.0, 1.0)
-    info = state.info
-    pose, steps = info["pose"], info["steps"] + 1
+    pose = info["pose"]
     raw = info["velocity"] + jnp.asarray((cfg.beta_v, cfg.beta_w)) * action
     vel = motion.update_velocity(info["velocity"], action, (cfg.beta_v, cfg.beta_w))
-    twist = vel * jnp.asarray((robot.v_max, robot.w_max))
-    qpos, qvel, collided = self.simulate(pose, info["qvel"], twist)
+    limits = jnp.asarray((robot.v_max, robot.w_max))
+    qpos, qvel, collided = self.simulate(pose, info["qvel"], vel * limits)
     ok = jnp.all(jnp.isfinite(qpos)) & jnp.all(jnp.isfinite(qvel))
     new_pose = jnp.where(ok, qpos.at[2].set((qpos[2] + jnp.pi) % (2 * jnp.pi) - jnp.pi), pose)
     qvel = jnp.where(ok, qvel, 0.0)
-    collided &= ok
     yaw = new_pose[2]
-    measured = jnp.stack([qvel[0] * jnp.cos(yaw) + qvel[1] * jnp.sin(yaw), qvel[2]]) / jnp.asarray(
-        (robot.v_max, robot.w_max))
-
-    success = (jnp.linalg.norm(new_pose[:2] - self.scene.goal_xy) <= self.scene.success_radius) & ok
-    truncation = ((steps >= cfg.max_steps) | ~ok) & ~success
+    measured = jnp.stack([qvel[0] * jnp.cos(yaw) + qvel[1] * jnp.sin(yaw), qvel[2]]) / limits
     f = lambda b: b.astype(jnp.float32)
-    r_step = jnp.full((), cfg.reward_step)
-    r_col = cfg.reward_collision * f(collided)
-    r_goal = f(success) * (cfg.reward_goal - cfg.goal_time_penalty * steps / cfg.max_steps)
-    info = {
-        **info,
-        "pose": new_pose,
-        "velocity": vel,
-        "qvel": qvel,
-        "measured_velocity": measured,
-        "steps": steps,
-        "path_length": info["path_length"] + jnp.linalg.norm(new_pose[:2] - pose[:2]),
-        "truncation": f(truncation),
-        "rng": jax.random.split(info["rng"])[0],
-    }
-    metrics = {
-        "collision": f(collided),
-        "success": f(success),
-        "reward/step": r_step,
-        "reward/collision": r_col,
-        "reward/goal": r_goal,
-        "nonfinite_action": f(~jnp.all(finite)),
-        "twist_clipped": f(jnp.any(jnp.abs(raw) > 1.0)),
-        "physics_nonfinite": f(~ok),
-    }
-    return state.replace(reward=r_step + r_col + r_goal, done=f(success | truncation), metrics=metrics, info=info)
+    metrics = {"twist_clipped": f(jnp.any(jnp.abs(raw) > 1.0)), "physics_nonfinite": f(~ok)}
+    return new_pose, vel, collided & ok, ok, {"qvel": qvel, "measured_velocity": measured}, metrics
 
-  def _read(self, names, info) -> dict:
-    key = jax.random.fold_in(info["rng"], 1)
+  def velocity_reading(self, info: dict, key: jax.Array) -> jax.Array:
+    """The simulated base's normalized (v, w), with odometry noise."""
     vel = info["measured_velocity"]
     if self.robot.odometry_noise > 0:
       vel = vel + self.robot.odometry_noise * jax.random.normal(jax.random.fold_in(key, 2), (2,))
-    return {n: self.sensors.read(n, info["pose"], vel, key) for n in names}
+    return vel
