@@ -50,12 +50,16 @@ def _device_tag(rec: dict) -> str:
   return f"cpu-{rec['cpu_count']}core" if rec["platform"] == "cpu" else rec["device"].replace(" ", "_")
 
 
-def _write(out: Path | None, default_stem: str, record) -> Path:
-  """Writes `record` as JSON to `out` or experiments/results/<default_stem>.json; returns the path."""
+def _write(out: Path | None, default_stem: str, record, quiet: bool = False) -> Path:
+  """Writes `record` as JSON to `out` or experiments/results/<default_stem>.json (whole or not at all: through a
+  temporary file and a rename); returns the path."""
   out = out or Path("experiments/results") / f"{default_stem}.json"
   out.parent.mkdir(parents=True, exist_ok=True)
-  out.write_text(json.dumps(record, indent=1) + "\n")
-  print(f"wrote {out}")
+  tmp = out.with_name(out.name + ".tmp")
+  tmp.write_text(json.dumps(record, indent=1) + "\n")
+  tmp.replace(out)
+  if not quiet:
+    print(f"wrote {out}")
   return out
 
 
@@ -308,10 +312,15 @@ def main(argv: list[str] | None = None) -> None:
         p.error(f"--settings takes ENVS:EPOCHS:MINIBATCHES (e.g. 1024:2:1), got {text!r}")
       settings.append({"encoder": "online", "encoder_envs": envs, "encoder_epochs": epochs,
                        "encoder_minibatches": minibatches, "encoder_rl_grad": args.encoder_rl_grad})
+    tag = f"_{args.num_envs}envs" if args.num_envs else ""
+    rows: list[dict] = []
+    rec = {"bench": "online_encoder_cost", "target_ratio_at_most": 1.5, "ground_truth": None, "settings": rows}
+    path = None
     try:
       gt = bench_train(args.preset, args.scene, "grid", args.num_seeds, args.iterations, args.repeats, over)
+      rec["ground_truth"] = gt
+      stem = f"bench_online_encoder_{args.preset}_{args.scene}{tag}_{_device_tag(gt)}"
       print(f"{gt['device']}: ground truth {gt['env_steps_per_s']:,.0f} env steps/s", flush=True)
-      rows = []
       for enc in settings:
         on = bench_train(args.preset, args.scene, "grid", args.num_seeds, args.iterations, args.repeats,
                          {**over, **enc})
@@ -319,13 +328,14 @@ def main(argv: list[str] | None = None) -> None:
         rows.append({**{k: enc[k] for k in ("encoder_envs", "encoder_epochs", "encoder_minibatches")},
                      "time_per_env_step_ratio_online_over_ground_truth": ratio, "online": on})
         print(f"  online encoder envs {enc['encoder_envs'] or 'all'}, epochs {enc['encoder_epochs']}, minibatches "
-              f"{enc['encoder_minibatches']}: {on['env_steps_per_s']:,.0f} env steps/s, {ratio:.2f}x the time per "
+              f"{enc['encoder_minibatches']}: {on['env_steps_per_s']:,.0f} env steps/s, {ratio:.4f}x the time per "
               "env step", flush=True)
+        # Written after every setting, so that a run cut by a time limit keeps the settings it measured.
+        path = _write(args.out, stem, rec, quiet=True)
     except ValueError as e:
       p.error(str(e))
-    rec = {"bench": "online_encoder_cost", "target_ratio_at_most": 1.5, "ground_truth": gt, "settings": rows}
-    tag = f"_{args.num_envs}envs" if args.num_envs else ""
-    _write(args.out, f"bench_online_encoder_{args.preset}_{args.scene}{tag}_{_device_tag(gt)}", rec)
+    if path is not None:
+      print(f"wrote {path}")
     return
 
   if args.what == "train":

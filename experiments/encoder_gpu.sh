@@ -5,7 +5,8 @@
 #   experiments/encoder_gpu.sh sequential OUT   # ground-truth policy, collect, supervised encoder, drop-in, analysis
 #   experiments/encoder_gpu.sh online OUT       # bench the online encoder's settings, train with the heaviest
 #                                               # one within 1.5x the ground-truth time, evaluate, analyze
-#                                               # (ONLINE_EXTRA: more training options, e.g. "--encoder-mix 0.25 0.6")
+#                                               # (ONLINE_EXTRA: more training options, e.g. "--encoder-mix 0.25 0.6";
+#                                               # SETTINGS_4096, SETTINGS_16384: the settings benched)
 #
 # Both write into OUT/res and tar OUT/res plus the run folders (no dataset, no TensorBoard) into OUT/<part>.tgz.
 source "$(dirname "$0")/gpu_common.sh"
@@ -19,11 +20,14 @@ elif [[ $part == online ]]; then
   # A fresh machine has no sequential outputs: start from the committed record so that its drop-in part is kept.
   cp experiments/results/encoder_complex_room_*.json "$res/" 2>/dev/null
   rm -f "$res"/*first_pass*.json
-  # One ground-truth baseline per env count, then each encoder-update setting (ENVS:EPOCHS:MINIBATCHES), same card.
-  timeout 150 python -m eden_jax.bench online --iterations 5 --repeats 3 \
-    --settings 1024:1:1 1024:4:1 0:2:1 0:4:1 --out "$res/bench_online_4096.json" 2>&1 | grep -v "^wrote"
-  timeout 100 python -m eden_jax.bench online --iterations 3 --repeats 3 --num-envs 16384 \
-    --settings 0:1:1 0:4:1 --out "$res/bench_online_16384.json" 2>&1 | grep -v "^wrote"
+  # One ground-truth baseline per env count, then each encoder-update setting (ENVS:EPOCHS:MINIBATCHES), same card;
+  # SETTINGS_4096 / SETTINGS_16384 choose them (empty: skip that env count). Each JSON is written as it goes.
+  s4096=${SETTINGS_4096-1024:1:1 1024:4:1 0:2:1 0:4:1}
+  s16384=${SETTINGS_16384-0:1:1 0:4:1}
+  [[ -n $s4096 ]] && timeout 150 python -m eden_jax.bench online --iterations 5 --repeats 3 \
+    --settings $s4096 --out "$res/bench_online_4096.json" 2>&1 | grep -v "^wrote"
+  [[ -n $s16384 ]] && timeout 100 python -m eden_jax.bench online --iterations 3 --repeats 3 --num-envs 16384 \
+    --settings $s16384 --out "$res/bench_online_16384.json" 2>&1 | grep -v "^wrote"
   pick=$(python - "$res" <<'EOF'
 import json, pathlib, sys
 rows = []
@@ -32,6 +36,8 @@ for p in sorted(pathlib.Path(sys.argv[1]).glob("bench_online_*.json")):
     c = r["online"]["config"]
     work = (c["encoder_envs"] or c["num_envs"]) * c["encoder_epochs"]  # encoder sequences trained per iteration
     rows.append((r["time_per_env_step_ratio_online_over_ground_truth"], work, c))
+if not rows:
+  sys.exit("no online bench measured a setting")
 inside = [r for r in rows if r[0] <= 1.5]
 # The most encoder training within the target; else the cheapest setting measured.
 ratio, _, c = max(inside, key=lambda r: r[1]) if inside else min(rows, key=lambda r: r[0])
@@ -39,6 +45,7 @@ print(f"--num-envs {c['num_envs']} --encoder-envs {c['encoder_envs']} --encoder-
       f"--encoder-minibatches {c['encoder_minibatches']}")
 EOF
 )
+  [[ -n $pick ]] || { echo "no setting to train with"; exit 1; }
   echo "online settings: $pick ${ONLINE_EXTRA:-}"
   timeout "${ONLINE_TIMEOUT:-330}" python experiments/encoder_pipeline.py --work runs/ep \
     --skip gt collect train dropin --results "$res" --online-args $pick ${ONLINE_EXTRA:-} > "$out/online.log" 2>&1
