@@ -6,9 +6,10 @@
 #                                        # the image modality at the grid modality's budget
 #                                        # (open_room 20 M, complex_room 120 M env steps per seed)
 #
-# Both write into OUT/res; `train` writes its run folder under OUT/runs (checkpoints kept, TensorBoard not), so
-# a run cut by the command's limit can be carried to the next command and continued with
-# `python -m eden_jax.train --resume RUN_DIR` (the training is stopped with SIGINT, which checkpoints first).
+# Both write into OUT/res. `train` keeps its run folder in runs/img (ignored by git, so it stays on a warm machine
+# between commands, unlike OUT, which every command gets empty) and copies it without checkpoints and TensorBoard
+# to OUT/runs; a run cut by the command's limit (stopped with SIGINT, which checkpoints first) is continued by the
+# next command on the same warm machine by running `train` again (it resumes a run it finds in runs/img).
 source "$(dirname "$0")/gpu_common.sh"
 
 if [[ $part == bench ]]; then
@@ -23,10 +24,10 @@ elif [[ $part == train ]]; then
   seeds=${4:-1}
   steps=$([[ $scene == open_room ]] && echo 20e6 || echo 120e6)
   timeout -s INT "${TRAIN_TIMEOUT:-540}" python experiments/ppo_ground_truth.py --scenes "$scene" --modalities image \
-    --num-seeds "$seeds" --steps "$scene=$steps" --out "$res" --work "$out/runs" --train-args ${CNN_ARGS:-} \
+    --num-seeds "$seeds" --steps "$scene=$steps" --out "$res" --work runs/img --resume --train-args ${CNN_ARGS:-} \
     > "$out/train_$scene.log" 2>&1
   echo "experiment exit $?"
   tail -6 "$out/train_$scene.log"
-  rm -rf "$out"/runs/*/tb
+  mkdir -p "$out/runs" && tar cf - --exclude=tb --exclude=checkpoints -C runs/img . | tar xf - -C "$out/runs"
 fi
 ls -la "$out" "$res"

@@ -70,6 +70,8 @@ def main(argv=None) -> int:
   p.add_argument("--out", type=Path, default=Path("experiments/results"))
   p.add_argument("--work", type=Path, default=Path("runs/experiments"))
   p.add_argument("--smoke", action="store_true", help="tiny CPU-sized runs")
+  p.add_argument("--resume", action="store_true",
+                 help="continue a run already in --work (one cut by a time limit) instead of starting it again")
   p.add_argument("--train-args", nargs=argparse.REMAINDER, default=[],
                  help="extra options for every training run, e.g. --cnn-dtype bfloat16 (put last)")
   args = p.parse_args(argv)
@@ -83,15 +85,21 @@ def main(argv=None) -> int:
   for scene in args.scenes:
     for modality in args.modalities:
       run_dir = args.work / f"{scene}-{modality}"
-      shutil.rmtree(run_dir, ignore_errors=True)
+      resume = args.resume and (run_dir / "config.json").exists()
+      if not resume:
+        shutil.rmtree(run_dir, ignore_errors=True)
       steps = 20_000 if args.smoke else budget[scene]
       extra = ["--num-envs", "16", "--rollout-length", "16", "--minibatch-size", "128", "--eval-episodes", "50",
                "--iterations-per-call", "5"] if args.smoke else []
       if args.smoke and modality == "image":
         extra += ["--image-size", "36"]  # the smallest the CNN takes: a CPU-sized check
       t0 = time.perf_counter()
-      rc = train.main(["--scene", scene, "--modality", modality, "--num-seeds", str(args.num_seeds),
-                       "--total-steps", str(steps), "--run-dir", str(run_dir), *extra, *args.train_args])
+      if resume:
+        print(f"{scene}/{modality}: resuming {run_dir}", flush=True)
+        rc = train.main(["--resume", str(run_dir)])
+      else:
+        rc = train.main(["--scene", scene, "--modality", modality, "--num-seeds", str(args.num_seeds),
+                         "--total-steps", str(steps), "--run-dir", str(run_dir), *extra, *args.train_args])
       wall = time.perf_counter() - t0
       if rc != 0:
         print(f"{scene}/{modality}: training failed with exit code {rc}", file=sys.stderr)
@@ -100,7 +108,8 @@ def main(argv=None) -> int:
       cfg = json.loads((run_dir / "config.json").read_text())
       sps = [json.loads(l).get("perf/sps") for l in (run_dir / "metrics.jsonl").read_text().splitlines()]
       sps = [x for x in sps if x]
-      record.update({"wall_s_incl_compile_and_eval": wall, "env_steps_total": record["env_steps_per_seed"] *
+      record.update({"resumed": resume, "wall_s_incl_compile_and_eval": wall,  # a resumed run: this part only
+                     "env_steps_total": record["env_steps_per_seed"] *
                      args.num_seeds, "median_train_sps_all_seeds": sorted(sps)[len(sps) // 2] if sps else None,
                      "config": cfg})
       stem = f"ppo_{scene}_{modality}_{dev}"
