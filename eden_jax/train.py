@@ -48,7 +48,8 @@ def build_trainer(cfg: TrainConfig, encoder_sensors: bool = False):
                          lidar_rays_per_beam=cfg.lidar_rays_per_beam, lidar_noise=cfg.lidar_noise,
                          camera=CameraConfig(width=cfg.image_size, height=cfg.image_size))
   robot = RobotConfig(odometry_noise=cfg.odometry_noise) if cfg.physics else None
-  env = make_env(cfg.scene, modality=cfg.modality, lidar=cfg.lidar, max_steps=cfg.max_steps, extra_sensors=extra,
+  env = make_env(cfg.scene, modality=cfg.modality, lidar=cfg.lidar, max_steps=cfg.max_steps or None,
+                 extra_sensors=extra,
                  sensors=sensors, physics=robot)
   params = None
   if cfg.encoder == "online" and cfg.encoder_init:

@@ -11,8 +11,8 @@ from eden_jax.scenes import SceneError, geometry, load_scene
 
 
 def test_every_scene_loads_and_validates(scenes):
-  assert {"open_room", "complex_room"} <= set(scenes)
-  for s in scenes.values():
+  assert {"open_room", "complex_room", "office_open", "office_complex"} <= set(scenes)
+  for s in (s for s in scenes.values() if s.tier == "miniworld"):  # the office scenes: tests/test_office.py
     assert s.num_landmarks == 22
     assert s.arena == (0.0, 0.0, 10.0, 10.0)
     np.testing.assert_allclose(s.goal_xy, [7.5, 2.5])

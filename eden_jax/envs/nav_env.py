@@ -56,8 +56,8 @@ class EnvConfig:
   """Append the LiDAR ranges to the observation."""
   extra_sensors: tuple[str, ...] = ()
   """Sensors also computed every step and put in info['sensors'] (e.g. for encoder targets)."""
-  max_steps: int = 400
-  """Steps before truncation."""
+  max_steps: int | None = None
+  """Steps before truncation; None: the scene's (400 in MiniWorld, 1,000 in the office scenes)."""
   beta_v: float = 0.5
   """Smoothing of linear acceleration into velocity."""
   beta_w: float = 0.5
@@ -91,7 +91,7 @@ class NavEnv(Env):
     for name in config.extra_sensors:
       if name not in SENSOR_NAMES:
         raise ValueError(f"unknown sensor {name!r} in extra_sensors; choose from {', '.join(SENSOR_NAMES)}")
-    if config.max_steps < 1:
+    if config.max_steps is not None and config.max_steps < 1:
       raise ValueError(f"max_steps must be >= 1, got {config.max_steps}")
     self.scene = scene
     grid = config.grid or gridcode.GridCodeConfig(max_spacing=scene.grid_max_spacing)
@@ -99,6 +99,7 @@ class NavEnv(Env):
         config,
         v_max=scene.v_max if config.v_max is None else config.v_max,
         w_max=scene.w_max if config.w_max is None else config.w_max,
+        max_steps=scene.max_steps if config.max_steps is None else config.max_steps,
         grid=grid,
     )
     self.sensors = Sensors(scene, grid, config.sensors)

@@ -32,6 +32,8 @@ from eden_jax.scenes import GROUP_GOAL, GROUP_OBSTACLE, Scene
 SENSOR_NAMES = ("grid", "head_direction", "position", "detector", "landmarks", "velocity", "lidar", "image")
 _OCCLUSION_EPS = 5e-3  # m: a hit closer than the target by more than this occludes it
 _NEAR = 1e-2  # m: points closer than this in front of the camera are not projected
+OBJECT_FEATURES = 6  # per object, besides its class one-hot: seen, sin/cos of bearing, width, height, visible fraction
+_OBJECT_SPREAD = 0.6  # the sight-line points sit this fraction of the half extent from the object's centre
 
 
 def _ray_model(scene: Scene) -> tuple[mjx.Model, mjx.Data]:
@@ -85,6 +87,9 @@ class Sensors:
     self._lm_corners = scene.landmark_corners.astype(np.float32)
     self._lm_normals = scene.landmark_normals.astype(np.float32)
     self._goal = np.array([*scene.goal_xy, scene.goal_z], dtype=np.float32)
+    self._ob_centres = scene.object_centres.astype(np.float32)
+    self._ob_half = scene.object_half_sizes.astype(np.float32)
+    self._ob_onehot = np.eye(max(len(scene.object_classes), 1), dtype=np.float32)[scene.object_class]
     xmin, ymin, xmax, ymax = scene.arena
     self._lo = np.array([xmin, ymin], np.float32)
     self._span = np.array([xmax - xmin, ymax - ymin], np.float32)
@@ -118,7 +123,8 @@ class Sensors:
         "head_direction": 2,
         "position": 4,
         "detector": 2,
-        "landmarks": self.scene.num_landmarks + 16,
+        "landmarks": ((self.scene.num_landmarks + 16) if self.scene.num_landmarks else 0)
+                     + self.scene.num_objects * (len(self.scene.object_classes) + OBJECT_FEATURES),
         "velocity": 2,
         "lidar": self.cfg.lidar_beams,
     }[name]
@@ -194,7 +200,17 @@ class Sensors:
     return ok & (hit > dist - _OCCLUSION_EPS)
 
   def landmarks(self, pose: jnp.ndarray) -> jnp.ndarray:
-    """Landmark features (L + 16,): the visible tag nearest the image centre.
+    """The encoder's landmark features: the tags' part (`tags`, where the scene has tags), then the objects'
+    (`objects`, where it has object landmarks)."""
+    parts = []
+    if self.scene.num_landmarks:
+      parts.append(self.tags(pose))
+    if self.scene.num_objects:
+      parts.append(self.objects(pose))
+    return jnp.concatenate(parts)
+
+  def tags(self, pose: jnp.ndarray) -> jnp.ndarray:
+    """Tag features (L + 16,): the visible tag nearest the image centre.
 
     One-hot id (L), then its corners TL, TR, BR, BL projected to normalized
     image coordinates c = (u1, v1, ..., u4, v4) clipped to [-1, 1] and
@@ -211,6 +227,59 @@ class Sensors:
     enc = jnp.concatenate([jnp.sin(jnp.pi * c / 2), jnp.cos(jnp.pi * c / 2)])
     onehot = jax.nn.one_hot(idx, self.scene.num_landmarks, dtype=jnp.float32)
     return jnp.concatenate([onehot, enc]) * seen
+
+  def object_sight(self, pose: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray, jnp.ndarray]:
+    """Per object, its 5 sight-line points (K, 5, 3): the bounding box's centre and the points
+    `_OBJECT_SPREAD` of its half extent to the camera's left, right, up and down; whether each is seen
+    (K, 5): in the image and not occluded (`mjx.ray` from the camera hits nothing before the ray enters
+    the object's box: the object's own parts are not occluders); and the extent of the box across the
+    view (K,) (half width along the camera's right)."""
+    cam, _, right = self._camera(pose)
+    c, h = jnp.asarray(self._ob_centres), jnp.asarray(self._ob_half)
+    across = jnp.abs(right[0]) * h[:, 0] + jnp.abs(right[1]) * h[:, 1]  # [K]
+    zero = jnp.zeros_like(across)
+    up = jnp.stack([zero, zero, h[:, 2]], -1)
+    side = across[:, None] * right[None]
+    offsets = jnp.stack([jnp.zeros_like(up), -side, side, up, -up], 1) * _OBJECT_SPREAD  # [K, 5, 3]
+    points = c[:, None] + offsets
+    uv, zc = self.project(pose, points)
+    in_image = (zc > _NEAR) & jnp.all(jnp.abs(uv) <= 1.0, axis=-1)
+    d = points - cam
+    dist = jnp.linalg.norm(d, axis=-1)
+    dirs = d / jnp.maximum(dist, 1e-9)[..., None]
+    hit = self.ray_distance(cam, dirs.reshape(-1, 3)).reshape(dist.shape)
+    # Where the ray enters the object's box (a slab test; 0 from inside it).
+    lo, hi = (c - h)[:, None], (c + h)[:, None]
+    par = jnp.abs(dirs) < 1e-9
+    safe = jnp.where(par, 1.0, dirs)
+    t1, t2 = (lo - cam) / safe, (hi - cam) / safe
+    inside = (cam >= lo) & (cam <= hi)
+    t_lo = jnp.where(par, jnp.where(inside, -jnp.inf, jnp.inf), jnp.minimum(t1, t2))
+    enter = jnp.maximum(jnp.max(t_lo, axis=-1), 0.0)
+    return points, in_image & (hit >= enter - _OCCLUSION_EPS), across
+
+  def objects(self, pose: jnp.ndarray) -> jnp.ndarray:
+    """Object-landmark features (K * (C + 6),), object after object in the table's order.
+
+    For each object: seen (1 when any of its 5 sight-line points is in the image and unoccluded), its class
+    one-hot (C), the bearing of its seen points' mean image x u as (sin(pi u / 2), cos(pi u / 2)), its
+    apparent size (the box's half width across the view and half height over depth, in units of the image's
+    half width, clipped to [0, 1]), and the fraction of its sight-line points seen (occlusion). All zeros for
+    an object not seen.
+    """
+    points, seen_pts, across = self.object_sight(pose)
+    uv, zc = self.project(pose, points)
+    frac = jnp.mean(seen_pts.astype(jnp.float32), axis=-1)  # [K]
+    seen = frac > 0
+    n = jnp.maximum(jnp.sum(seen_pts, axis=-1), 1)
+    u = jnp.clip(jnp.sum(jnp.where(seen_pts, uv[..., 0], 0.0), axis=-1) / n, -1.0, 1.0)
+    depth = jnp.maximum(zc[:, 0], _NEAR)
+    width = jnp.clip(across / (depth * self._tan), 0.0, 1.0)
+    height = jnp.clip(jnp.asarray(self._ob_half)[:, 2] / (depth * self._tan), 0.0, 1.0)
+    feats = jnp.concatenate([seen[:, None].astype(jnp.float32), jnp.asarray(self._ob_onehot),
+                             jnp.stack([jnp.sin(jnp.pi * u / 2), jnp.cos(jnp.pi * u / 2), width, height, frac], -1)],
+                            axis=-1)
+    return (feats * seen[:, None]).reshape(-1)
 
   def detector(self, pose: jnp.ndarray, key: jax.Array | None = None) -> jnp.ndarray:
     """Ideal goal detector (2,): (sin(pi u / 2), cos(pi u / 2)) of the goal centre's image x.

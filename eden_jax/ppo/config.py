@@ -84,8 +84,8 @@ class TrainConfig:
   sequences, minibatch-size a multiple of rollout-length)."""
   hidden: tuple[int, ...] = (128, 128, 128, 64)
   """Widths of the shared MLP trunk."""
-  max_steps: int = 400
-  """Episode length before truncation."""
+  max_steps: int = 0
+  """Episode length before truncation; 0: the scene's (400 in MiniWorld, 1,000 in the office scenes)."""
   iterations_per_call: int = 10
   """Training iterations per compiled call (the outer lax.scan); logs come once per call."""
   checkpoint_every: int = 5
@@ -173,11 +173,11 @@ def validate(cfg: TrainConfig) -> None:
   from eden_jax.scenes import SceneError, load_scene
 
   for name in ("total_steps", "num_seeds", "num_envs", "rollout_length", "minibatch_size", "epochs",
-               "max_steps", "iterations_per_call", "checkpoint_every", "eval_episodes"):
+               "iterations_per_call", "checkpoint_every", "eval_episodes"):
     if getattr(cfg, name) <= 0:
       raise ConfigError(f"{name.replace('_', '-')} must be positive, got {getattr(cfg, name)}")
-  if cfg.eval_every < 0:
-    raise ConfigError(f"eval-every must be >= 0, got {cfg.eval_every}")
+  if cfg.eval_every < 0 or cfg.max_steps < 0:
+    raise ConfigError(f"eval-every and max-steps must be >= 0, got {cfg.eval_every}, {cfg.max_steps}")
   if any(h <= 0 for h in cfg.hidden):
     raise ConfigError(f"hidden widths must be positive, got {cfg.hidden}")
   if cfg.batch_size % cfg.minibatch_size:

@@ -48,7 +48,7 @@
     <body name="agent" mocap="true" pos="1 1 0.25">
       <geom name="agent" type="sphere" group="0" size="0.25" rgba="0.9 0.1 0.1 1" contype="1" conaffinity="0"/>
       <camera name="eye" pos="0 0 0.35" xyaxes="0 -1 0 0 0 1" fovy="60.0"/>
-      <site name="lidar" pos="0 0 0.04999999999999999" size="0.02"/>
+      <site name="lidar" pos="0 0 0.05" size="0.02"/>
     </body>
   </worldbody>
 </mujoco>

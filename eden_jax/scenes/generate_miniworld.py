@@ -44,13 +44,13 @@ def _tag_rgba(i: int) -> str:
   return f"{r:.3f} {g:.3f} {b:.3f} 1"
 
 
-def _outer_walls():
-  L, T, H = 10.0, OUTER_T, WALL_HEIGHT / 2
+def _outer_walls(lx: float = 10.0, ly: float = 10.0, height: float = WALL_HEIGHT):
+  T, H = OUTER_T, height / 2
   return [
-      ("wall_south", (L / 2, -T, H), (L / 2 + 2 * T, T, H)),
-      ("wall_north", (L / 2, L + T, H), (L / 2 + 2 * T, T, H)),
-      ("wall_west", (-T, L / 2, H), (T, L / 2 + 2 * T, H)),
-      ("wall_east", (L + T, L / 2, H), (T, L / 2 + 2 * T, H)),
+      ("wall_south", (lx / 2, -T, H), (lx / 2 + 2 * T, T, H)),
+      ("wall_north", (lx / 2, ly + T, H), (lx / 2 + 2 * T, T, H)),
+      ("wall_west", (-T, ly / 2, H), (T, ly / 2 + 2 * T, H)),
+      ("wall_east", (lx + T, ly / 2, H), (T, ly / 2 + 2 * T, H)),
   ]
 
 
@@ -138,18 +138,24 @@ def _f(v):
   return " ".join(f"{x:.6g}" for x in v)
 
 
-def write_scene(name: str, walls, tags, doors) -> None:
+def write_scene(name: str, walls, tags, doors, *, size=(10.0, 10.0), wall_height=WALL_HEIGHT, goal=GOAL,
+                agent_radius=AGENT_RADIUS, camera_height=CAMERA_HEIGHT, lidar_height=LIDAR_HEIGHT, objects=(),
+                object_classes=(), tier="miniworld", motion=None, grid_spacing=5.0, max_steps=None,
+                generator="generate_miniworld.py") -> None:
+  """Writes `name`.xml and `name`.json. `objects`: (table entry, MJCF geom lines) pairs of object landmarks
+  (`generate_office`); the MiniWorld scenes have none."""
+  lx, ly = size
   geoms, landmarks = [], []
-  for wname, pos, size in walls:
+  for wname, pos, wsize in walls:
     geoms.append(
         f'    <geom name="{wname}" type="box" group="1" material="wall" '
-        f'contype="0" conaffinity="1" pos="{_f(pos)}" size="{_f(size)}"/>'
+        f'contype="0" conaffinity="1" pos="{_f(pos)}" size="{_f(wsize)}"/>'
     )
   for i, (pt, nrm) in enumerate(tags):
-    cg, size, front, corners, n = _tag(pt, nrm)
+    cg, tsize, front, corners, n = _tag(pt, nrm)
     geoms.append(
         f'    <geom name="tag_{i:02d}" type="box" group="2" contype="0" conaffinity="0" '
-        f'rgba="{_tag_rgba(i)}" pos="{_f(cg)}" size="{_f(size)}"/>'
+        f'rgba="{_tag_rgba(i)}" pos="{_f(cg)}" size="{_f(tsize)}"/>'
     )
     landmarks.append({
         "id": i,
@@ -158,8 +164,10 @@ def write_scene(name: str, walls, tags, doors) -> None:
         "corners": [[round(float(x), 6) for x in c] for c in corners],
         "normal": [float(x) for x in n],
     })
+  for _, lines in objects:
+    geoms.extend(lines)
   xml = f"""<mujoco model="{name}">
-  <!-- Written by eden_jax/scenes/generate_miniworld.py; see scenes/README.md for the conventions. -->
+  <!-- Written by eden_jax/scenes/{generator}; see scenes/README.md for the conventions. -->
   <option timestep="0.05"/>
   <visual><global offwidth="640" offheight="480"/></visual>
   <asset>
@@ -169,15 +177,15 @@ def write_scene(name: str, walls, tags, doors) -> None:
     <material name="goal" rgba="0.1 0.2 0.9 1"/>
   </asset>
   <worldbody>
-    <light pos="5 5 8" dir="0 0 -1" directional="true"/>
-    <geom name="floor" type="plane" group="0" material="floor" contype="0" conaffinity="0" pos="5 5 0" size="5 5 0.1"/>
-    <geom name="ceiling" type="box" group="4" rgba="0.9 0.9 0.9 1" contype="0" conaffinity="0" pos="5 5 {WALL_HEIGHT + 0.01}" size="5 5 0.01"/>
+    <light pos="{_f((lx / 2, ly / 2, 8))}" dir="0 0 -1" directional="true"/>
+    <geom name="floor" type="plane" group="0" material="floor" contype="0" conaffinity="0" pos="{_f((lx / 2, ly / 2, 0))}" size="{_f((lx / 2, ly / 2, 0.1))}"/>
+    <geom name="ceiling" type="box" group="4" rgba="0.9 0.9 0.9 1" contype="0" conaffinity="0" pos="{_f((lx / 2, ly / 2))} {wall_height + 0.01}" size="{_f((lx / 2, ly / 2))} 0.01"/>
 {chr(10).join(geoms)}
-    <geom name="goal" type="box" group="3" material="goal" contype="0" conaffinity="0" pos="{GOAL[0]} {GOAL[1]} {GOAL_HALF}" size="{GOAL_HALF} {GOAL_HALF} {GOAL_HALF}"/>
-    <body name="agent" mocap="true" pos="1 1 {AGENT_RADIUS}">
-      <geom name="agent" type="sphere" group="0" size="{AGENT_RADIUS}" rgba="0.9 0.1 0.1 1" contype="1" conaffinity="0"/>
-      <camera name="eye" pos="0 0 {CAMERA_HEIGHT - AGENT_RADIUS}" xyaxes="0 -1 0 0 0 1" fovy="{FOV_DEG}"/>
-      <site name="lidar" pos="0 0 {LIDAR_HEIGHT - AGENT_RADIUS}" size="0.02"/>
+    <geom name="goal" type="box" group="3" material="goal" contype="0" conaffinity="0" pos="{goal[0]} {goal[1]} {GOAL_HALF}" size="{GOAL_HALF} {GOAL_HALF} {GOAL_HALF}"/>
+    <body name="agent" mocap="true" pos="1 1 {agent_radius}">
+      <geom name="agent" type="sphere" group="0" size="{agent_radius}" rgba="0.9 0.1 0.1 1" contype="1" conaffinity="0"/>
+      <camera name="eye" pos="0 0 {camera_height - agent_radius:.6g}" xyaxes="0 -1 0 0 0 1" fovy="{FOV_DEG}"/>
+      <site name="lidar" pos="0 0 {lidar_height - agent_radius:.6g}" size="0.02"/>
     </body>
   </worldbody>
 </mujoco>
@@ -185,14 +193,19 @@ def write_scene(name: str, walls, tags, doors) -> None:
   table = {
       "name": name,
       "mjcf": f"{name}.xml",
-      "tier": "miniworld",
-      "arena": {"xmin": 0.0, "ymin": 0.0, "xmax": 10.0, "ymax": 10.0},
-      "goal": {"geom": "goal", "centre": [GOAL[0], GOAL[1]], "success_radius": 0.6},
-      "motion": {"v_max": 0.5, "w_max": math.pi / 4},
-      "grid": {"max_spacing": 5.0},
-      "doors": [{"name": k, "centre": [v[0], v[1]], "width": DOOR_WIDTH} for k, v in doors.items()],
-      "landmarks": landmarks,
+      "tier": tier,
+      "arena": {"xmin": 0.0, "ymin": 0.0, "xmax": float(lx), "ymax": float(ly)},
+      "goal": {"geom": "goal", "centre": [goal[0], goal[1]], "success_radius": 0.6},
+      "motion": motion or {"v_max": 0.5, "w_max": math.pi / 4},
+      "grid": {"max_spacing": grid_spacing},
   }
+  if max_steps is not None:
+    table["max_steps"] = max_steps
+  table["doors"] = [{"name": k, "centre": [v[0], v[1]], "width": DOOR_WIDTH} for k, v in doors.items()]
+  table["landmarks"] = landmarks
+  if objects:
+    table["object_classes"] = list(object_classes)
+    table["objects"] = [entry for entry, _ in objects]
   (HERE / f"{name}.xml").write_text(xml)
   (HERE / f"{name}.json").write_text(_dump(table))
 

@@ -50,7 +50,12 @@ class Scene:
     door_names: names of the doors; door_centres: (D, 2), possibly D = 0.
     landmark_centres: (L, 3) centre of each tag's visible face.
     landmark_corners: (L, 4, 3) corners TL, TR, BR, BL as seen from the front.
-    landmark_normals: (L, 3) outward unit normals (pointing into the room).
+    landmark_normals: (L, 3) outward unit normals (pointing into the room); L may be 0 where objects are
+      the landmarks.
+    object_classes: the class vocabulary of the scene's object landmarks (the one-hot order).
+    object_class: (K,) index into object_classes of each object; object_geoms: its geom ids.
+    object_centres, object_half_sizes: (K, 3) each object's axis-aligned bounding box (K may be 0).
+    max_steps: the scene's episode length (400 in MiniWorld, 1,000 in the office scenes).
     agent_radius, camera_height, lidar_height: agent geometry (from the MJCF).
     fovy: camera vertical field of view (rad); the image is square.
     obstacle_geoms: ids of the geoms in GROUP_OBSTACLE.
@@ -74,6 +79,12 @@ class Scene:
   landmark_centres: np.ndarray
   landmark_corners: np.ndarray
   landmark_normals: np.ndarray
+  object_classes: tuple[str, ...]
+  object_class: np.ndarray
+  object_geoms: tuple[tuple[int, ...], ...]
+  object_centres: np.ndarray
+  object_half_sizes: np.ndarray
+  max_steps: int
   agent_radius: float
   camera_height: float
   lidar_height: float
@@ -85,7 +96,13 @@ class Scene:
 
   @property
   def num_landmarks(self) -> int:
+    """Number of tags (the MiniWorld landmarks)."""
     return int(self.landmark_centres.shape[0])
+
+  @property
+  def num_objects(self) -> int:
+    """Number of object landmarks (the office scenes')."""
+    return int(self.object_centres.shape[0])
 
   @functools.cached_property
   def obstacle_boxes(self) -> list[tuple[int, np.ndarray, np.ndarray, np.ndarray]]:
@@ -154,6 +171,50 @@ def _box_faces(pos: np.ndarray, mat: np.ndarray, size: np.ndarray, normal: np.nd
       front - right * half_r - up * half_u,
   ])
   return front, corners, size[k]
+
+
+def _objects(table: dict, model, data, json_path: Path, mjcf_path: Path):
+  """(classes, class index (K,), geom ids per object, centres (K, 3), half sizes (K, 3)) of the object landmarks:
+  each an obstacle made of boxes whose union's bounding box is the table's."""
+  entries = table.get("objects", [])
+  classes = tuple(str(c) for c in table.get("object_classes", []))
+  if entries and not classes:
+    raise SceneError(f"{json_path}: objects need an object_classes list (the order of the class one-hot)")
+  if len(set(classes)) != len(classes):
+    raise SceneError(f"{json_path}: object_classes has duplicates: {list(classes)}")
+  cls, geoms, centres, halves = [], [], [], []
+  for k, ob in enumerate(entries):
+    if ob.get("id") != k:
+      raise SceneError(f"{json_path}: object #{k} has id {ob.get('id')!r}; ids must be 0, 1, 2, ... in order")
+    if ob.get("class") not in classes:
+      raise SceneError(f"{json_path}: object {k} has class {ob.get('class')!r}, not one of {list(classes)}")
+    try:
+      c = np.asarray(ob["centre"], dtype=np.float64)
+      h = np.asarray(ob["half_size"], dtype=np.float64)
+      names = list(ob["geoms"])
+    except (KeyError, ValueError, TypeError) as e:
+      raise SceneError(f"{json_path}: object {k} needs geoms (names), centre (3) and half_size (3)") from e
+    if c.shape != (3,) or h.shape != (3,) or not names or np.any(h <= 0):
+      raise SceneError(f"{json_path}: object {k}: centre (3), positive half_size (3) and >= 1 geom expected")
+    ids = []
+    lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
+    for name in names:
+      g = _named(model, mujoco.mjtObj.mjOBJ_GEOM, str(name), mjcf_path)
+      if model.geom_type[g] != mujoco.mjtGeom.mjGEOM_BOX or model.geom_group[g] != GROUP_OBSTACLE:
+        raise SceneError(f"{mjcf_path}: object {k}'s geom {name!r} must be a box in group {GROUP_OBSTACLE}")
+      ext = np.abs(data.geom_xmat[g].reshape(3, 3)) @ model.geom_size[g]  # half extents of its world AABB
+      lo, hi = np.minimum(lo, data.geom_xpos[g] - ext), np.maximum(hi, data.geom_xpos[g] + ext)
+      ids.append(int(g))
+    if np.max(np.abs((lo + hi) / 2 - c)) > _TOL or np.max(np.abs((hi - lo) / 2 - h)) > _TOL:
+      raise SceneError(
+          f"{json_path}: object {k} ({ob['class']}): table box centre {c.tolist()}, half_size {h.tolist()} but its "
+          f"geoms span centre {np.round((lo + hi) / 2, 6).tolist()}, half_size {np.round((hi - lo) / 2, 6).tolist()}")
+    cls.append(classes.index(ob["class"]))
+    geoms.append(tuple(ids))
+    centres.append(c)
+    halves.append(h)
+  return (classes, np.asarray(cls, np.int32), tuple(geoms), np.asarray(centres, np.float64).reshape(-1, 3),
+          np.asarray(halves, np.float64).reshape(-1, 3))
 
 
 def load_scene(name_or_path: str | Path) -> Scene:
@@ -266,13 +327,17 @@ def load_scene(name_or_path: str | Path) -> Scene:
     centres.append(c)
     corners.append(cs)
     normals.append(n)
-  if not landmarks:
-    raise SceneError(f"{json_path}: at least one landmark is needed")
+  objects = _objects(table, model, data, json_path, mjcf_path)
+  if not landmarks and not objects[0]:
+    raise SceneError(f"{json_path}: at least one landmark (a tag, or an object) is needed")
 
   doors = _need(table, "doors", json_path)
   door_names = tuple(str(d.get("name", f"door{i}")) for i, d in enumerate(doors))
   door_centres = np.asarray([d["centre"] for d in doors], dtype=np.float64).reshape(-1, 2)
 
+  max_steps = table.get("max_steps", 400)
+  if not isinstance(max_steps, int) or max_steps < 1:
+    raise SceneError(f"{json_path}: max_steps must be a positive integer, got {max_steps!r}")
   motion = table.get("motion", {})
   grid = table.get("grid", {})
   scene = Scene(
@@ -290,9 +355,15 @@ def load_scene(name_or_path: str | Path) -> Scene:
       grid_max_spacing=float(grid.get("max_spacing", 5.0)),
       door_names=door_names,
       door_centres=door_centres,
-      landmark_centres=np.stack(centres),
-      landmark_corners=np.stack(corners),
-      landmark_normals=np.stack(normals),
+      landmark_centres=np.asarray(centres, np.float64).reshape(-1, 3),
+      landmark_corners=np.asarray(corners, np.float64).reshape(-1, 4, 3),
+      landmark_normals=np.asarray(normals, np.float64).reshape(-1, 3),
+      object_classes=objects[0],
+      object_class=objects[1],
+      object_geoms=objects[2],
+      object_centres=objects[3],
+      object_half_sizes=objects[4],
+      max_steps=max_steps,
       agent_radius=radius,
       camera_height=camera_height,
       lidar_height=lidar_height,
