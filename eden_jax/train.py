@@ -37,16 +37,17 @@ def build_trainer(cfg: TrainConfig, encoder_sensors: bool = False):
 
   Raises EncoderCheckpointError for an `encoder_init` that does not fit this env.
   """
-  from eden_jax.encoder.online import ARCHITECTURES, ENCODER_SENSORS, encoder_sizes
+  from eden_jax.encoder.online import ARCHITECTURES, ENCODER_INPUTS, encoder_sizes
   from eden_jax.encoder.store import EncoderCheckpointError, load_encoder
   from eden_jax.envs import RobotConfig, SensorConfig, make_env
   from eden_jax.envs.camera import CameraConfig
   from eden_jax.ppo.training import Trainer
 
-  extra = ENCODER_SENSORS if (cfg.encoder == "online" or encoder_sensors) else ()
+  extra = ENCODER_INPUTS[cfg.encoder_input] if (cfg.encoder == "online" or encoder_sensors) else ()
   sensors = SensorConfig(detector_miss_rate=cfg.detector_miss_rate, detector_noise=cfg.detector_noise,
                          lidar_rays_per_beam=cfg.lidar_rays_per_beam, lidar_noise=cfg.lidar_noise,
-                         camera=CameraConfig(width=cfg.image_size, height=cfg.image_size))
+                         camera=CameraConfig(width=cfg.image_size, height=cfg.image_size),
+                         visual_extractor=cfg.visual_extractor)
   robot = RobotConfig(odometry_noise=cfg.odometry_noise) if cfg.physics else None
   env = make_env(cfg.scene, modality=cfg.modality, lidar=cfg.lidar, max_steps=cfg.max_steps or None,
                  extra_sensors=extra,
@@ -168,7 +169,8 @@ def train(cfg: TrainConfig, resuming: bool) -> int:
   batch = cfg.batch_size
   total_iters = math.ceil(cfg.total_steps / batch)
   it = int(np.asarray(state.iteration)[0])
-  online = " + online encoder" if cfg.encoder == "online" else ""
+  online = f" + online encoder ({cfg.encoder_input})" if cfg.encoder == "online" else ""
+  online += f", {cfg.policy} policy on MJX physics" if cfg.physics else ""
   print(f"run {run_dir}: {cfg.scene} / {cfg.modality}{' + lidar' if cfg.lidar else ''}{online}, preset {cfg.preset}, "
         f"{cfg.num_seeds} seed(s) x {cfg.num_envs} envs, {total_iters} iterations of {batch:,} steps, "
         f"on {jax.devices()[0].device_kind}", flush=True)

@@ -39,13 +39,26 @@ from eden_jax.networks.grid_encoder import (GAZEBO_ENCODER, MINIWORLD_ENCODER, G
                                             init_encoder, reset_carry)
 
 ARCHITECTURES = {"miniworld": MINIWORLD_ENCODER, "gazebo": GAZEBO_ENCODER}
-ENCODER_SENSORS = ("landmarks", "velocity")  # the encoder's input, in this order
+# The encoder's input (TrainConfig.encoder_input), in this order: landmark features (tags or objects) + velocity,
+# or image features of the camera (the paper's DINO path, eden_jax.networks.features) + velocity.
+ENCODER_INPUTS = {"landmarks": ("landmarks", "velocity"), "visual": ("visual", "velocity")}
+ENCODER_SENSORS = ENCODER_INPUTS["landmarks"]
+
+
+def encoder_input_sensors(env) -> tuple[str, ...]:
+  """The encoder input sensors `env` computes (landmarks preferred); ValueError if it computes neither set."""
+  extra = env.unwrapped.config.extra_sensors
+  for sensors in ENCODER_INPUTS.values():
+    if all(n in extra for n in sensors):
+      return sensors
+  raise ValueError(f"the encoder needs the env's extra sensors {ENCODER_INPUTS['landmarks']} or "
+                   f"{ENCODER_INPUTS['visual']}, not {extra}")
 
 
 def encoder_sizes(env) -> tuple[int, int]:
-  """(input size, output size) of an encoder for `env`: landmark features + velocity; grid code + heading."""
+  """(input size, output size) of an encoder for `env`: its input sensors' sizes; grid code + heading."""
   sensors = env.unwrapped.sensors
-  return (sum(sensors.size(n) for n in ENCODER_SENSORS),
+  return (sum(sensors.size(n) for n in encoder_input_sensors(env)),
           sensors.size("grid") + sensors.size("head_direction"))
 
 
@@ -68,9 +81,7 @@ class EncoderReader:
     if inner.obs_sensors[:2] != ("grid", "head_direction"):
       raise ValueError("the encoder replaces the grid code: it needs the env's grid modality, "
                        f"not {inner.config.modality!r}")
-    missing = [n for n in ENCODER_SENSORS if n not in inner.config.extra_sensors]
-    if missing:
-      raise ValueError(f"the encoder needs the env's extra sensors {missing}")
+    self.input_sensors = encoder_input_sensors(env)
     self.module = module
     self.lstm_size = module.cfg.lstm_size
 
@@ -79,7 +90,7 @@ class EncoderReader:
 
   def inputs(self, env_state):
     sens = env_state.info["sensors"]
-    return jnp.concatenate([sens[n] for n in ENCODER_SENSORS], axis=-1)
+    return jnp.concatenate([sens[n] for n in self.input_sensors], axis=-1)
 
   def step(self, params, carry, env_state):
     """(carry, prediction, input, start flag) for a batch of env states (carry reset at episode starts)."""

@@ -104,6 +104,8 @@ class NavEnv(Env):
     )
     self.sensors = Sensors(scene, grid, config.sensors)
     self.obs_sensors = MODALITIES[config.modality] + (("lidar",) if config.lidar else ())
+    if "visual" in config.extra_sensors:
+      _ = self.sensors.extractor  # an unknown extractor name fails here, not inside the first jitted step
 
     # Collision: the full scene in MJX; only agent-vs-obstacle pairs are
     # active (contype/conaffinity), and only the agent geom moves.

@@ -26,10 +26,11 @@ from mujoco import mjx
 
 from eden_jax import gridcode
 from eden_jax.envs.camera import Camera, CameraConfig
+from eden_jax.networks import features
 from eden_jax.scenes import GROUP_GOAL, GROUP_OBSTACLE, Scene
 
 # Observation pieces and their sizes (landmark size depends on the scene).
-SENSOR_NAMES = ("grid", "head_direction", "position", "detector", "landmarks", "velocity", "lidar", "image")
+SENSOR_NAMES = ("grid", "head_direction", "position", "detector", "landmarks", "velocity", "lidar", "image", "visual")
 _OCCLUSION_EPS = 5e-3  # m: a hit closer than the target by more than this occludes it
 _NEAR = 1e-2  # m: points closer than this in front of the camera are not projected
 OBJECT_FEATURES = 6  # per object, besides its class one-hot: seen, sin/cos of bearing, width, height, visible fraction
@@ -67,6 +68,9 @@ class SensorConfig:
   """Std of Gaussian noise on the detected normalized image x."""
   camera: CameraConfig = CameraConfig()
   """The egocentric RGB camera (the image modality)."""
+  visual_extractor: str = "random_patches"
+  """Image-feature extractor of the `visual` sensor (camera image -> vector; the paper's DINOv2 path):
+  a name registered in eden_jax.networks.features (DINOv2 weights are not shipped)."""
 
 
 class Sensors:
@@ -105,6 +109,14 @@ class Sensors:
   def camera(self) -> Camera:
     return Camera(self.scene, self.cfg.camera)
 
+  @functools.cached_property
+  def extractor(self) -> features.Extractor:
+    return features.make(self.cfg.visual_extractor)
+
+  def visual(self, pose: jnp.ndarray) -> jnp.ndarray:
+    """Image features (extractor size,) of the camera's image: the paper's DINO path (`features`)."""
+    return self.extractor(self.image(pose)).astype(jnp.float32)
+
   def shape(self, name: str) -> tuple[int, ...]:
     """Shape of one reading: (size,) for vectors, (height, width, 3) uint8 for the image."""
     if name == "image":
@@ -127,6 +139,7 @@ class Sensors:
                      + self.scene.num_objects * (len(self.scene.object_classes) + OBJECT_FEATURES),
         "velocity": 2,
         "lidar": self.cfg.lidar_beams,
+        "visual": self.extractor.size,
     }[name]
 
   # -- ray casting ---------------------------------------------------------------

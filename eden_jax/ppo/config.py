@@ -106,6 +106,12 @@ class TrainConfig:
   encoder_mix: tuple[float, ...] = (0.1, 0.4)
   """Schedule from ground truth to prediction, as two fractions of total-steps: the policy reads the ground
   truth before the first, the prediction after the second, a linear mix in between."""
+  encoder_input: str = "landmarks"
+  """What the encoder reads besides velocity: landmarks (the tag or object-landmark features) or visual (image
+  features of the camera: the paper's DINO path, eden_jax.networks.features; --visual-extractor)."""
+  visual_extractor: str = "random_patches"
+  """The image-feature extractor of --encoder-input visual (random_patches: offline, no weights; DINOv2 must
+  be registered by the user, see the README)."""
   encoder_learning_rate: float = 1e-3
   """Adam step size of the encoder's MSE update."""
   encoder_envs: int = 0
@@ -147,8 +153,36 @@ class ConfigError(ValueError):
 RESUMABLE_CHANGES = ("total_steps", "iterations_per_call", "checkpoint_every", "eval_every", "eval_episodes")
 
 
+# The high-fidelity tier's defaults, for scenes whose table says "tier": "gazebo" (the office scenes): the
+# paper's Gazebo agent is moved by physics and every modality reads a sector-averaged LiDAR.
+GAZEBO_TIER = dict(physics=True, lidar=True, lidar_rays_per_beam=8)
+# ... and in the paper preset its recurrent PPO and its encoder architecture.
+GAZEBO_PAPER = dict(policy="recurrent", encoder_arch="gazebo", num_envs=6)  # the paper ran 6 Gazebo envs
+
+
+def scene_tier(scene: str) -> str | None:
+  """The scene's tier (miniworld | gazebo), or None for a scene that does not load (validate says why)."""
+  from eden_jax.scenes import SceneError, load_scene
+
+  try:
+    return load_scene(scene).tier
+  except SceneError:
+    return None
+
+
 def preset(name: str, platform: str = "cpu", **overrides) -> TrainConfig:
-  """The named preset (paper | fast) with overrides; `fast` is sized for the platform (cpu | gpu)."""
+  """The named preset (paper | fast) with overrides; `fast` is sized for the platform (cpu | gpu).
+
+  In a gazebo-tier scene (office_open, office_complex) the tier's defaults come first (physics, LiDAR of
+  8 rays per beam; in the paper preset the recurrent policy and the gazebo encoder); explicit overrides
+  (e.g. --no-physics) still win."""
+  tier = dict(GAZEBO_TIER) if scene_tier(overrides.get("scene", TrainConfig.scene)) == "gazebo" else {}
+  if tier and name == "paper":
+    tier.update(GAZEBO_PAPER)
+  merged = {**tier, **overrides}
+  if not merged.get("lidar", False) and "lidar_rays_per_beam" not in overrides:
+    merged.pop("lidar_rays_per_beam", None)  # --no-lidar leaves no tier LiDAR setting behind
+  overrides = merged
   if name == "paper":
     base = dict(num_envs=10, rollout_length=1024, minibatch_size=128, epochs=10, learning_rate=3e-4,
                 iterations_per_call=1, checkpoint_every=5, total_steps=1_000_000)
@@ -239,7 +273,7 @@ def validate(cfg: TrainConfig) -> None:
 
 
 def _validate_encoder(cfg: TrainConfig) -> None:
-  from eden_jax.encoder.online import ARCHITECTURES
+  from eden_jax.encoder.online import ARCHITECTURES, ENCODER_INPUTS
 
   if cfg.encoder not in ("none", "online"):
     raise ConfigError(f"unknown encoder mode {cfg.encoder!r}; choose none or online")
@@ -247,6 +281,15 @@ def _validate_encoder(cfg: TrainConfig) -> None:
     return
   if cfg.modality != "grid":
     raise ConfigError(f"encoder online predicts the grid code: it needs modality grid, not {cfg.modality!r}")
+  if cfg.encoder_input not in ENCODER_INPUTS:
+    raise ConfigError(f"unknown encoder-input {cfg.encoder_input!r}; choose {', '.join(ENCODER_INPUTS)}")
+  if cfg.encoder_input == "visual":
+    from eden_jax.networks import features
+
+    try:
+      features.make(cfg.visual_extractor)
+    except ValueError as e:
+      raise ConfigError(str(e)) from None
   if cfg.encoder_arch not in ARCHITECTURES:
     raise ConfigError(f"unknown encoder-arch {cfg.encoder_arch!r}; choose {', '.join(ARCHITECTURES)}")
   if len(cfg.encoder_mix) != 2 or not 0.0 <= cfg.encoder_mix[0] <= cfg.encoder_mix[1] <= 1.0:
