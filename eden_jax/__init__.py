@@ -2,6 +2,13 @@
 
 import contextlib as _contextlib
 import io as _io
+import os as _os
+
+# mujoco picks its OpenGL backend (for mujoco.Renderer: videos, tests) when imported. Without a display the
+# default (GLFW) cannot open a context, so a headless machine gets EGL unless MUJOCO_GL says otherwise
+# (osmesa: a CPU machine with libOSMesa).
+if "MUJOCO_GL" not in _os.environ and not _os.environ.get("DISPLAY"):
+  _os.environ["MUJOCO_GL"] = "egl"
 
 # mujoco.mjx prints "Failed to import warp" when its optional Warp backend is
 # absent; we use the JAX backend only, so keep that out of users' output.

@@ -31,6 +31,19 @@ from eden_jax.ppo.config import (ConfigError, TrainConfig, check_resume, load_ru
                                  validate)
 
 
+def env_options(cfg: TrainConfig) -> dict:
+  """The `make_env` options of `cfg` besides scene, modality, LiDAR and extra sensors: its sensor settings
+  and, on the physics tier, the robot (so that other tools build the env a run was trained in)."""
+  from eden_jax.envs import RobotConfig, SensorConfig
+  from eden_jax.envs.camera import CameraConfig
+
+  sensors = SensorConfig(detector_miss_rate=cfg.detector_miss_rate, detector_noise=cfg.detector_noise,
+                         lidar_rays_per_beam=cfg.lidar_rays_per_beam, lidar_noise=cfg.lidar_noise,
+                         camera=CameraConfig(width=cfg.image_size, height=cfg.image_size),
+                         visual_extractor=cfg.visual_extractor)
+  return {"sensors": sensors, "physics": RobotConfig(odometry_noise=cfg.odometry_noise) if cfg.physics else None}
+
+
 def build_trainer(cfg: TrainConfig, encoder_sensors: bool = False):
   """The Trainer of `cfg`; its env also reads the encoder's sensors when `cfg.encoder` is online or
   `encoder_sensors` is set (to evaluate a ground-truth policy with an encoder drop-in).
@@ -39,19 +52,12 @@ def build_trainer(cfg: TrainConfig, encoder_sensors: bool = False):
   """
   from eden_jax.encoder.online import ARCHITECTURES, ENCODER_INPUTS, encoder_sizes
   from eden_jax.encoder.store import EncoderCheckpointError, load_encoder
-  from eden_jax.envs import RobotConfig, SensorConfig, make_env
-  from eden_jax.envs.camera import CameraConfig
+  from eden_jax.envs import make_env
   from eden_jax.ppo.training import Trainer
 
   extra = ENCODER_INPUTS[cfg.encoder_input] if (cfg.encoder == "online" or encoder_sensors) else ()
-  sensors = SensorConfig(detector_miss_rate=cfg.detector_miss_rate, detector_noise=cfg.detector_noise,
-                         lidar_rays_per_beam=cfg.lidar_rays_per_beam, lidar_noise=cfg.lidar_noise,
-                         camera=CameraConfig(width=cfg.image_size, height=cfg.image_size),
-                         visual_extractor=cfg.visual_extractor)
-  robot = RobotConfig(odometry_noise=cfg.odometry_noise) if cfg.physics else None
   env = make_env(cfg.scene, modality=cfg.modality, lidar=cfg.lidar, max_steps=cfg.max_steps or None,
-                 extra_sensors=extra,
-                 sensors=sensors, physics=robot)
+                 extra_sensors=extra, **env_options(cfg))
   params = None
   if cfg.encoder == "online" and cfg.encoder_init:
     module, params, _ = load_encoder(cfg.encoder_init, *encoder_sizes(env))

@@ -70,6 +70,7 @@ def main(argv=None) -> int:
   p.add_argument("--out", type=Path, default=Path("experiments/results"))
   p.add_argument("--work", type=Path, default=Path("runs/experiments"))
   p.add_argument("--smoke", action="store_true", help="tiny CPU-sized runs")
+  p.add_argument("--tag", default="", help="appended to the results' file names (e.g. _1M for a 1 M-step budget)")
   p.add_argument("--resume", action="store_true",
                  help="continue a run already in --work (one cut by a time limit) instead of starting it again")
   p.add_argument("--train-args", nargs=argparse.REMAINDER, default=[],
@@ -84,7 +85,7 @@ def main(argv=None) -> int:
     dev = f"cpu-{os.cpu_count()}core"
   for scene in args.scenes:
     for modality in args.modalities:
-      run_dir = args.work / f"{scene}-{modality}"
+      run_dir = args.work / f"{scene}-{modality}{args.tag}"
       resume = args.resume and (run_dir / "config.json").exists()
       if not resume:
         shutil.rmtree(run_dir, ignore_errors=True)
@@ -112,7 +113,7 @@ def main(argv=None) -> int:
                      "env_steps_total": record["env_steps_per_seed"] *
                      args.num_seeds, "median_train_sps_all_seeds": sorted(sps)[len(sps) // 2] if sps else None,
                      "config": cfg})
-      stem = f"ppo_{scene}_{modality}_{dev}"
+      stem = f"ppo_{scene}_{modality}{args.tag}_{dev}"
       (args.out / f"{stem}.json").write_text(json.dumps(record, indent=1) + "\n")
       learning_curve(run_dir / "metrics.jsonl", args.out / f"{stem}_curve.png",
                      f"{scene}, {modality}: {args.num_seeds} seeds, {dev}")

@@ -64,8 +64,15 @@ def _load_policy_run(run_dir: Path, encoder_sensors: bool = False):
 def cmd_collect(args) -> int:
   from eden_jax.encoder.dataset import collect, save_dataset
 
+  from eden_jax.ppo.config import preset
+  from eden_jax.scenes import load_scene
+  from eden_jax.train import env_options
+
   n = args.windows or (20_000 if _on_gpu() else 512)
   batch = args.batch or (2048 if _on_gpu() else 256)
+  scene_steps = load_scene(args.scene).max_steps
+  max_steps = args.max_steps or scene_steps
+  length = args.length or max_steps
   key = jax.random.PRNGKey(args.seed)
   parts = {}
   t0 = time.perf_counter()
@@ -73,24 +80,29 @@ def cmd_collect(args) -> int:
     cfg, trainer, step, state = _load_policy_run(Path(args.policy))
     if Path(cfg.scene).stem != Path(args.scene).stem:
       raise UsageError(f"policy {args.policy} was trained in {cfg.scene!r}, not in {args.scene!r}")
-    if cfg.policy != "mlp" or cfg.physics:
-      raise UsageError(f"policy {args.policy}: collect drives the kinematic env with a memoryless policy; this run "
-                       f"has policy {cfg.policy!r}{' on the physics tier' if cfg.physics else ''}")
     params = jax.tree.map(lambda x: x[0], state.params)
     normalizer = jax.tree.map(lambda x: x[0], state.normalizer)
-    policy = lambda obs, k: trainer.policy(params, normalizer, obs, k)
+    options = env_options(cfg)
+    if trainer.recurrent:
+      policy = lambda c, obs, start, k: trainer.act(params, normalizer, c, obs, start, k)
+      carry = trainer.initial_policy_carry
+    else:
+      policy, carry = (lambda obs, k: trainer.policy(params, normalizer, obs, k)), None
     n_pol = n // 2
-    parts["policy"] = collect(args.scene, n_pol, args.length, jax.random.fold_in(key, 1), policy,
-                              max_steps=args.max_steps, batch=batch, modality=cfg.modality, lidar=cfg.lidar)
+    parts["policy"] = collect(args.scene, n_pol, length, jax.random.fold_in(key, 1), policy,
+                              max_steps=max_steps, batch=batch, modality=cfg.modality, lidar=cfg.lidar,
+                              policy_carry=carry, env_options=options)
     n -= n_pol
   else:
     print("note: no --policy given; every window comes from the random agent", file=sys.stderr)
-  parts["random"] = collect(args.scene, n, args.length, jax.random.fold_in(key, 2), max_steps=args.max_steps,
-                            batch=batch)
+    options = env_options(preset("fast", scene=args.scene))  # the scene tier's env (physics in the offices)
+  # The random agent moves in the same env (physics tier or not) as the policy.
+  parts["random"] = collect(args.scene, n, length, jax.random.fold_in(key, 2), max_steps=max_steps, batch=batch,
+                            env_options={"physics": options["physics"]})
   path = save_dataset(args.out, parts, args.scene)
   total = sum(p["inputs"].shape[0] for p in parts.values())
   sources = ", ".join(f"{k} {v['inputs'].shape[0]:,}" for k, v in parts.items())
-  print(f"wrote {path}: {total:,} windows x {args.length} steps ({sources}) in {time.perf_counter() - t0:.1f} s")
+  print(f"wrote {path}: {total:,} windows x {length} steps ({sources}) in {time.perf_counter() - t0:.1f} s")
   return 0
 
 
@@ -111,7 +123,7 @@ def cmd_train(args) -> int:
   from eden_jax.networks.grid_encoder import count_params, init_encoder
 
   out = Path(args.out)
-  env = make_env(args.scene, extra_sensors=("landmarks",))
+  env = make_env(args.scene, extra_sensors=("landmarks", "velocity"))
   input_size, output_size = encoder_sizes(env)
   grid_cells = env.unwrapped.sensors.size("grid")
   arrays, meta = load_dataset(args.dataset, args.scene, input_size, output_size)
@@ -261,13 +273,17 @@ def cmd_analyze(args) -> int:
   enc_dir = Path(args.encoder)
   _, _, record = load_encoder(enc_dir)
   scene = args.scene or record.get("scene")
-  env = make_env(scene, extra_sensors=("landmarks",)).unwrapped
+  env = make_env(scene, extra_sensors=("landmarks", "velocity")).unwrapped
   module, params, record = load_encoder(enc_dir, *encoder_sizes(env))
   n = args.windows or (2000 if _on_gpu() else 128)
   if not 0 < args.darkness_after < args.length:
     raise UsageError(f"--darkness-after {args.darkness_after} must lie inside the window of {args.length} steps")
+  from eden_jax.ppo.config import preset
+  from eden_jax.train import env_options
+
+  physics = env_options(preset("fast", scene=scene))["physics"]  # the scene tier's motion (physics in the offices)
   data = collect(scene, n, args.length, jax.random.PRNGKey(args.seed), max_steps=args.length,
-                 batch=2048 if _on_gpu() else 256)
+                 batch=2048 if _on_gpu() else 256, env_options={"physics": physics})
   out = Path(args.out or enc_dir / "analysis")
   summary = analyze_encoder(module, params, env.scene, env.sensors.cells, data, out, args.darkness_after,
                             label=f"{Path(scene).stem}: encoder {enc_dir.name}")
@@ -285,8 +301,9 @@ def parser() -> argparse.ArgumentParser:
   c.add_argument("--scene", default="complex_room")
   c.add_argument("--out", required=True, help="dataset file (.npz)")
   c.add_argument("--windows", type=int, default=0, help="windows (0: 20,000 on a GPU, 512 on a CPU)")
-  c.add_argument("--length", type=int, default=400, help="steps per window")
-  c.add_argument("--max-steps", type=int, default=400, help="episode length before truncation")
+  c.add_argument("--length", type=int, default=0, help="steps per window (0: max-steps)")
+  c.add_argument("--max-steps", type=int, default=0,
+                 help="episode length before truncation (0: the scene's: 400 in MiniWorld, 1,000 in the offices)")
   c.add_argument("--policy", default="", help="run directory of a trained policy (half the windows)")
   c.add_argument("--batch", type=int, default=0, help="envs stepped side by side (0: 2,048 on a GPU, 256 on a CPU)")
   c.add_argument("--seed", type=int, default=0)

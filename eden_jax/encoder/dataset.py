@@ -34,19 +34,23 @@ class DatasetError(ValueError):
   """A dataset file that cannot be used; the message names the file and the problem."""
 
 
-def collect(scene: str, num_windows: int, length: int, key: jax.Array, policy=None, max_steps: int = 400,
-            batch: int = 256, modality: str = "grid", lidar: bool = False) -> dict:
-  """Windows of `length` steps from `num_windows` envs driven by `policy(obs, key) -> action`.
+def collect(scene: str, num_windows: int, length: int, key: jax.Array, policy=None, max_steps: int | None = 400,
+            batch: int = 256, modality: str = "grid", lidar: bool = False, policy_carry=None,
+            env_options: dict | None = None) -> dict:
+  """Windows of `length` steps from `num_windows` envs driven by `policy`.
 
-  `policy` sees the env's observation of `modality` (+ LiDAR): the input of the
-  policy that drives it; None means uniformly random accelerations (the
-  paper's random agent).
+  `policy(obs, key) -> action` for a memoryless policy; with `policy_carry(n)` (the initial carry of n envs)
+  a recurrent one, `policy(carry, obs, start, key) -> (carry, action)`, `start` [n] marking episode starts.
+  It sees the env's observation of `modality` (+ LiDAR): the input of the policy that drives it; None means
+  uniformly random accelerations (the paper's random agent). `env_options`: more `make_env` options (the
+  run's sensor settings, the physics tier's robot: `eden_jax.train.env_options`); `max_steps` None: the
+  scene's.
   """
   if num_windows <= 0 or length <= 0:
     raise ValueError(f"num_windows and length must be positive, got {num_windows}, {length}")
   batch = min(batch, num_windows)
   env = make_env(scene, modality=modality, lidar=lidar, max_steps=max_steps,
-                 extra_sensors=("landmarks", "velocity", "grid", "head_direction"))
+                 extra_sensors=("landmarks", "velocity", "grid", "head_direction"), **(env_options or {}))
 
   @jax.jit
   def run(k):
@@ -59,16 +63,19 @@ def collect(scene: str, num_windows: int, length: int, key: jax.Array, policy=No
               jnp.concatenate([sens["grid"], sens["head_direction"]], -1), s.info["pose"])
 
     def body(carry, k):
-      s, start = carry
+      s, start, pc = carry
       x, y, pose = record(s)
       if policy is None:
         a = jax.random.uniform(k, (batch, 2), minval=-1.0, maxval=1.0)
-      else:
+      elif policy_carry is None:
         a = policy(s.obs, k)
+      else:
+        pc, a = policy(pc, s.obs, start, k)
       s2 = jax.vmap(env.step)(s, a)
-      return (s2, s2.done), (x, y, start, pose)
+      return (s2, s2.done, pc), (x, y, start, pose)
 
-    _, (x, y, st, pose) = jax.lax.scan(body, (state, jnp.ones(batch)), jax.random.split(k_steps, length))
+    pc0 = None if policy_carry is None else policy_carry(batch)
+    _, (x, y, st, pose) = jax.lax.scan(body, (state, jnp.ones(batch), pc0), jax.random.split(k_steps, length))
     sw = lambda a: jnp.swapaxes(a, 0, 1)  # [T, B, ...] -> [B, T, ...]
     return sw(x), sw(y), sw(st), sw(pose)
 

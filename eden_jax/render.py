@@ -1,0 +1,178 @@
+"""Videos of evaluation episodes: ``python -m eden_jax.render RUN_DIR``.
+
+Runs the trained policy of RUN_DIR (its first seed, deterministic) for a few
+episodes of its own env, then draws every step with `mujoco.Renderer`: the top
+view of the floorplan with the agent, the agent's camera view (the MJCF camera
+`eye`), and, unless ``--no-grid-code``, the ground-truth grid code of the pose
+(72 cells as a 6 x 12 grey image; what a ground-truth policy reads). Writes a
+GIF (Pillow) or, for an ``.mp4`` path, an MP4 (needs ``imageio`` with
+``imageio-ffmpeg``).
+
+MuJoCo's renderer needs an OpenGL backend, picked by ``MUJOCO_GL`` before
+mujoco is imported: ``egl`` on a GPU machine (and with Mesa's software EGL on a
+CPU one), ``osmesa`` on a CPU machine with libOSMesa (Debian: libosmesa6). This
+package (``eden_jax/__init__.py``) sets ``egl`` when ``MUJOCO_GL`` is unset and
+there is no display. On the physics tier the robot
+is drawn as the scene's agent sphere at the robot's pose.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+import jax
+import numpy as np
+
+
+class RenderError(RuntimeError):
+  """Rendering cannot run here (no OpenGL backend, no MP4 writer); the message says what to install or set."""
+
+
+def episode_poses(run_dir: Path, episodes: int, seed: int = 0) -> tuple[list[np.ndarray], list[bool], object]:
+  """(poses [T_i, 3] per episode, success per episode, config) of the run's first seed, deterministic policy."""
+  from eden_jax.evaluate import make_episode_runner
+  from eden_jax.ppo import checkpoint
+  from eden_jax.ppo.config import load_run_config
+  from eden_jax.train import build_trainer
+
+  cfg = load_run_config(run_dir)
+  trainer = build_trainer(cfg)
+  step, state = checkpoint.restore(checkpoint.manager(run_dir), trainer.init_seeds([cfg.seed]))
+  if state is None:
+    raise RenderError(f"{run_dir} has no checkpoint to render")
+  params = jax.tree.map(lambda x: x[0], state.params)
+  normalizer = jax.tree.map(lambda x: x[0], state.normalizer)
+  enc = jax.tree.map(lambda x: x[0], state.encoder.params) if trainer.online is not None else None
+  runner = make_episode_runner(trainer, episodes, num_trajectories=episodes,
+                               reader=trainer.online)
+  raw = jax.device_get(runner(params, normalizer, jax.random.PRNGKey(seed), enc))
+  poses, oks = [], []
+  for j in range(episodes):
+    alive = raw["alive"][:, j] > 0
+    poses.append(np.asarray(raw["trajectory"][: int(alive.sum()) + 1, j]))
+    oks.append(bool(raw["success"][j] > 0))
+  return poses, oks, cfg
+
+
+def _renderer(model, size: int):
+  import mujoco
+
+  try:
+    return mujoco.Renderer(model, size, size)
+  except Exception as e:  # mujoco raises several types when no GL context can be made
+    raise RenderError(f"mujoco.Renderer could not start with MUJOCO_GL={os.environ.get('MUJOCO_GL')!r} ({e}); "
+                      "use MUJOCO_GL=egl (GPU, or Mesa's EGL) or MUJOCO_GL=osmesa (CPU, needs libosmesa6)") from None
+
+
+def _grid_panel(pose: np.ndarray, cells, size: int) -> np.ndarray:
+  from eden_jax import gridcode
+
+  g = np.asarray(gridcode.grid_code(jax.numpy.asarray(pose[:2]), cells))
+  n = g.size
+  rows = 6 if n % 6 == 0 else 1
+  img = ((g.reshape(rows, -1) + 1.0) / 2.0 * 255).astype(np.uint8)  # tanh-range code -> grey
+  cell = max(1, size // max(img.shape))
+  big = np.kron(img, np.ones((cell, cell), np.uint8))
+  out = np.full((size, size), 255, np.uint8)
+  top = (size - big.shape[0]) // 2
+  out[top:top + big.shape[0], :big.shape[1]] = big[:, :size]
+  return np.repeat(out[..., None], 3, axis=-1)
+
+
+def render_frames(scene, poses: list[np.ndarray], size: int = 240, grid_code: bool = True, every: int = 1,
+                  cells=None) -> list[np.ndarray]:
+  """RGB frames [size, k * size, 3]: top view | agent's view | grid code, one per `every` steps."""
+  import mujoco
+
+  model = scene.model
+  data = mujoco.MjData(model)
+  mocap = int(model.body_mocapid[scene.agent_body])
+  top = mujoco.MjvCamera()
+  xmin, ymin, xmax, ymax = scene.arena
+  top.type = mujoco.mjtCamera.mjCAMERA_FREE
+  top.lookat[:] = [(xmin + xmax) / 2, (ymin + ymax) / 2, 0.0]
+  top.distance = 1.25 * max(xmax - xmin, ymax - ymin)
+  top.elevation, top.azimuth = -90.0, 90.0
+  # MuJoCo shows geom groups 0-2 by default; the goal is group 3 and the ceiling group 4 (hidden from above).
+  from_above, from_eye = mujoco.MjvOption(), mujoco.MjvOption()
+  from_above.geomgroup[3] = from_eye.geomgroup[3] = from_eye.geomgroup[4] = 1
+  from_above.geomgroup[4] = 0
+  r = _renderer(model, size)
+  frames = []
+  try:
+    for ep in poses:
+      for pose in ep[::every]:
+        data.mocap_pos[mocap] = [pose[0], pose[1], scene.agent_radius]
+        data.mocap_quat[mocap] = [np.cos(pose[2] / 2), 0.0, 0.0, np.sin(pose[2] / 2)]
+        mujoco.mj_forward(model, data)
+        r.update_scene(data, camera=top, scene_option=from_above)
+        panels = [r.render().copy()]
+        r.update_scene(data, camera="eye", scene_option=from_eye)
+        panels.append(r.render().copy())
+        if grid_code and cells is not None:
+          panels.append(_grid_panel(pose, cells, size))
+        frames.append(np.concatenate(panels, axis=1))
+  finally:
+    r.close()
+  return frames
+
+
+def write_video(frames: list[np.ndarray], path: Path, fps: int) -> Path:
+  """GIF (Pillow) or MP4 (imageio + imageio-ffmpeg) by the path's suffix."""
+  path.parent.mkdir(parents=True, exist_ok=True)
+  if path.suffix == ".mp4":
+    try:
+      import imageio.v2 as imageio
+    except ImportError:
+      raise RenderError("an .mp4 needs imageio and imageio-ffmpeg (pip install imageio imageio-ffmpeg); "
+                        "or write a .gif") from None
+    imageio.mimwrite(path, frames, fps=fps)
+  elif path.suffix == ".gif":
+    from PIL import Image
+
+    images = [Image.fromarray(f) for f in frames]
+    images[0].save(path, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
+  else:
+    raise RenderError(f"video path {path} must end in .gif or .mp4")
+  return path
+
+
+def main(argv: list[str] | None = None) -> int:
+  from eden_jax.envs import make_env
+  from eden_jax.ppo.config import ConfigError
+  from eden_jax.scenes import load_scene
+
+  p = argparse.ArgumentParser(prog="python -m eden_jax.render", description=__doc__,
+                              formatter_class=argparse.RawDescriptionHelpFormatter)
+  p.add_argument("run_dir", type=Path)
+  p.add_argument("--episodes", type=int, default=2)
+  p.add_argument("--out", type=Path, default=None, help="video file, .gif or .mp4 (default: RUN_DIR/episodes.gif)")
+  p.add_argument("--size", type=int, default=240, help="pixels per panel side")
+  p.add_argument("--fps", type=int, default=20)
+  p.add_argument("--every", type=int, default=2, help="draw every n-th step")
+  p.add_argument("--no-grid-code", action="store_true", help="leave out the grid-code panel")
+  p.add_argument("--seed", type=int, default=0, help="seed of the episodes' starts")
+  args = p.parse_args(argv)
+  out = args.out or args.run_dir / "episodes.gif"
+  try:
+    if args.episodes <= 0 or args.size <= 0 or args.fps <= 0 or args.every <= 0:
+      raise ConfigError("--episodes, --size, --fps and --every must be positive")
+    if out.suffix not in (".gif", ".mp4"):
+      raise ConfigError(f"--out {out} must end in .gif or .mp4")
+    poses, oks, cfg = episode_poses(args.run_dir, args.episodes, args.seed)
+    scene = load_scene(cfg.scene)
+    cells = make_env(cfg.scene).unwrapped.sensors.cells
+    frames = render_frames(scene, poses, args.size, not args.no_grid_code, args.every, cells)
+    write_video(frames, out, args.fps)
+  except (ConfigError, RenderError) as e:
+    print(f"error: {e}", file=sys.stderr)
+    return 2
+  print(f"wrote {out}: {len(frames)} frames of {len(poses)} episodes (success {', '.join(map(str, oks))})")
+  return 0
+
+
+if __name__ == "__main__":
+  sys.exit(main())

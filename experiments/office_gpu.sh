@@ -1,0 +1,33 @@
+#!/usr/bin/env bash
+# The high-fidelity tier's GPU results (issue 6), in parts that each fit a 10-minute GPU command:
+#
+#   experiments/office_gpu.sh bench OUT            # env steps/s of the physics tier vs the kinematic one, and the
+#                                                  # training loop on physics, office_complex, same card
+#   experiments/office_gpu.sh train OUT BUDGET [MODALITIES...]
+#                                                  # every modality (default grid position detector image), with the
+#                                                  # tier's LiDAR and physics, in both offices, at BUDGET env steps
+#                                                  # per seed (1e6: the paper's; 1e8), 3 seeds, 1,000 test episodes
+#
+# Runs live in runs/office (kept on a warm machine between commands; running the same part again resumes a run
+# cut by the time limit). Results go to OUT/res as ppo_<scene>_<modality>_<budget>_<card>.json + figures.
+source "$(dirname "$0")/gpu_common.sh"
+
+if [[ $part == bench ]]; then
+  for tier in "" "--physics"; do
+    timeout 200 python -m eden_jax.bench env --scene office_complex --num-envs 4096 16384 --lidar --steps 200 \
+      --repeats 3 $tier --out "$res/bench_env${tier:+_physics}_office_complex.json" 2>&1 | grep -v "^wrote"
+  done
+  timeout 150 python -m eden_jax.bench train --scene office_complex --iterations 3 --repeats 3 \
+    --out "$res/bench_train_physics_office_complex.json" 2>&1 | grep -v "^wrote"
+elif [[ $part == train ]]; then
+  budget=${3:?budget in env steps per seed, e.g. 1e6}
+  shift 3
+  mods=${*:-grid position detector image}
+  tag=_$(python -c "b=float('$budget'); print(f'{b/1e6:g}M')")
+  timeout -s INT "${TRAIN_TIMEOUT:-560}" python experiments/ppo_ground_truth.py --scenes office_open office_complex \
+    --modalities $mods --num-seeds 3 --steps "office_open=$budget" "office_complex=$budget" --tag "$tag" \
+    --out "$res" --work runs/office --resume > "$out/train$tag.log" 2>&1
+  echo "experiment exit $?"
+  tail -12 "$out/train$tag.log"
+fi
+ls -la "$out" "$res"
