@@ -61,12 +61,13 @@ def main(argv=None) -> int:
   work.mkdir(parents=True, exist_ok=True)
   scene = args.scene
   if args.smoke:
-    gt_opts = ["--total-steps", "200000", "--eval-episodes", "100"]
+    small = ["--num-envs", "16", "--rollout-length", "16", "--minibatch-size", "128", "--eval-episodes", "50"]
+    gt_opts = ["--total-steps", "32768", *small]
     collect_opts = ["--windows", "64", "--length", "100", "--max-steps", "100"]
     train_opts = ["--steps", "40", "--batch", "8", "--steps-per-call", "20"]
-    eval_opts = ["--episodes", "100"]
-    analyze_opts = ["--windows", "32", "--length", "100", "--darkness-after", "50"]
-    online_opts = ["--total-steps", "200000", "--num-seeds", "2", "--eval-episodes", "100"]
+    eval_opts = ["--episodes", "50"]
+    analyze_opts = ["--windows", "16", "--length", "100", "--darkness-after", "50"]
+    online_opts = ["--total-steps", "32768", "--num-seeds", "2", *small]
   else:
     gt_opts = ["--total-steps", str(args.gt_steps)]
     collect_opts = []

@@ -51,7 +51,7 @@ def test_a_tiny_recurrent_run_raises_the_return():
   tr = Trainer(make_env("open_room"), cfg)
   ts = tr.init_seeds([0])
   returns = []
-  for _ in range(6):  # 6 x 10 iterations x 4,096 steps = 246k steps
+  for _ in range(5):  # 5 x 10 iterations x 4,096 steps = 205k steps (return -2.9 -> -0.1 here)
     ts, m = tr.run(ts, 10)
     returns.append(float(np.mean(np.asarray(m["train/episode_return"]))))
   assert returns[-1] > returns[0] + 2.0, returns

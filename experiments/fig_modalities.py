@@ -1,0 +1,249 @@
+"""The paper's modality comparison (its success/reward figure and sample trajectories), reproduced:
+
+  python experiments/fig_modalities.py            # the full budgets, on a GPU
+  python experiments/fig_modalities.py --smoke    # a CPU-sized check (about a minute)
+
+For each scenario (open_room, complex_room: MiniWorld; office_open, office_complex: Gazebo, with the tier's
+physics and LiDAR) and each modality (grid = EDEN on the ground-truth code, position, detector = the paper's
+YOLO, image = raw pixels), one training program trains --seeds seeds side by side and evaluates each over
+--episodes test episodes. Writes into --out:
+
+- modalities_curves_<card>.png: mean episode reward and training success against env steps, mean over seeds
+  with a 95 % band (Student t over seeds);
+- modalities_bars_<card>.png: test success rate, distance-normalized steps and SPL, mean and 95 % interval;
+- modalities_trajectories_<card>.png: sample test episodes of every modality in the complex scenes;
+- modalities_<card>.json: every number behind them, and report/modalities.json, the lines of
+  experiments/REPORT.md (``python experiments/report.py``) with the paper's findings beside ours.
+
+Runs live in --work (``--resume`` continues runs cut by a time limit).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import shutil
+import sys
+import time
+from pathlib import Path
+
+import jax
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from eden_jax import train  # noqa: E402
+
+SCENARIOS = ("open_room", "complex_room", "office_open", "office_complex")
+MODALITIES = ("grid", "position", "detector", "image")
+BUDGET = {"open_room": 20e6, "complex_room": 120e6, "office_open": 1e6, "office_complex": 1e6}
+# The paper's findings (its Fig. 3 and text; the bars themselves are not given as numbers).
+PAPER = {
+    ("open_room", None): "all modalities solve it near instantly (raw pixels: unstable training)",
+    ("complex_room", "grid"): "> 94 % success (EDEN, learned grid cells)",
+    ("complex_room", "position"): "0 successful episodes",
+    ("complex_room", "detector"): "fails: never learns beyond swivelling",
+    ("complex_room", "image"): "succeeds, learns slowly",
+    ("office_open", None): "all modalities solve it near instantly",
+    ("office_complex", "grid"): "> 94 %, comparable to the detector at 1 M steps",
+    ("office_complex", "position"): "fails",
+    ("office_complex", "detector"): "swiftest and most stable (with LiDAR and the recurrent policy)",
+    ("office_complex", "image"): "succeeds",
+}
+
+
+def _device() -> str:
+  if jax.default_backend() == "cpu":
+    return f"cpu-{os.cpu_count()}core"
+  return jax.devices()[0].device_kind.replace(" ", "_")
+
+
+def _t95(n: int) -> float:
+  from scipy import stats
+
+  return float(stats.t.ppf(0.975, n - 1)) if n > 1 else 0.0
+
+
+def mean_ci(values, bounds=(-math.inf, math.inf)) -> dict:
+  """Mean and 95 % Student-t interval over seeds (None/NaN values left out), the interval clipped to `bounds`."""
+  x = np.asarray([v for v in values if v is not None and np.isfinite(v)], np.float64)
+  if x.size == 0:
+    return {"mean": None, "ci95": [None, None], "n": 0}
+  h = _t95(x.size) * x.std(ddof=1) / math.sqrt(x.size) if x.size > 1 else 0.0
+  lo, hi = max(x.mean() - h, bounds[0]), min(x.mean() + h, bounds[1])
+  return {"mean": float(x.mean()), "ci95": [float(lo), float(hi)], "n": int(x.size)}
+
+
+def curves(run_dir: Path, seeds: int) -> dict:
+  """{step: [...], reward: [[per seed] per log], success: [...]} from the run's metrics.jsonl."""
+  out = {"step": [], "reward": [], "success": []}
+  for line in (run_dir / "metrics.jsonl").read_text().splitlines():
+    r = json.loads(line)
+    per = r.get("per_seed", {})
+    out["step"].append(r["step"])
+    for key, name in (("reward", "train/episode_return"), ("success", "train/success_rate")):
+      row = per.get(name) if seeds > 1 else [r.get(name)]
+      out[key].append(row if row is not None else [None] * seeds)  # a log point where no episode ended
+  return out
+
+
+def _band(rows):
+  arr = np.asarray([[np.nan if v is None else v for v in row] for row in rows], np.float64)
+  n = np.sum(np.isfinite(arr), axis=1)
+  mean = np.nanmean(arr, axis=1)
+  sd = np.nanstd(arr, axis=1, ddof=1) if arr.shape[1] > 1 else np.zeros_like(mean)
+  h = np.array([_t95(k) for k in n]) * np.nan_to_num(sd) / np.sqrt(np.maximum(n, 1))
+  return mean, mean - h, mean + h
+
+
+def plot(record: dict, out: Path, dev: str) -> list[Path]:
+  import matplotlib
+
+  matplotlib.use("Agg")
+  import matplotlib.pyplot as plt
+
+  scen = [s for s in SCENARIOS if any(r["scene"] == s for r in record["runs"])]
+  mods = [m for m in MODALITIES if any(r["modality"] == m for r in record["runs"])]
+  colours = dict(zip(MODALITIES, ("tab:green", "tab:orange", "tab:purple", "tab:red")))
+  files = []
+  fig, axes = plt.subplots(2, len(scen), figsize=(4.2 * len(scen), 6), squeeze=False)
+  for j, s in enumerate(scen):
+    for r in (r for r in record["runs"] if r["scene"] == s):
+      steps = np.asarray(r["curves"]["step"])
+      for i, key in enumerate(("reward", "success")):
+        m, lo, hi = _band(r["curves"][key])
+        if key == "success":
+          lo, hi = np.clip(lo, 0, 1), np.clip(hi, 0, 1)
+        axes[i, j].plot(steps, m, color=colours[r["modality"]], label=r["modality"])
+        axes[i, j].fill_between(steps, lo, hi, color=colours[r["modality"]], alpha=0.2, lw=0)
+    axes[0, j].set_title(s)
+    axes[1, j].set_xlabel("env steps per seed")
+  axes[0, 0].set_ylabel("mean episode reward")
+  axes[1, 0].set_ylabel("training success rate")
+  axes[0, 0].legend(fontsize=8)
+  fig.suptitle(f"mean over {record['seeds']} seeds, 95 % band; {dev}", fontsize=9)
+  fig.tight_layout()
+  files.append(out / f"modalities_curves_{dev}.png")
+  fig.savefig(files[-1], dpi=110)
+  plt.close(fig)
+
+  fig, axes = plt.subplots(1, 3, figsize=(15, 3.8))
+  width = 0.8 / max(len(mods), 1)
+  for k, (key, label) in enumerate((("success_rate", "test success rate"), ("normalized_steps", "normalized steps"),
+                                    ("spl", "SPL"))):
+    ax = axes[k]
+    for i, m in enumerate(mods):
+      for j, s in enumerate(scen):
+        r = next((r for r in record["runs"] if r["scene"] == s and r["modality"] == m), None)
+        if r is None or r["test"][key]["mean"] is None:
+          continue
+        v = r["test"][key]
+        ax.bar(j + (i - (len(mods) - 1) / 2) * width, v["mean"], width, color=colours[m],
+               yerr=[[v["mean"] - v["ci95"][0]], [v["ci95"][1] - v["mean"]]], capsize=2,
+               label=m if j == 0 else None)
+    ax.set_xticks(range(len(scen)), scen, fontsize=8)
+    ax.set_title(label)
+  axes[0].legend(fontsize=8)
+  fig.suptitle(f"{record['episodes']} test episodes per seed, mean over seeds and 95 % interval; {dev}", fontsize=9)
+  fig.tight_layout()
+  files.append(out / f"modalities_bars_{dev}.png")
+  fig.savefig(files[-1], dpi=110)
+  plt.close(fig)
+
+  complex_runs = [r for r in record["runs"] if "complex" in r["scene"]] or record["runs"]
+  rows = sorted({r["scene"] for r in complex_runs}, key=SCENARIOS.index)
+  fig, axes = plt.subplots(len(rows), len(mods), figsize=(3.6 * len(mods), 3.6 * len(rows)), squeeze=False)
+  for i, s in enumerate(rows):
+    for j, m in enumerate(mods):
+      ax = axes[i, j]
+      ax.axis("off")
+      r = next((r for r in complex_runs if r["scene"] == s and r["modality"] == m), None)
+      if r is not None and Path(r["trajectories_png"]).is_file():
+        ax.imshow(plt.imread(r["trajectories_png"]))
+        ax.set_title(f"{s} / {m}", fontsize=8)
+  fig.tight_layout()
+  files.append(out / f"modalities_trajectories_{dev}.png")
+  fig.savefig(files[-1], dpi=110)
+  plt.close(fig)
+  return files
+
+
+def main(argv=None) -> int:
+  p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+  p.add_argument("--scenarios", nargs="+", default=list(SCENARIOS), choices=SCENARIOS)
+  p.add_argument("--modalities", nargs="+", default=list(MODALITIES), choices=MODALITIES)
+  p.add_argument("--seeds", type=int, default=5, help="seeds per program (the report asks for >= 5)")
+  p.add_argument("--steps", nargs="*", default=[], help="env steps per seed, as scenario=N (default: BUDGET)")
+  p.add_argument("--episodes", type=int, default=1000, help="test episodes per seed")
+  p.add_argument("--out", type=Path, default=Path("experiments/results"))
+  p.add_argument("--work", type=Path, default=Path("runs/fig_modalities"))
+  p.add_argument("--resume", action="store_true", help="continue runs already in --work")
+  p.add_argument("--smoke", action="store_true", help="CPU-sized: open_room, grid and detector, 2 seeds")
+  p.add_argument("--train-args", nargs=argparse.REMAINDER, default=[], help="more training options (put last)")
+  args = p.parse_args(argv)
+  budget = dict(BUDGET)
+  for item in args.steps:
+    name, _, n = item.partition("=")
+    if name not in SCENARIOS or not n:
+      p.error(f"--steps takes scenario=N with a scenario of {', '.join(SCENARIOS)}, got {item!r}")
+    budget[name] = float(n)
+  if args.seeds < 1 or args.episodes < 1:
+    p.error("--seeds and --episodes must be positive")
+  extra: list[str] = []
+  if args.smoke:
+    args.scenarios, args.modalities, args.seeds, args.episodes = ["open_room"], ["grid", "detector"], 2, 50
+    budget = {s: 16_384 for s in SCENARIOS}
+    extra = ["--num-envs", "16", "--rollout-length", "16", "--minibatch-size", "128", "--iterations-per-call", "16"]
+  dev = _device()
+  args.out.mkdir(parents=True, exist_ok=True)
+  record = {"device": dev, "seeds": args.seeds, "episodes": args.episodes, "smoke": args.smoke, "runs": []}
+  for scene in args.scenarios:
+    for modality in args.modalities:
+      run_dir = args.work / f"{scene}-{modality}"
+      resume = args.resume and (run_dir / "config.json").exists()
+      if not resume:
+        shutil.rmtree(run_dir, ignore_errors=True)
+      t0 = time.perf_counter()
+      opts = ["--resume", str(run_dir)] if resume else [
+          "--scene", scene, "--modality", modality, "--num-seeds", str(args.seeds), "--total-steps",
+          str(int(budget[scene])), "--eval-episodes", str(args.episodes), "--run-dir", str(run_dir), *extra,
+          *args.train_args]
+      rc = train.main(opts)
+      if rc != 0:
+        print(f"{scene}/{modality}: training failed with exit code {rc}", file=sys.stderr)
+        return rc
+      ev = json.loads((run_dir / "eval.json").read_text())
+      cfg = json.loads((run_dir / "config.json").read_text())
+      per = ev["per_seed"]
+      record["runs"].append({
+          "scene": scene, "modality": modality, "env_steps_per_seed": ev["env_steps_per_seed"],
+          "physics": cfg["physics"], "lidar": cfg["lidar"], "policy": cfg["policy"],
+          "wall_s": time.perf_counter() - t0, "resumed": resume,
+          "test": {"success_rate": mean_ci([s["success_rate"] for s in per], (0.0, 1.0)),
+                   "normalized_steps": mean_ci([s["normalized_steps"]["mean"] for s in per]),
+                   "spl": mean_ci([s["spl"]["mean"] for s in per], (0.0, 1.0)),
+                   "per_seed_success": [s["success_rate"] for s in per]},
+          "curves": curves(run_dir, args.seeds),
+          "trajectories_png": str(run_dir / "eval_trajectories.png"),
+      })
+  files = plot(record, args.out, dev)
+  (args.out / f"modalities_{dev}.json").write_text(json.dumps(record, indent=1) + "\n")
+  lines = []
+  for r in record["runs"]:
+    sr = r["test"]["success_rate"]
+    paper = PAPER.get((r["scene"], r["modality"])) or PAPER.get((r["scene"], None), "")
+    lines.append({"figure": "modality comparison (paper Fig. 3)", "scenario": r["scene"], "method": r["modality"],
+                  "ours": f"{sr['mean']:.1%} [{sr['ci95'][0]:.1%}, {sr['ci95'][1]:.1%}] test success, "
+                          f"{r['env_steps_per_seed']:,} steps x {args.seeds} seeds",
+                  "paper": paper, "device": dev, "files": [f.name for f in files]})
+  (args.out / "report").mkdir(exist_ok=True)
+  (args.out / "report" / "modalities.json").write_text(json.dumps({"smoke": args.smoke, "lines": lines}, indent=1))
+  for line in lines:
+    print(f"{line['scenario']} / {line['method']}: {line['ours']} (paper: {line['paper']})")
+  print(f"wrote {', '.join(str(f) for f in files)} and {args.out / f'modalities_{dev}.json'}")
+  return 0
+
+
+if __name__ == "__main__":
+  sys.exit(main())

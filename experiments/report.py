@@ -1,0 +1,204 @@
+"""Writes experiments/REPORT.md: our numbers beside the paper's, from the committed results.
+
+  python experiments/report.py            # reads experiments/results, writes experiments/REPORT.md
+  python experiments/report.py --smoke    # the same from a scratch results folder (CI), into --out
+
+Sources, each section saying which files it read and on which card they ran:
+- report/*.json: the lines the figure scripts wrote (experiments/fig_modalities.py); lines from --smoke runs
+  are never reported;
+- ppo_<scene>_<modality>_<card>.json: the ground-truth and baseline training runs (experiments/ppo_ground_truth.py);
+- encoder_<scene>_<card>.json: the grid-cell encoder (experiments/encoder_pipeline.py);
+- model_sizes.json: the paper's Table I (python -m eden_jax.analysis.model_sizes);
+- bench_*.json: throughput.
+A result that was not run is listed as such, never filled in.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import sys
+from pathlib import Path
+
+# The paper's findings per scenario and method (its text; Fig. 3's bars are not given as numbers).
+PAPER_PPO = {
+    ("open_room", None): "all solve it near instantly (pixels: unstable)",
+    ("complex_room", "grid"): "> 94 %",
+    ("complex_room", "position"): "0 successful episodes",
+    ("complex_room", "detector"): "fails (swivels in place)",
+    ("complex_room", "image"): "succeeds, slowly",
+}
+
+
+def _pct(x) -> str:
+  return "n/a" if x is None else f"{100 * x:.1f} %"
+
+
+def _card(name: str) -> str:
+  m = re.search(r"_(cpu-\d+core|NVIDIA_[A-Za-z0-9_]+?)(?:_(?:curve|trajectories|dropin|online|first_pass).*)?\.json$",
+                name)
+  return m.group(1).replace("_", " ") if m else "?"
+
+
+def section_figures(results: Path) -> list[str]:
+  out = []
+  for path in sorted((results / "report").glob("*.json")):
+    rec = json.loads(path.read_text())
+    if rec.get("smoke"):
+      continue
+    lines = rec["lines"]
+    if not lines:
+      continue
+    out += [f"### {lines[0]['figure']}", "", f"Files: {', '.join(sorted({f for l in lines for f in l['files']}))}", "",
+            "| scenario | method | ours | paper | card |", "| --- | --- | --- | --- | --- |"]
+    out += [f"| {l['scenario']} | {l['method']} | {l['ours']} | {l['paper']} | {l['device']} |" for l in lines]
+    out.append("")
+  if not out:
+    out = ["The 5-seed modality figure (`experiments/fig_modalities.py`, four scenarios x four modalities at the "
+           "full budgets) has not been run on a GPU yet.", ""]
+  return out
+
+
+def section_ppo(results: Path) -> list[str]:
+  rows = []
+  for path in sorted(results.glob("ppo_*.json")):
+    m = re.match(r"ppo_(open_room|complex_room|office_open|office_complex)_(grid|position|detector|image)"
+                 r"(_[0-9.]+M)?_(.+)\.json$", path.name)
+    if not m:
+      continue
+    rec = json.loads(path.read_text())
+    rates = [s["success_rate"] for s in rec["per_seed"]]
+    lo = [s["success_rate_ci95"][0] for s in rec["per_seed"]]
+    hi = [s["success_rate_ci95"][1] for s in rec["per_seed"]]
+    ours = ", ".join(f"{_pct(r)} [{_pct(a)}, {_pct(b)}]" for r, a, b in zip(rates, lo, hi))
+    paper = PAPER_PPO.get((m.group(1), m.group(2))) or PAPER_PPO.get((m.group(1), None), "")
+    rows.append(f"| {m.group(1)} | {m.group(2)} | {rec['env_steps_per_seed']:,} x {len(rates)} | {ours} | {paper} | "
+                f"{rec.get('device', _card(path.name))} |")
+  if not rows:
+    return ["No training runs committed yet.", ""]
+  notes = []
+  if any("| complex_room | position |" in r and "0 successful" in r and not re.search(r"\| 0\.0 %", r) for r in rows):
+    notes = ["Unlike the paper, raw position does solve the complex room here, where the fast preset trains 4,096 "
+             "envs for 120 M steps per seed; the paper qualifies its failure with 'when training on limited "
+             "epochs', so it is likely one of budget.", ""]
+  return ["Per seed, test success over its episodes with the 95 % Wilson interval "
+          "(`experiments/ppo_ground_truth.py`, files `ppo_<scene>_<modality>_<card>.json`).", "",
+          "| scenario | method | env steps x seeds | ours (per seed) | paper | card |",
+          "| --- | --- | --- | --- | --- | --- |", *rows, "", *notes]
+
+
+def section_encoder(results: Path) -> list[str]:
+  out = []
+  for path in sorted(results.glob("encoder_*_*.json")):
+    if "first_pass" in path.name:
+      continue
+    if path.name.startswith("encoder_online_"):
+      rec = json.loads(path.read_text())
+      on = rec.get("online") or {}
+      c = on.get("config", {})
+      out += [f"From `{path.name}` ({rec.get('device')}): online encoder, encoder-mix {c.get('encoder_mix')}, "
+              f"{on.get('env_steps_per_seed', 0):,} steps per seed: test success "
+              f"{', '.join(_pct(r) for r in on.get('success_rate', []))} (not in the paper).", ""]
+      continue
+    rec = json.loads(path.read_text())
+    d, a = rec.get("dropin"), rec.get("dropin_analysis")
+    if not d or not a:
+      continue
+    rates = d["success_rate"] if isinstance(d["success_rate"], list) else [d["success_rate"]]
+    out += [f"From `{path.name}` ({rec.get('device', _card(path.name))}):", "",
+            "| measure | ours | paper |", "| --- | --- | --- |",
+            f"| drop-in encoder, {rec['scene']}: test success | {', '.join(_pct(r) for r in rates)} | > 94 % |",
+            f"| code MSE on fresh episodes | {a['code_mse']:.4f} | smooth convergence (loss figure) |",
+            f"| median position decoding error at step {a['last_step_in_episode']} | "
+            f"{a['median_position_error_m_at_last_step']:.3f} m | not measured |",
+            f"| cells with gridness within 0.2 of their ground-truth cell | {_pct(a['gridness_fraction_within_0.2'])} | "
+            "not measured (heatmaps only) |",
+            f"| heatmap correlation, predicted vs ground truth | {a['heatmap_correlation_mean']:.3f} | visual match |"]
+    online = rec.get("online")
+    if online:
+      out.append(f"| online encoder (one program), test success | "
+                 f"{', '.join(_pct(r) for r in online['success_rate'])} | not in the paper |")
+    out.append("")
+  return out or ["No encoder results committed yet.", ""]
+
+
+def section_model_sizes(results: Path) -> list[str]:
+  path = results / "model_sizes.json"
+  if not path.is_file():
+    return ["`model_sizes.json` not written yet (`python -m eden_jax.analysis.model_sizes`).", ""]
+  sizes = json.loads(path.read_text())
+  out = ["| modality | ours: policy / extractor / encoder (MB) | paper (MB) |", "| --- | --- | --- |"]
+  fmt = lambda v: "-" if v is None else f"{v:.2f}"
+  for name, s in sizes.items():
+    if not isinstance(s, dict) or "policy_mb" not in s:
+      continue
+    p = s.get("paper_mb", {})
+    out.append(f"| {name} | {fmt(s['policy_mb'])} / {fmt(s['extractor_mb'])} / {fmt(s['encoder_mb'])} | "
+               f"{fmt(p.get('policy'))} / {fmt(p.get('extractor'))} / {fmt(p.get('encoder'))} |")
+  return out + ["", "The paper's extractors (YOLO, DINOv2) are pretrained networks that eden_jax replaces by an "
+                "ideal detector and an offline feature extractor, so their columns stay empty here.", ""]
+
+
+def section_speed(results: Path) -> list[str]:
+  out = ["| benchmark | setting | result | card |", "| --- | --- | --- | --- |"]
+  dev = lambda r: f"cpu ({r.get('cpu_count')} cores)" if r.get("platform") == "cpu" or r.get("device") == "cpu" \
+      else r.get("device")
+  for path in sorted(results.glob("bench_*.json")):
+    rec = json.loads(path.read_text())
+    recs = rec if isinstance(rec, list) else [rec]
+    for r in recs:
+      if "frames_per_s" in r:
+        out.append(f"| render | {r.get('num_envs')} envs | {r['frames_per_s']:,.0f} frames/s | {dev(r)} |")
+      elif r.get("bench") == "train" or "network_flops_per_env_step" in r:
+        c = r.get("config", {})
+        extra = " bf16" if c.get("cnn_dtype") == "bfloat16" else ""
+        extra += " s2d" if c.get("cnn_space_to_depth") else ""
+        out.append(f"| train | {r.get('scene')} / {r.get('modality')}{extra}, {c.get('num_envs')} envs x "
+                   f"{r.get('num_seeds', 1)} seeds | {r['env_steps_per_s']:,.0f} env steps/s | {dev(r)} |")
+      elif r.get("bench") == "env":
+        out.append(f"| env | {r.get('scene')}, {r.get('tier', 'kinematic')}, sensors: {r.get('sensors')}, "
+                   f"{r.get('num_envs')} envs | {r['steps_per_s_median']:,.0f} env steps/s | {dev(r)} |")
+      elif r.get("bench") == "online_encoder_cost":
+        settings = r.get("settings") or [  # session 3's one-setting files
+            {**{k: r["online"]["config"][k] for k in ("encoder_envs", "encoder_epochs", "encoder_minibatches")},
+             "time_per_env_step_ratio_online_over_ground_truth": r["time_per_env_step_ratio_online_over_ground_truth"]}]
+        for row in settings:
+          out.append(f"| online encoder cost | {row['encoder_envs'] or 'all'} envs x {row['encoder_epochs']} epochs x "
+                     f"{row['encoder_minibatches']} minibatches | "
+                     f"{row['time_per_env_step_ratio_online_over_ground_truth']:.3f}x the ground truth's time per "
+                     f"env step (target <= 1.5x) | {dev(r['ground_truth'])} |")
+  out += ["", "The paper: 91 env steps/s with images, 455 with vectors (MiniWorld, SB3, a 2-core CPU).", ""]
+  return out
+
+
+def build(results: Path) -> str:
+  parts = ["# Report: eden_jax beside the paper", "",
+           "Generated by `python experiments/report.py` from the files in `experiments/results/`; every number "
+           "names the card it ran on. Do not edit by hand.", "",
+           "## Modality comparison (paper Fig. 3)", "", *section_figures(results),
+           "### Training runs committed so far", "", *section_ppo(results),
+           "## Grid-cell encoder (paper Fig. 4 and the encoder appendix)", "", *section_encoder(results),
+           "## Model sizes (paper Table I)", "", *section_model_sizes(results),
+           "## Speed", "", *section_speed(results)]
+  return "\n".join(parts) + "\n"
+
+
+def main(argv=None) -> int:
+  p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+  p.add_argument("--results", type=Path, default=Path("experiments/results"))
+  p.add_argument("--out", type=Path, default=None, help="default: REPORT.md beside the results folder")
+  p.add_argument("--smoke", action="store_true", help="CI: build from --results into --out (required)")
+  args = p.parse_args(argv)
+  if args.smoke and args.out is None:
+    p.error("--smoke writes into a scratch file: give --out")
+  if not args.results.is_dir():
+    p.error(f"results folder {args.results} does not exist")
+  out = args.out or args.results.parent / "REPORT.md"
+  out.write_text(build(args.results))
+  print(f"wrote {out}")
+  return 0
+
+
+if __name__ == "__main__":
+  sys.exit(main())

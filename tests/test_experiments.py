@@ -1,0 +1,49 @@
+"""Every experiment script's --smoke run (CPU-sized), and the report built from what they wrote."""
+
+import importlib.util
+import json
+from pathlib import Path
+
+import pytest
+
+EXPERIMENTS = Path(__file__).resolve().parent.parent / "experiments"
+
+
+def _script(name):
+  spec = importlib.util.spec_from_file_location(name, EXPERIMENTS / f"{name}.py")
+  mod = importlib.util.module_from_spec(spec)
+  spec.loader.exec_module(mod)
+  return mod
+
+
+@pytest.fixture(scope="module")
+def smoke_results(tmp_path_factory):
+  out = tmp_path_factory.mktemp("results")
+  work = tmp_path_factory.mktemp("work")
+  assert _script("fig_modalities").main(["--smoke", "--out", str(out), "--work", str(work / "fig")]) == 0
+  assert _script("ppo_ground_truth").main(["--smoke", "--scenes", "open_room", "--modalities", "grid",
+                                           "--num-seeds", "1", "--out", str(out), "--work", str(work / "ppo")]) == 0
+  assert _script("encoder_pipeline").main(["--smoke", "--work", str(work / "enc"), "--results", str(out)]) == 0
+  return out
+
+
+def test_figure_script_writes_its_figures_and_report_lines(smoke_results):
+  names = {p.name for p in smoke_results.iterdir()}
+  for stem in ("modalities_curves", "modalities_bars", "modalities_trajectories"):
+    assert any(n.startswith(stem) and n.endswith(".png") for n in names), stem
+  rec = json.loads((smoke_results / "report" / "modalities.json").read_text())
+  assert rec["smoke"] and {l["method"] for l in rec["lines"]} == {"grid", "detector"}
+  data = json.loads(next(smoke_results.glob("modalities_*.json")).read_text())
+  for run in data["runs"]:
+    lo, hi = run["test"]["success_rate"]["ci95"]
+    assert 0.0 <= lo <= run["test"]["success_rate"]["mean"] <= hi <= 1.0
+    assert len(run["curves"]["success"][0]) == 2  # per seed, 2 seeds in one program
+
+
+def test_report_leaves_smoke_lines_out_and_says_what_was_not_run(smoke_results, tmp_path):
+  out = tmp_path / "REPORT.md"
+  assert _script("report").main(["--smoke", "--results", str(smoke_results), "--out", str(out)]) == 0
+  text = out.read_text()
+  assert "has not been run on a GPU yet" in text  # the smoke figure lines are not reported as results
+  assert "| open_room | grid |" in text  # the ppo_ground_truth smoke file is a training run on this CPU
+  assert "cpu-" in text or "cpu" in text
