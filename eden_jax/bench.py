@@ -205,7 +205,7 @@ def bench_train(preset_name: str, scene: str, modality: str, num_seeds: int, ite
                iterations_per_call=iterations, **overrides)
   validate(cfg)
   trainer = build_trainer(cfg)
-  state = trainer.init_seeds(range(num_seeds))
+  state = trainer.distribute(trainer.init_seeds(range(num_seeds)), cfg.devices, cfg.shard)
   compile_s = trainer.compile(state, iterations)
   state, m = trainer.run(state, iterations)  # warm-up
   jax.block_until_ready(m)
@@ -244,6 +244,39 @@ def bench_train(preset_name: str, scene: str, modality: str, num_seeds: int, ite
   return rec
 
 
+def bench_scale(preset_name: str, scene: str, modality: str, device_counts: list[int], iterations: int,
+                repeats: int, layout: str, scaling: str, overrides: dict) -> dict:
+  """Training env steps/s against the number of devices (`bench_train` on meshes of each size).
+
+  weak scaling: each device keeps the one-device batch (num_envs and minibatch-size grow with the count;
+  with layout seeds, the seed count does); strong: the global batch stays. Efficiency = steps/s on n devices
+  / (n x steps/s on one)."""
+  from eden_jax.ppo.config import preset
+
+  platform = "cpu" if jax.default_backend() == "cpu" else "gpu"
+  base = preset(preset_name, platform, scene=scene, modality=modality, **overrides)
+  rows = []
+  for n in device_counts:
+    over = {**overrides, "devices": n, "shard": layout}
+    seeds = 1
+    if scaling == "weak" and layout == "envs":
+      over.update(num_envs=base.num_envs * n, minibatch_size=base.minibatch_size * n)
+    elif scaling == "weak":
+      seeds = n
+    elif layout == "seeds":
+      seeds = max(device_counts)
+    rec = bench_train(preset_name, scene, modality, seeds, iterations, repeats, over)
+    rows.append({"devices": n, "num_envs": rec["config"]["num_envs"], "num_seeds": seeds,
+                 "env_steps_per_s": rec["env_steps_per_s"], "compile_s": rec["compile_s"], "train": rec})
+    print(f"{rec['device']}: {n} device(s), {rec['config']['num_envs']} envs x {seeds} seed(s): "
+          f"{rec['env_steps_per_s']:,.0f} env steps/s", flush=True)
+  one = next((r for r in rows if r["devices"] == 1), None)
+  for r in rows:
+    r["scaling_efficiency"] = None if one is None else r["env_steps_per_s"] / (r["devices"] * one["env_steps_per_s"])
+  return {"bench": "scale", "preset": preset_name, "scene": scene, "modality": modality, "layout": layout,
+          "scaling": scaling, "rows": rows, **_device_record()}
+
+
 def main(argv: list[str] | None = None) -> None:
   p = argparse.ArgumentParser(prog="python -m eden_jax.bench", description=__doc__,
                               formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -277,6 +310,20 @@ def main(argv: list[str] | None = None) -> None:
   r.add_argument("--size", type=int, default=96)
   r.add_argument("--repeats", type=int, default=3)
   r.add_argument("--out", type=Path, default=None)
+  sc = sub.add_parser("scale", help="training env steps/s against the number of devices (data parallel)")
+  sc.add_argument("--preset", default="fast", choices=("fast", "paper"))
+  sc.add_argument("--scene", default="complex_room")
+  sc.add_argument("--modality", default="grid")
+  sc.add_argument("--devices", type=int, nargs="+", default=None,
+                  help="device counts (default: 1, 2, 4, ... up to all; on a CPU force devices with "
+                       "XLA_FLAGS=--xla_force_host_platform_device_count=N)")
+  sc.add_argument("--shard", default="envs", choices=("envs", "seeds"))
+  sc.add_argument("--scaling", default="weak", choices=("weak", "strong"),
+                  help="weak: the one-device batch per device; strong: the same global batch")
+  sc.add_argument("--num-envs", type=int, default=None, help="envs of the one-device run (default: the preset's)")
+  sc.add_argument("--iterations", type=int, default=5)
+  sc.add_argument("--repeats", type=int, default=3)
+  sc.add_argument("--out", type=Path, default=None)
   o = sub.add_parser("online", help="the online encoder's cost: train steps/s with it and without, same settings")
   o.add_argument("--preset", default="fast", choices=("fast", "paper"))
   o.add_argument("--scene", default="complex_room")
@@ -300,6 +347,24 @@ def main(argv: list[str] | None = None) -> None:
       print(f"{rec['device']}: {args.scene} {args.size}x{args.size} N={n}: {rec['frames_per_s']:,.0f} frames/s "
             f"(compile {rec['compile_s']:.1f} s)", flush=True)
     _write(args.out, f"bench_render_{args.scene}_{args.size}_{_device_tag(records[0])}", records)
+    return
+
+  if args.what == "scale":
+    counts = args.devices or [n for n in (1, 2, 4, 8, 16) if n <= jax.device_count()]
+    if any(n < 1 or n > jax.device_count() for n in counts):
+      p.error(f"--devices {counts}: this machine has {jax.device_count()} device(s) (on a CPU: "
+              "XLA_FLAGS=--xla_force_host_platform_device_count=N)")
+    over = {} if args.num_envs is None else {"num_envs": args.num_envs}
+    try:
+      rec = bench_scale(args.preset, args.scene, args.modality, counts, args.iterations, args.repeats, args.shard,
+                        args.scaling, over)
+    except ValueError as e:
+      p.error(str(e))
+    for r in rec["rows"]:
+      print(f"  {r['devices']} device(s): efficiency {r['scaling_efficiency']:.1%}" if r["scaling_efficiency"]
+            is not None else f"  {r['devices']} device(s)")
+    _write(args.out, f"bench_scale_{args.preset}_{args.scene}_{args.modality}_{args.shard}_{_device_tag(rec)}"
+           f"x{max(counts)}", rec)
     return
 
   if args.what == "online":

@@ -27,6 +27,7 @@ import jax
 import numpy as np
 
 from eden_jax import config_cli
+from eden_jax.ppo.distribute import DistributeError
 from eden_jax.ppo.config import (ConfigError, TrainConfig, check_resume, load_run_config, preset,
                                  validate)
 
@@ -42,6 +43,12 @@ def env_options(cfg: TrainConfig) -> dict:
                          camera=CameraConfig(width=cfg.image_size, height=cfg.image_size),
                          visual_extractor=cfg.visual_extractor)
   return {"sensors": sensors, "physics": RobotConfig(odometry_noise=cfg.odometry_noise) if cfg.physics else None}
+
+
+def _devices_text(cfg: TrainConfig) -> str:
+  n = cfg.devices or jax.device_count()
+  kind = jax.devices()[0].device_kind
+  return kind if n == 1 else f"{n} x {kind} (shard {cfg.shard})"
 
 
 def build_trainer(cfg: TrainConfig, encoder_sensors: bool = False):
@@ -170,6 +177,11 @@ def train(cfg: TrainConfig, resuming: bool) -> int:
       start_step = 0
     else:
       state = restored
+  try:
+    state = trainer.distribute(state, cfg.devices, cfg.shard)
+  except DistributeError as e:
+    print(f"error: {e}", file=sys.stderr)
+    return 2
   log = MetricsLog(run_dir, start_step if resuming else None)
 
   batch = cfg.batch_size
@@ -179,7 +191,7 @@ def train(cfg: TrainConfig, resuming: bool) -> int:
   online += f", {cfg.policy} policy on MJX physics" if cfg.physics else ""
   print(f"run {run_dir}: {cfg.scene} / {cfg.modality}{' + lidar' if cfg.lidar else ''}{online}, preset {cfg.preset}, "
         f"{cfg.num_seeds} seed(s) x {cfg.num_envs} envs, {total_iters} iterations of {batch:,} steps, "
-        f"on {jax.devices()[0].device_kind}", flush=True)
+        f"on {_devices_text(cfg)}", flush=True)
   # disable=None: a bar on a terminal, none in logs.
   bar = tqdm(total=total_iters * batch, initial=it * batch, unit="step", unit_scale=True, dynamic_ncols=True,
              disable=None,

@@ -25,8 +25,11 @@ def manager(run_dir: str | Path) -> ocp.CheckpointManager:
 
 def save(mngr: ocp.CheckpointManager, env_steps: int, state, cfg: TrainConfig) -> None:
   """Checkpoint `state` under the number of env steps per seed it has trained."""
-  # Save host copies: the caller's device buffers are donated to the next training call.
-  state = jax.device_get(state)
+  # Save host copies: the caller's device buffers are donated to the next training call. Whole arrays, so
+  # that the checkpoint restores on any device count. With several hosts no process holds every shard:
+  # orbax writes the sharded arrays, coordinating the processes, once (the save is synchronous).
+  if jax.process_count() == 1:
+    state = jax.device_get(state)
   mngr.save(env_steps, args=ocp.args.Composite(state=ocp.args.StandardSave(state),
                                                config=ocp.args.JsonSave(json.loads(cfg.to_json()))))
 

@@ -86,6 +86,12 @@ class TrainConfig:
   """Widths of the shared MLP trunk."""
   max_steps: int = 0
   """Episode length before truncation; 0: the scene's (400 in MiniWorld, 1,000 in the office scenes)."""
+  devices: int = 1
+  """Devices of this host (of all hosts, after jax.distributed.initialize) to spread the run over; 0: all of
+  them. One device is a mesh of one (eden_jax.ppo.distribute)."""
+  shard: str = "envs"
+  """How the run is split over --devices: envs (each seed's envs split evenly, gradients averaged across
+  devices; the same result as one device) or seeds (whole seeds per device)."""
   iterations_per_call: int = 10
   """Training iterations per compiled call (the outer lax.scan); logs come once per call."""
   checkpoint_every: int = 5
@@ -150,7 +156,8 @@ class ConfigError(ValueError):
 
 # Fields that may change when a run is resumed: they change how long or how
 # often, never what is computed.
-RESUMABLE_CHANGES = ("total_steps", "iterations_per_call", "checkpoint_every", "eval_every", "eval_episodes")
+RESUMABLE_CHANGES = ("total_steps", "iterations_per_call", "checkpoint_every", "eval_every", "eval_episodes",
+                     "devices", "shard")  # the device layout changes where, not what
 
 
 # The high-fidelity tier's defaults, for scenes whose table says "tier": "gazebo" (the office scenes): the
@@ -210,6 +217,14 @@ def validate(cfg: TrainConfig) -> None:
                "iterations_per_call", "checkpoint_every", "eval_episodes"):
     if getattr(cfg, name) <= 0:
       raise ConfigError(f"{name.replace('_', '-')} must be positive, got {getattr(cfg, name)}")
+  from eden_jax.ppo.distribute import DistributeError, check_layout
+
+  if cfg.devices < 0:
+    raise ConfigError(f"devices must be >= 0 (0: all), got {cfg.devices}")
+  try:
+    check_layout(cfg.num_envs, cfg.num_seeds, cfg.devices or 1, cfg.shard)
+  except DistributeError as e:
+    raise ConfigError(str(e)) from None
   if cfg.eval_every < 0 or cfg.max_steps < 0:
     raise ConfigError(f"eval-every and max-steps must be >= 0, got {cfg.eval_every}, {cfg.max_steps}")
   if any(h <= 0 for h in cfg.hidden):

@@ -387,9 +387,31 @@ class Trainer:
   def _compiled(self) -> dict:
     return {}
 
+  @functools.cached_property
+  def _placement(self) -> dict:
+    return {}  # "mesh", "layout", "sharding": set by `distribute`
+
+  def distribute(self, ts: TrainState, devices: int = 1, layout: str = "envs") -> TrainState:
+    """`ts` placed on a mesh of `devices` devices with `layout` (`eden_jax.ppo.distribute`); later `run`s
+    keep it there. Any TrainState of this trainer can be placed, e.g. one restored from a checkpoint written
+    on another device count."""
+    from eden_jax.ppo import distribute
+
+    num_seeds = jax.tree.leaves(ts.params)[0].shape[0]
+    distribute.check_layout(self.cfg.num_envs, num_seeds, devices, layout)
+    mesh = distribute.make_mesh(distribute.device_count(devices))
+    sharding = distribute.state_sharding(ts, mesh, layout)
+    self._placement.update(mesh=mesh, layout=layout, sharding=sharding)
+    return distribute.place(ts, sharding)
+
+  def _key(self, ts: TrainState, iterations: int):
+    p = self._placement
+    return (iterations, jax.tree.leaves(ts.params)[0].shape[0], p.get("layout"),
+            None if "mesh" not in p else p["mesh"].devices.size)
+
   def compile(self, ts: TrainState, iterations: int) -> float:
     """Compiles the `iterations`-iteration program for states shaped like `ts`; returns seconds taken."""
-    key = (iterations, jax.tree.leaves(ts.params)[0].shape[0])  # iterations, seeds
+    key = self._key(ts, iterations)
     if key in self._compiled:
       return 0.0
 
@@ -397,7 +419,13 @@ class Trainer:
       return jax.lax.scan(lambda s, _: self.iteration(s), ts, None, length=iterations)
 
     t0 = time.perf_counter()
-    jitted = jax.jit(jax.vmap(many, out_axes=(0, 1)), donate_argnums=0)
+    shard = {}
+    if "sharding" in self._placement:
+      from jax.sharding import NamedSharding, PartitionSpec
+
+      rep = NamedSharding(self._placement["mesh"], PartitionSpec())
+      shard = dict(in_shardings=(self._placement["sharding"],), out_shardings=(self._placement["sharding"], rep))
+    jitted = jax.jit(jax.vmap(many, out_axes=(0, 1)), donate_argnums=0, **shard)
     self._compiled[key] = jitted.lower(ts).compile()
     return time.perf_counter() - t0
 
@@ -407,4 +435,4 @@ class Trainer:
     Returns the new (stacked) TrainState and metrics of shape [iterations, seeds].
     """
     self.compile(ts, iterations)
-    return self._compiled[(iterations, jax.tree.leaves(ts.params)[0].shape[0])](ts)
+    return self._compiled[self._key(ts, iterations)](ts)
