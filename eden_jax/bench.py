@@ -364,7 +364,7 @@ def main(argv: list[str] | None = None) -> None:
       print(f"  {r['devices']} device(s): efficiency {r['scaling_efficiency']:.1%}" if r["scaling_efficiency"]
             is not None else f"  {r['devices']} device(s)")
     _write(args.out, f"bench_scale_{args.preset}_{args.scene}_{args.modality}_{args.shard}_{_device_tag(rec)}"
-           f"x{max(counts)}", rec)
+           f"_{max(counts)}dev", rec)
     return
 
   if args.what == "online":
