@@ -14,7 +14,7 @@ import pytest
 from eden_jax import train
 from eden_jax.ppo.config import ConfigError, preset, validate
 
-SCRIPT = textwrap.dedent("""
+SCRIPT = textwrap.dedent(r"""
     import json, sys
     from pathlib import Path
     import jax, numpy as np
@@ -43,6 +43,16 @@ SCRIPT = textwrap.dedent("""
         if n == 4:
           out[f"{layout}_sharding"] = list(jax.tree.leaves(ts.env_state)[0].sharding.spec)
       out[f"{layout}_diff_4"] = maxdiff(params[(layout, 1)], params[(layout, 4)])
+
+    # 1b. Each device computes its quarter of a minibatch (256 rows -> 64 per device), not all of it.
+    import re
+    c2 = preset("fast", "cpu", scene="open_room", num_envs=64, rollout_length=8, minibatch_size=256, epochs=1,
+                max_steps=30, hidden=(96, 96, 96, 48))
+    tr = Trainer(make_env("open_room", max_steps=30), c2)
+    ts = tr.distribute(tr.init_seeds([0]), 4, "envs")
+    tr.compile(ts, 1)
+    hlo = tr._compiled[tr._key(ts, 1)].as_text()
+    out["activation_rows"] = sorted({int(r) for r in re.findall(r"f32\[(\d+),96\]", hlo)})
 
     # 2. A checkpoint written on 4 devices resumes on 1 and on 2 (the CLI), against a straight 1-device run.
     base = ["--scene", "open_room", "--num-envs", "8", "--rollout-length", "8", "--minibatch-size", "16",
@@ -86,6 +96,12 @@ def test_four_devices_give_the_parameters_of_one(forced):
   assert forced["seeds_sharding"] == ["data"]
   for key in ("envs_diff_4", "seeds_diff_4"):
     assert forced[key] < 1e-5, (key, forced[key])
+
+
+def test_each_device_computes_its_share_of_a_minibatch(forced):
+  rows = forced["activation_rows"]
+  assert 64 in rows and 256 not in rows, rows  # a 256-row minibatch runs as 64 rows on each of 4 devices
+  assert 16 in rows  # the rollout: 16 of the 64 envs per device
 
 
 def test_a_checkpoint_written_on_four_devices_resumes_on_one_and_on_two(forced):

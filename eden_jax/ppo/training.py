@@ -281,6 +281,19 @@ class Trainer:
                      policy_carry=pol_carry)
     return new, metrics
 
+  def _rows_sharded(self, tree, axis: int):
+    """`tree` constrained to be split over the mesh's devices along `axis` (under `--shard envs` on several
+    devices; a no-op otherwise), so that each device computes its share of a minibatch instead of all of it."""
+    p = self._placement
+    if p.get("layout") != "envs" or p["mesh"].devices.size == 1:
+      return tree
+    from jax.sharding import NamedSharding, PartitionSpec
+
+    from eden_jax.ppo.distribute import AXIS
+
+    spec = NamedSharding(p["mesh"], PartitionSpec(*([None] * axis), AXIS))
+    return jax.tree.map(lambda x: jax.lax.with_sharding_constraint(x, spec), tree)
+
   def _ppo_update(self, ts: TrainState, batch: dict, loss_fn, key):
     """epochs x minibatches of shuffled transitions through the PPO loss."""
     cfg = self.cfg
@@ -300,6 +313,7 @@ class Trainer:
       k_perm, k_loss = jax.random.split(k)
       perm = jax.random.permutation(k_perm, cfg.batch_size)
       mbs = jax.tree.map(lambda x: x[perm].reshape((n_mb, cfg.minibatch_size) + x.shape[1:]), batch)
+      mbs = self._rows_sharded(mbs, 1)
       params, opt_state = carry
       (params, opt_state, _), metrics = jax.lax.scan(sgd_step, (params, opt_state, k_loss), mbs)
       return (params, opt_state), metrics
@@ -330,6 +344,7 @@ class Trainer:
       perm = jax.random.permutation(k_perm, cfg.num_envs).reshape(n_mb, envs_per_mb)
       mbs = jax.tree.map(lambda x: jnp.moveaxis(x[:, perm], 1, 0), batch)  # [n_mb, T, envs_per_mb, ...]
       c0s = jax.tree.map(lambda c: c[perm], ts.policy_carry)
+      mbs, c0s = self._rows_sharded(mbs, 2), self._rows_sharded(c0s, 1)
       params, opt_state = carry
       (params, opt_state, _), metrics = jax.lax.scan(sgd_step, (params, opt_state, k_loss), (mbs, c0s))
       return (params, opt_state), metrics
@@ -374,6 +389,7 @@ class Trainer:
       perm = jax.random.permutation(k_perm, cfg.num_envs).reshape(n_mb, envs_per_mb)
       mbs = jax.tree.map(lambda x: jnp.moveaxis(x[:, perm], 1, 0), seqs)  # [n_mb, T, envs_per_mb, ...]
       c0s = jax.tree.map(lambda c: c[perm], carry0)
+      mbs, c0s = self._rows_sharded(mbs, 2), self._rows_sharded(c0s, 1)
       (state, _), metrics = jax.lax.scan(sgd_step, (carry, k_loss), (mbs, c0s))
       return state, metrics
 
