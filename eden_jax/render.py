@@ -141,7 +141,7 @@ def write_video(frames: list[np.ndarray], path: Path, fps: int) -> Path:
 
 
 def main(argv: list[str] | None = None) -> int:
-  from eden_jax.envs import make_env
+  from eden_jax import gridcode
   from eden_jax.ppo.config import ConfigError
   from eden_jax.scenes import load_scene
 
@@ -164,7 +164,7 @@ def main(argv: list[str] | None = None) -> int:
       raise ConfigError(f"--out {out} must end in .gif or .mp4")
     poses, oks, cfg = episode_poses(args.run_dir, args.episodes, args.seed)
     scene = load_scene(cfg.scene)
-    cells = make_env(cfg.scene).unwrapped.sensors.cells
+    cells = gridcode.make_grid_cells(gridcode.GridCodeConfig(max_spacing=scene.grid_max_spacing))  # the env's
     frames = render_frames(scene, poses, args.size, not args.no_grid_code, args.every, cells)
     write_video(frames, out, args.fps)
   except (ConfigError, RenderError) as e:

@@ -26,15 +26,13 @@ from pathlib import Path
 
 import jax
 
-from eden_jax import train
-from eden_jax.encoder import __main__ as encoder_cli
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import device_tag  # noqa: E402
+
+from eden_jax import train  # noqa: E402
+from eden_jax.encoder import __main__ as encoder_cli  # noqa: E402
 
 RESULTS = Path(__file__).parent / "results"
-
-
-def _device() -> str:
-  dev = jax.devices()[0]
-  return f"cpu-{__import__('os').cpu_count()}core" if dev.platform == "cpu" else dev.device_kind.replace(" ", "_")
 
 
 def _check(rc: int, what: str) -> None:
@@ -108,7 +106,7 @@ def main(argv=None) -> int:
   if args.smoke:
     print(f"smoke run: results left in {work}")
     return 0
-  tag = f"encoder_{Path(scene).stem}_{_device()}"
+  tag = f"encoder_{Path(scene).stem}_{device_tag()}"
   results = args.results
   results.mkdir(parents=True, exist_ok=True)
   path = results / f"{tag}.json"

@@ -23,42 +23,21 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
-import shutil
 import sys
 import time
 from pathlib import Path
 
-import jax
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import device_tag, paper_finding, prepare_run  # noqa: E402
+
 from eden_jax import train  # noqa: E402
 
 SCENARIOS = ("open_room", "complex_room", "office_open", "office_complex")
 MODALITIES = ("grid", "position", "detector", "image")
 BUDGET = {"open_room": 20e6, "complex_room": 120e6, "office_open": 1e6, "office_complex": 1e6}
-# The paper's findings (its Fig. 3 and text; the bars themselves are not given as numbers).
-PAPER = {
-    ("open_room", None): "all modalities solve it near instantly (raw pixels: unstable training)",
-    ("complex_room", "grid"): "> 94 % success (EDEN, learned grid cells)",
-    ("complex_room", "position"): "0 successful episodes",
-    ("complex_room", "detector"): "fails: never learns beyond swivelling",
-    ("complex_room", "image"): "succeeds, learns slowly",
-    ("office_open", None): "all modalities solve it near instantly",
-    ("office_complex", "grid"): "> 94 %, comparable to the detector at 1 M steps",
-    ("office_complex", "position"): "fails",
-    ("office_complex", "detector"): "swiftest and most stable (with LiDAR and the recurrent policy)",
-    ("office_complex", "image"): "succeeds",
-}
-
-
-def _device() -> str:
-  if jax.default_backend() == "cpu":
-    return f"cpu-{os.cpu_count()}core"
-  return jax.devices()[0].device_kind.replace(" ", "_")
-
-
 def _t95(n: int) -> float:
   from scipy import stats
 
@@ -195,15 +174,13 @@ def main(argv=None) -> int:
     args.scenarios, args.modalities, args.seeds, args.episodes = ["open_room"], ["grid", "detector"], 2, 50
     budget = {s: 16_384 for s in SCENARIOS}
     extra = ["--num-envs", "16", "--rollout-length", "16", "--minibatch-size", "128", "--iterations-per-call", "16"]
-  dev = _device()
+  dev = device_tag()
   args.out.mkdir(parents=True, exist_ok=True)
   record = {"device": dev, "seeds": args.seeds, "episodes": args.episodes, "smoke": args.smoke, "runs": []}
   for scene in args.scenarios:
     for modality in args.modalities:
       run_dir = args.work / f"{scene}-{modality}"
-      resume = args.resume and (run_dir / "config.json").exists()
-      if not resume:
-        shutil.rmtree(run_dir, ignore_errors=True)
+      resume = prepare_run(run_dir, args.resume)
       t0 = time.perf_counter()
       opts = ["--resume", str(run_dir)] if resume else [
           "--scene", scene, "--modality", modality, "--num-seeds", str(args.seeds), "--total-steps",
@@ -232,7 +209,7 @@ def main(argv=None) -> int:
   lines = []
   for r in record["runs"]:
     sr = r["test"]["success_rate"]
-    paper = PAPER.get((r["scene"], r["modality"])) or PAPER.get((r["scene"], None), "")
+    paper = paper_finding(r["scene"], r["modality"])
     lines.append({"figure": "modality comparison (paper Fig. 3)", "scenario": r["scene"], "method": r["modality"],
                   "ours": f"{sr['mean']:.1%} [{sr['ci95'][0]:.1%}, {sr['ci95'][1]:.1%}] test success, "
                           f"{r['env_steps_per_seed']:,} steps x {args.seeds} seeds",

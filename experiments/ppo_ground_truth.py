@@ -28,7 +28,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-import jax  # noqa: E402
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import device_tag, prepare_run  # noqa: E402
 
 from eden_jax import train  # noqa: E402
 
@@ -78,17 +79,11 @@ def main(argv=None) -> int:
   args = p.parse_args(argv)
   budget = {k: int(float(v)) for k, v in (s.split("=") for s in args.steps)}
   args.out.mkdir(parents=True, exist_ok=True)
-  dev = jax.devices()[0].device_kind.replace(" ", "_")
-  if jax.default_backend() == "cpu":
-    import os
-
-    dev = f"cpu-{os.cpu_count()}core"
+  dev = device_tag()
   for scene in args.scenes:
     for modality in args.modalities:
       run_dir = args.work / f"{scene}-{modality}{args.tag}"
-      resume = args.resume and (run_dir / "config.json").exists()
-      if not resume:
-        shutil.rmtree(run_dir, ignore_errors=True)
+      resume = prepare_run(run_dir, args.resume)
       steps = 20_000 if args.smoke else budget[scene]
       extra = ["--num-envs", "16", "--rollout-length", "16", "--minibatch-size", "128", "--eval-episodes", "50",
                "--iterations-per-call", "5"] if args.smoke else []

@@ -21,15 +21,8 @@ import re
 import sys
 from pathlib import Path
 
-# The paper's findings per scenario and method (its text; Fig. 3's bars are not given as numbers).
-PAPER_PPO = {
-    ("open_room", None): "all solve it near instantly (pixels: unstable)",
-    ("complex_room", "grid"): "> 94 %",
-    ("complex_room", "position"): "0 successful episodes",
-    ("complex_room", "detector"): "fails (swivels in place)",
-    ("complex_room", "image"): "succeeds, slowly",
-}
-
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import paper_finding  # noqa: E402
 
 def _pct(x) -> str:
   return "n/a" if x is None else f"{100 * x:.1f} %"
@@ -72,7 +65,7 @@ def section_ppo(results: Path) -> list[str]:
     lo = [s["success_rate_ci95"][0] for s in rec["per_seed"]]
     hi = [s["success_rate_ci95"][1] for s in rec["per_seed"]]
     ours = ", ".join(f"{_pct(r)} [{_pct(a)}, {_pct(b)}]" for r, a, b in zip(rates, lo, hi))
-    paper = PAPER_PPO.get((m.group(1), m.group(2))) or PAPER_PPO.get((m.group(1), None), "")
+    paper = paper_finding(m.group(1), m.group(2))
     rows.append(f"| {m.group(1)} | {m.group(2)} | {rec['env_steps_per_seed']:,} x {len(rates)} | {ours} | {paper} | "
                 f"{rec.get('device', _card(path.name))} |")
   if not rows:

@@ -241,9 +241,10 @@ class Sensors:
     onehot = jax.nn.one_hot(idx, self.scene.num_landmarks, dtype=jnp.float32)
     return jnp.concatenate([onehot, enc]) * seen
 
-  def object_sight(self, pose: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray, jnp.ndarray]:
-    """Per object, its 5 sight-line points (K, 5, 3): the bounding box's centre and the points
-    `_OBJECT_SPREAD` of its half extent to the camera's left, right, up and down; whether each is seen
+  def object_sight(self, pose: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray, jnp.ndarray, jnp.ndarray]:
+    """Per object, the image coordinates (K, 5, 2) and depths (K, 5) of its 5 sight-line points (the bounding
+    box's centre and the points `_OBJECT_SPREAD` of its half extent to the camera's left, right, up and
+    down); whether each is seen
     (K, 5): in the image and not occluded (`mjx.ray` from the camera hits nothing before the ray enters
     the object's box: the object's own parts are not occluders); and the extent of the box across the
     view (K,) (half width along the camera's right)."""
@@ -269,7 +270,7 @@ class Sensors:
     inside = (cam >= lo) & (cam <= hi)
     t_lo = jnp.where(par, jnp.where(inside, -jnp.inf, jnp.inf), jnp.minimum(t1, t2))
     enter = jnp.maximum(jnp.max(t_lo, axis=-1), 0.0)
-    return points, in_image & (hit >= enter - _OCCLUSION_EPS), across
+    return uv, zc, in_image & (hit >= enter - _OCCLUSION_EPS), across
 
   def objects(self, pose: jnp.ndarray) -> jnp.ndarray:
     """Object-landmark features (K * (C + 6),), object after object in the table's order.
@@ -280,8 +281,7 @@ class Sensors:
     half width, clipped to [0, 1]), and the fraction of its sight-line points seen (occlusion). All zeros for
     an object not seen.
     """
-    points, seen_pts, across = self.object_sight(pose)
-    uv, zc = self.project(pose, points)
+    uv, zc, seen_pts, across = self.object_sight(pose)
     frac = jnp.mean(seen_pts.astype(jnp.float32), axis=-1)  # [K]
     seen = frac > 0
     n = jnp.maximum(jnp.sum(seen_pts, axis=-1), 1)

@@ -1,0 +1,45 @@
+"""What the experiment scripts share: the device tag of result files, run folders that resume, and the
+paper's findings that results are put beside."""
+
+from __future__ import annotations
+
+import os
+import shutil
+from pathlib import Path
+
+import jax
+
+# The paper's findings per (scenario, method); None: every method (its Fig. 3 and text; the bars themselves are
+# not given as numbers).
+PAPER_FINDINGS = {
+    ("open_room", None): "all modalities solve it near instantly (raw pixels: unstable training)",
+    ("complex_room", "grid"): "> 94 % success (EDEN, learned grid cells)",
+    ("complex_room", "position"): "0 successful episodes",
+    ("complex_room", "detector"): "fails: never learns beyond swivelling",
+    ("complex_room", "image"): "succeeds, learns slowly",
+    ("office_open", None): "all modalities solve it near instantly",
+    ("office_complex", "grid"): "> 94 %, comparable to the detector at 1 M steps",
+    ("office_complex", "position"): "fails",
+    ("office_complex", "detector"): "swiftest and most stable (with LiDAR and the recurrent policy)",
+    ("office_complex", "image"): "succeeds",
+}
+
+
+def paper_finding(scene: str, method: str) -> str:
+  return PAPER_FINDINGS.get((scene, method)) or PAPER_FINDINGS.get((scene, None), "")
+
+
+def device_tag() -> str:
+  """The device part of a results file name: cpu-<n>core or the card's name."""
+  if jax.default_backend() == "cpu":
+    return f"cpu-{os.cpu_count()}core"
+  return jax.devices()[0].device_kind.replace(" ", "_")
+
+
+def prepare_run(run_dir: Path, resume: bool) -> bool:
+  """True when `run_dir` holds a run to continue (`resume` asked and a config is there); otherwise empties it
+  for a fresh run and returns False."""
+  if resume and (run_dir / "config.json").exists():
+    return True
+  shutil.rmtree(run_dir, ignore_errors=True)
+  return False
