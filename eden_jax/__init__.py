@@ -5,10 +5,20 @@ import io as _io
 import os as _os
 
 # mujoco picks its OpenGL backend (for mujoco.Renderer: videos, tests) when imported. Without a display the
-# default (GLFW) cannot open a context, so a headless machine gets EGL unless MUJOCO_GL says otherwise
-# (osmesa: a CPU machine with libOSMesa).
+# default (GLFW) cannot open a context, so a headless machine gets EGL, or OSMesa where only that library is
+# installed, unless MUJOCO_GL says otherwise. Where neither library exists (a bare GPU image) MUJOCO_GL stays
+# unset: training works, and only rendering fails, with mujoco's own error.
 if "MUJOCO_GL" not in _os.environ and not _os.environ.get("DISPLAY"):
-  _os.environ["MUJOCO_GL"] = "egl"
+  import ctypes as _ctypes
+  import ctypes.util as _cutil
+
+  for _lib, _backend in (("EGL", "egl"), ("OSMesa", "osmesa")):
+    try:
+      _ctypes.CDLL(_cutil.find_library(_lib) or f"lib{_lib}.so")
+    except OSError:
+      continue
+    _os.environ["MUJOCO_GL"] = _backend
+    break
 
 # mujoco.mjx prints "Failed to import warp" when its optional Warp backend is
 # absent; we use the JAX backend only, so keep that out of users' output.
