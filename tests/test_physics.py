@@ -130,3 +130,33 @@ def test_ppo_trains_on_the_physics_tier(tmp_path):
   assert any("train/twist_clipped_per_step" in r for r in rows)
   assert json.loads((run / "config.json").read_text())["physics"] is True
   assert train.main(["--odometry-noise", "0.1", "--run-dir", str(tmp_path / "bad")]) == 2
+
+
+def test_broadphase_keeps_the_physics():
+  # MJX tests only the chassis's nearest obstacles (max_geom_pairs = collision_bound); in the office, where
+  # that is 7 of 49, envs driven at random into walls and objects move as with every pair tested.
+  import mujoco
+
+  from eden_jax.envs.physics import collision_bound
+
+  scene = load_scene("office_complex")
+  envs = {bp: PhysicsNavEnv(scene, EnvConfig(max_steps=1000), RobotConfig(broadphase=bp)) for bp in (False, True)}
+  full, culled = envs[False].model, envs[True].model
+  bound = collision_bound(full)
+  assert bound < int(np.sum(full.geom_conaffinity & 1)) - 1  # the office really is culled
+  nid = mujoco.mj_name2id(culled, mujoco.mjtObj.mjOBJ_NUMERIC, "max_geom_pairs")
+  assert nid >= 0 and int(culled.numeric_data[nid]) == bound
+  assert envs[True]._pd._impl.ncon < envs[False]._pd._impl.ncon
+  keys = jax.random.split(jax.random.PRNGKey(0), 16)
+  acts = jax.random.uniform(jax.random.PRNGKey(1), (120, 16, 2), minval=-0.3, maxval=1.0)
+  out = {}
+  for bp, env in envs.items():
+    def roll(keys, acts, env=env):
+      def f(s, a):
+        s = jax.vmap(env.step)(s, a)
+        return s, (s.info["pose"], s.metrics["collision"])
+      return jax.lax.scan(f, jax.vmap(env.reset)(keys), acts)[1]
+    out[bp] = jax.jit(roll)(keys, acts)
+  assert float(out[False][1].sum()) > 50  # the random drive does hit things
+  np.testing.assert_array_equal(np.asarray(out[True][1]), np.asarray(out[False][1]))
+  np.testing.assert_allclose(np.asarray(out[True][0]), np.asarray(out[False][0]), atol=2e-3)

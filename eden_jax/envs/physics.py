@@ -81,6 +81,9 @@ class RobotConfig:
   solver_iterations: int = 8
   """Constraint-solver iterations per physics step (MuJoCo's default 100 is far more than a base on a floor
   against walls needs; 8 halves the step's cost on the CPU)."""
+  broadphase: bool = True
+  """Let MJX test only the chassis's nearest obstacles each physics step (its `max_geom_pairs`, set to
+  `collision_bound`: exact, see there) instead of every obstacle of the scene."""
 
   @property
   def radius(self) -> float:
@@ -120,7 +123,39 @@ def robot_model(scene: Scene, robot: RobotConfig) -> mujoco.MjModel:
   obstacles = model.geom_group == GROUP_OBSTACLE
   if not np.all(model.geom_conaffinity[obstacles] & 1):
     raise ValueError(f"scene {scene.name}: obstacle geoms must have conaffinity 1 to stop the robot")
+  if robot.broadphase:
+    bound = collision_bound(model)
+    if bound < int(np.sum(model.geom_conaffinity & 1)):
+      spec.add_numeric(name="max_geom_pairs", data=[float(bound)])
+      model = spec.compile()
   return model
+
+
+def collision_bound(model: mujoco.MjModel, step: float = 0.05) -> int:
+  """The most obstacle geoms whose bounding spheres overlap the chassis's at any chassis position.
+
+  MJX's broadphase (`max_geom_pairs` = K) tests, each physics step, the K pairs whose bounding spheres are
+  closest (centre distance minus both radii); a pair in contact has overlapping spheres (distance <= 0), so
+  with K at least the number of overlapping pairs no contact is ever dropped and the physics is unchanged.
+  That number is counted here on a `step` grid of chassis centres over the obstacles' extent (at the
+  chassis's fixed height; the grid's offset from any point, at most step / sqrt(2), is added to the radii),
+  so the bound holds wherever the robot is."""
+  chassis = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, CHASSIS)
+  data = mujoco.MjData(model)
+  mujoco.mj_kinematics(model, data)
+  others = np.flatnonzero((model.geom_conaffinity & model.geom_contype[chassis]) != 0)
+  others = others[others != chassis]
+  centre, radius = data.geom_xpos[others], model.geom_rbound[others]
+  reach = model.geom_rbound[chassis] + step / math.sqrt(2.0)
+  lo, hi = centre[:, :2].min(0) - 1.0, centre[:, :2].max(0) + 1.0
+  xs, ys = np.arange(lo[0], hi[0] + step, step), np.arange(lo[1], hi[1] + step, step)
+  z = data.geom_xpos[chassis, 2]
+  most = 0
+  for x in xs:  # one grid column at a time keeps the memory small
+    p = np.stack([np.full_like(ys, x), ys, np.full_like(ys, z)], -1)
+    dist = np.linalg.norm(p[:, None, :] - centre[None], axis=-1) - radius[None] - reach
+    most = max(most, int((dist <= 0).sum(1).max()))
+  return max(most, 1)
 
 
 class PhysicsNavEnv(NavEnv):
