@@ -51,12 +51,35 @@ def test_move_into_a_wall_ahead_is_rejected(open_env, x0, collides):
   if collides:
     np.testing.assert_allclose(np.asarray(s.info["pose"]), np.asarray(s0.info["pose"]))
     np.testing.assert_allclose(np.asarray(s.info["velocity"]), [0.0, 0.3])  # linear zeroed, angular kept
+    np.testing.assert_allclose(np.asarray(s.obs[-2:]), [0.0, 0.0])  # the velocity reading: nothing moved
     assert float(s.reward) == pytest.approx(-0.01 - 0.1)
     assert float(s.metrics["reward/collision"]) == pytest.approx(-0.1)
     assert float(s.info["path_length"]) == 0.0
   else:
     assert float(s.info["pose"][0]) < x0 - 0.45
     assert float(s.reward) == pytest.approx(-0.01)
+
+
+def test_dead_reckoning_from_the_velocity_readings_retraces_the_path():
+  # The velocity sensor is odometry: each step's arc rebuilt from the normalized readings (x v_max, w_max)
+  # gives the next pose, through collisions too (a rejected move reads (0, 0)) -- what the encoder integrates.
+  from eden_jax.envs import motion
+
+  env, reset, step = env_fns("complex_room", auto_reset=False)
+  cfg = env.unwrapped.config
+  s = reset(jax.random.PRNGKey(3))
+  turns = jax.random.uniform(jax.random.PRNGKey(4), (300,), minval=-0.5, maxval=0.5)
+  acts = jnp.stack([jnp.ones(300), turns], -1)  # full speed ahead, wavering: into walls and along them
+  pose, collisions = np.asarray(s.info["pose"], np.float64), 0
+  for a in acts:
+    s = step(s, a)
+    v, w = np.asarray(s.obs[-2:], np.float64)  # the grid modality's observation ends with the velocity
+    pose = np.asarray(motion.arc_move(jnp.asarray(pose, jnp.float32), v * cfg.v_max, w * cfg.w_max), np.float64)
+    collisions += float(s.metrics["collision"])
+    true = np.asarray(s.info["pose"], np.float64)
+    np.testing.assert_allclose(pose[:2], true[:2], atol=2e-4)
+    assert abs((pose[2] - true[2] + np.pi) % (2 * np.pi) - np.pi) < 2e-4
+  assert collisions >= 5  # the drive did hit walls
 
 
 def test_cannot_jump_through_a_thin_wall():

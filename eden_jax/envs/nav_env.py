@@ -10,6 +10,9 @@ jittable. Episode rules (paper, DESIGN.md):
   arc) puts the agent's sphere into an obstacle, according to
   `mjx.collision`, is rejected: the pose stays, the linear velocity becomes 0,
   and the step costs r_c;
+* the velocity sensor reads the motion that happened (odometry): the normalized
+  (v, w) of the step's arc, (0, 0) after a rejected move (whose commanded turn
+  did not happen either), so that integrating the readings retraces the poses;
 * reward = r_s every step + r_c on a collision + r_g = 1 - 0.2 steps / max_steps
   on success, where `steps` counts this step (the first step is step 1);
 * success (the agent centre within `success_radius` of the goal centre)
@@ -177,6 +180,7 @@ class NavEnv(Env):
     info = {
         "pose": pose,
         "velocity": jnp.zeros(2),
+        "measured_velocity": jnp.zeros(2),
         "steps": jnp.zeros((), jnp.int32),
         "path_length": zero,
         "start_pose": pose,
@@ -264,7 +268,8 @@ class NavEnv(Env):
     collided = self._move_collides(pose, vel)
     new_pose = jnp.where(collided, pose, moved)
     vel = vel.at[0].set(jnp.where(collided, 0.0, vel[0]))
-    return new_pose, vel, collided, jnp.ones((), bool), {}, {}
+    measured = jnp.where(collided, 0.0, vel)  # the rejected move's turn did not happen either
+    return new_pose, vel, collided, jnp.ones((), bool), {"measured_velocity": measured}, {}
 
   # -- internals ---------------------------------------------------------------------
 
@@ -287,5 +292,5 @@ class NavEnv(Env):
     return {n: self.sensors.read(n, info["pose"], self.velocity_reading(info, key), key) for n in names}
 
   def velocity_reading(self, info: dict, key: jax.Array) -> jax.Array:
-    """What the velocity sensor reads: here the commanded normalized (v, w)."""
-    return info["velocity"]
+    """What the velocity sensor reads: the normalized (v, w) of the motion that happened (module docstring)."""
+    return info["measured_velocity"]

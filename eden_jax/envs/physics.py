@@ -172,7 +172,7 @@ class PhysicsNavEnv(NavEnv):
 
   def start_state(self, rng: jax.Array):
     state = super().start_state(rng)
-    info = {**state.info, "qvel": jnp.zeros(3), "measured_velocity": jnp.zeros(2)}
+    info = {**state.info, "qvel": jnp.zeros(3)}
     metrics = {**state.metrics, "twist_clipped": jnp.zeros(()), "physics_nonfinite": jnp.zeros(())}
     return state.replace(info=info, metrics=metrics)
 
