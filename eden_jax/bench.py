@@ -216,6 +216,7 @@ def bench_train(preset_name: str, scene: str, modality: str, num_seeds: int, ite
     jax.block_until_ready(m)
     times.append(time.perf_counter() - t0)
   med = sorted(times)[len(times) // 2]
+  rollout_s = _rollout_seconds(trainer, state, iterations, repeats)
   steps = iterations * cfg.batch_size * num_seeds
   sps = steps / med
   size = trainer.env.observation_size
@@ -232,6 +233,8 @@ def bench_train(preset_name: str, scene: str, modality: str, num_seeds: int, ite
       "compile_s": round(compile_s, 3),
       "seconds_median": med,
       "env_steps_per_s": sps,
+      "rollout_seconds_median": rollout_s,
+      "rollout_fraction": rollout_s / med,
       **net,
       "network_tflops_achieved": net["network_flops_per_env_step"] * sps / 1e12,
       **_device_record(),
@@ -242,6 +245,21 @@ def bench_train(preset_name: str, scene: str, modality: str, num_seeds: int, ite
     rec["measured_default_precision_matmul_tflops"] = measure_matmul_tflops(precision="default")
     rec["network_fraction_of_fp32_rate"] = rec["network_tflops_achieved"] / fp32
   return rec
+
+
+def _rollout_seconds(trainer, state, iterations: int, repeats: int) -> float:
+  """Median seconds of `iterations` rollouts alone (env steps, sensors, policy forward; no GAE, no update):
+  what the rollout costs of a timed call. The state is not advanced (the same rollout each time)."""
+  w = jnp.zeros(())
+  roll = jax.jit(jax.vmap(lambda ts: trainer._rollout(ts, ts.rng, w)[3]["reward"].sum()))
+  jax.block_until_ready(roll(state))
+  times = []
+  for _ in range(repeats):
+    t0 = time.perf_counter()
+    out = [roll(state) for _ in range(iterations)]
+    jax.block_until_ready(out)
+    times.append(time.perf_counter() - t0)
+  return sorted(times)[len(times) // 2]
 
 
 def bench_scale(preset_name: str, scene: str, modality: str, device_counts: list[int], iterations: int,
@@ -302,6 +320,7 @@ def main(argv: list[str] | None = None) -> None:
   t.add_argument("--num-envs", type=int, default=None)
   t.add_argument("--cnn-dtype", default=None, choices=("float32", "bfloat16"), help="image modality")
   t.add_argument("--cnn-space-to-depth", action="store_true", help="image modality")
+  t.add_argument("--epochs", type=int, default=None, help="PPO epochs per iteration (default: the preset's)")
   t.add_argument("--out", type=Path, default=None)
   r = sub.add_parser("render", help="camera frames/s (vmapped ray-cast renders)")
   r.add_argument("--scene", default="complex_room")
@@ -409,6 +428,8 @@ def main(argv: list[str] | None = None) -> None:
       over["cnn_dtype"] = args.cnn_dtype
     if args.cnn_space_to_depth:
       over["cnn_space_to_depth"] = True
+    if args.epochs is not None:
+      over["epochs"] = args.epochs
     try:
       rec = bench_train(args.preset, args.scene, args.modality, args.num_seeds, args.iterations, args.repeats, over)
     except ValueError as e:
@@ -416,7 +437,7 @@ def main(argv: list[str] | None = None) -> None:
     variant = "".join(f" {k}={v}" for k, v in over.items())
     print(f"{rec['device']}: train {args.preset} {args.scene} {args.modality}{variant} x{args.num_seeds} seeds: "
           f"{rec['env_steps_per_s']:,.0f} env steps/s (compile {rec['compile_s']:.1f} s), "
-          f"networks {rec['network_tflops_achieved']:.2f} TFLOP/s")
+          f"networks {rec['network_tflops_achieved']:.2f} TFLOP/s; rollouts {rec['rollout_fraction']:.0%} of it")
     _write(args.out, f"bench_train_{args.preset}_{args.scene}_{args.modality}_{_device_tag(rec)}", rec)
     return
 
