@@ -13,9 +13,11 @@
 source "$(dirname "$0")/gpu_common.sh"
 
 if [[ $part == bench ]]; then
-  for tier in "" "--physics"; do
-    timeout 200 python -m eden_jax.bench env --scene office_complex --num-envs 4096 16384 --lidar --steps 200 \
-      --repeats 3 $tier --out "$res/bench_env${tier:+_physics}_office_complex.json" 2>&1 | grep -v "^wrote"
+  # One env count per call, so that a timeout loses only that case (the bench writes its JSON at the end).
+  for case in "4096 --physics" "4096" "16384"; do
+    n=${case%% *}; tier=${case#"$n"}; tier=${tier# }
+    timeout 200 python -m eden_jax.bench env --scene office_complex --num-envs $n --lidar --steps 200 \
+      --repeats 3 $tier --out "$res/bench_env${tier:+_physics}_office_complex_$n.json" 2>&1 | grep -v "^wrote"
   done
   timeout 150 python -m eden_jax.bench train --scene office_complex --iterations 3 --repeats 3 \
     --out "$res/bench_train_physics_office_complex.json" 2>&1 | grep -v "^wrote"

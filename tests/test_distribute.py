@@ -62,10 +62,12 @@ SCRIPT = textwrap.dedent(r"""
       c = load_run_config(run)
       tr = build_trainer(c)
       return checkpoint.restore(checkpoint.manager(run), tr.init_seeds([c.seed]))
+    import shutil
     assert train.main([*base, "--total-steps", "256", "--devices", "1", "--run-dir", str(work / "straight")]) == 0
+    assert train.main([*base, "--total-steps", "128", "--devices", "4", "--run-dir", str(work / "on4")]) == 0
     for n in (1, 2):
       run = work / f"from4to{n}"
-      assert train.main([*base, "--total-steps", "128", "--devices", "4", "--run-dir", str(run)]) == 0
+      shutil.copytree(work / "on4", run)  # the same 4-device checkpoint, resumed on n devices
       assert train.main(["--resume", str(run), "--total-steps", "256", "--devices", str(n)]) == 0
       step, st = final(run)
       out[f"resume_on_{n}_step"] = step
