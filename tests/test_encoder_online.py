@@ -66,10 +66,37 @@ def test_rl_gradient_reaches_the_encoder_only_through_what_the_policy_reads():
   assert moved["reads ground truth"] < 1e-6, moved
 
 
+def test_episode_mode_reads_one_code_or_the_other_for_a_whole_episode():
+  tr = _trainer(encoder_mix_mode="episode", encoder_rl_grad=True, total_steps=16 * 16 * 4, encoder_mix=(0.0, 1.0))
+  env = tr.env
+  states = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(5), 4000))
+  weights = {w: np.asarray(tr.online.env_weights(states, w)) for w in (0.0, 0.3, 0.7, 1.0)}
+  for w, x in weights.items():
+    assert set(np.unique(x)) <= {0.0, 1.0}
+    assert abs(x.mean() - w) < 0.03, (w, x.mean())  # a share w of the episodes (binomial sd ~0.007)
+  assert np.all(weights[0.7] >= weights[0.3])  # as w grows, episodes only switch to the prediction
+  # The same episode keeps its draw while it runs (its start pose stays).
+  later = jax.jit(jax.vmap(env.step))(states, jnp.zeros((4000, 2)))
+  running = np.asarray(later.done) == 0
+  np.testing.assert_array_equal(np.asarray(tr.online.env_weights(later, 0.3))[running], weights[0.3][running])
+  # What the policy reads: exactly the ground truth or exactly the prediction, the rest of obs untouched.
+  obs, c = states.obs, tr.online.code_size
+  pred = jnp.full((4000, c), 0.5)
+  mixed = np.asarray(tr.online.mix(obs, pred, weights[0.3]))
+  reads = weights[0.3] == 1.0
+  np.testing.assert_array_equal(mixed[reads, :c], 0.5)
+  np.testing.assert_array_equal(mixed[~reads, :c], np.asarray(obs)[~reads, :c])
+  np.testing.assert_array_equal(mixed[:, c:], np.asarray(obs)[:, c:])
+  # The trainer runs in this mode, the RL gradient's update recomputing the same per-episode reads.
+  ts, m = tr.run(tr.init_seeds([0]), 2)
+  assert np.all(np.isfinite(np.asarray(m["loss/total"])))
+
+
 @pytest.mark.parametrize("args, message", [
     (["--encoder", "online", "--modality", "position"], "needs modality grid"),
     (["--encoder", "offline"], "unknown encoder mode"),
     (["--encoder", "online", "--encoder-mix", "0.5", "0.2"], "encoder-mix"),
+    (["--encoder", "online", "--encoder-mix-mode", "sometimes"], "unknown encoder-mix-mode"),
     (["--encoder", "online", "--encoder-envs", "10", "--encoder-minibatches", "3", "--num-envs", "16"],
      "does not divide"),
     (["--encoder", "online", "--encoder-rl-grad", "--rollout-length", "48", "--minibatch-size", "1024"],

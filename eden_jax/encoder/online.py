@@ -8,7 +8,11 @@ Per rollout step and env (all inside the jitted iteration):
 3. the policy reads the env's observation with its first 74 entries (grid
    code + heading) replaced by (1 - w) ground truth + w prediction, w the
    schedule: 0 before `encoder_mix[0]`, 1 after `encoder_mix[1]` (fractions of
-   the run's total steps), linear in between.
+   the run's total steps), linear in between; with ``encoder_mix_mode='episode'``
+   each episode reads instead either the prediction or the ground truth, the
+   prediction where a uniform number drawn from the episode's start pose
+   (the same all episode long) is below w: a share w of the episodes, and as
+   w grows the episodes reading the prediction only ever gain more.
 
 After the rollout, beside the PPO update, the encoder takes
 `encoder_epochs` x `encoder_minibatches` Adam steps on the MSE of its
@@ -102,8 +106,12 @@ class EncoderReader:
     return carry, pred, x, start
 
   def mix(self, obs, pred, w):
-    """The policy's observation: the code part of `obs` replaced by (1 - w) obs + w pred."""
+    """The policy's observation: the code part of `obs` replaced by (1 - w) obs + w pred (`w` a scalar, or
+    one weight per env: the shape of `obs` without its last axis)."""
     c = self.code_size
+    w = jnp.asarray(w)
+    if w.ndim:
+      w = w[..., None]
     return jnp.concatenate([(1.0 - w) * obs[..., :c] + w * pred, obs[..., c:]], axis=-1)
 
 
@@ -123,6 +131,21 @@ class OnlineEncoder(EncoderReader):
     if params is None:
       _, params = init_encoder(key, self.arch, self.input_size)
     return EncoderState(params=params, opt_state=self.tx.init(params), carry=self.fresh_carry(env_state.obs))
+
+  def env_weights(self, env_state, w):
+    """The mix weight of each env of a batch: `w` itself (blend), or 1/0 per episode (episode mode: 1 where
+    the episode's uniform number, a hash of its start pose, is below `w`)."""
+    if self.cfg.encoder_mix_mode == "blend":
+      return w
+    bits = jax.lax.bitcast_convert_type(env_state.info["start_pose"], jnp.uint32)  # [B, 3]
+
+    def uniform(b):
+      key = jax.random.PRNGKey(0x5EED)
+      for i in range(3):
+        key = jax.random.fold_in(key, b[i])
+      return jax.random.uniform(key)
+
+    return (jax.vmap(uniform)(bits) < w).astype(jnp.float32)
 
   def mix_weight(self, iteration):
     """w of the schedule at the start of `iteration` (0-based)."""

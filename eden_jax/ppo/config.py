@@ -112,6 +112,10 @@ class TrainConfig:
   encoder_mix: tuple[float, ...] = (0.1, 0.4)
   """Schedule from ground truth to prediction, as two fractions of total-steps: the policy reads the ground
   truth before the first, the prediction after the second, a linear mix in between."""
+  encoder_mix_mode: str = "blend"
+  """How the schedule's w mixes: blend (the code read is (1 - w) ground truth + w prediction) or episode
+  (each episode reads either the prediction, with probability w, or the ground truth: never a blend of two
+  codes)."""
   encoder_input: str = "landmarks"
   """What the encoder reads besides velocity: landmarks (the tag or object-landmark features) or visual (image
   features of the camera: the paper's DINO path, eden_jax.networks.features; --visual-extractor)."""
@@ -309,6 +313,8 @@ def _validate_encoder(cfg: TrainConfig) -> None:
     raise ConfigError(f"unknown encoder-arch {cfg.encoder_arch!r}; choose {', '.join(ARCHITECTURES)}")
   if len(cfg.encoder_mix) != 2 or not 0.0 <= cfg.encoder_mix[0] <= cfg.encoder_mix[1] <= 1.0:
     raise ConfigError(f"encoder-mix needs two fractions 0 <= begin <= end <= 1, got {cfg.encoder_mix}")
+  if cfg.encoder_mix_mode not in ("blend", "episode"):
+    raise ConfigError(f"unknown encoder-mix-mode {cfg.encoder_mix_mode!r}; choose blend or episode")
   for name in ("encoder_learning_rate", "encoder_epochs", "encoder_minibatches", "encoder_loss_coef"):
     if not getattr(cfg, name) > 0:
       raise ConfigError(f"{name.replace('_', '-')} must be positive, got {getattr(cfg, name)}")

@@ -167,11 +167,13 @@ class Trainer:
       if online is not None:
         enc_carry, pred, x, start = online.step(ts.encoder.params, enc_carry, env_state)
         target = obs[..., :online.code_size]
+        w_env = online.env_weights(env_state, w)  # the schedule's w, or per episode 0/1
         extra = {"enc_input": x, "start": start, "target": target,
                  "enc_sq_error": jnp.mean((pred - target) ** 2, axis=-1)}
         if cfg.encoder_rl_grad:
           extra["gt_obs"] = obs
-        obs = online.mix(obs, pred, w)
+          extra["mix_weight"] = jnp.broadcast_to(w_env, start.shape)
+        obs = online.mix(obs, pred, w_env)
       if self.recurrent:
         start = (env_state.info["steps"] == 0).astype(jnp.float32)
         pol_carry, logits, value = recurrent.step(self.net, ts.params, pol_carry,
@@ -185,7 +187,7 @@ class Trainer:
       done = nxt.done
       terminal_obs = nxt.info["terminal_obs"]
       if online is not None:
-        terminal_obs = online.mix(terminal_obs, pred, w)  # see eden_jax.encoder.online on this choice
+        terminal_obs = online.mix(terminal_obs, pred, w_env)  # see eden_jax.encoder.online on this choice
       if self.recurrent:
         # The value of the observation the transition reached, read with the carry that saw this step.
         extra["value"] = value
@@ -358,13 +360,14 @@ class Trainer:
     envs_per_mb = cfg.minibatch_size // cfg.rollout_length
     n_mb = cfg.num_envs // envs_per_mb
     seqs = {**{k: v for k, v in batch.items() if k != "obs"}, "gt_obs": traj["gt_obs"],
+            "mix_weight": traj["mix_weight"],
             "inputs": traj["enc_input"], "starts": traj["start"], "targets": traj["target"]}
     carry0 = ts.encoder.carry
 
     def total_loss(joint, mb, c0, k):
       policy_params, enc_params = joint
       mse, pred = online.sequence_loss(enc_params, c0, mb)
-      obs = self.normalize(normalizer, online.mix(mb["gt_obs"], pred, w))
+      obs = self.normalize(normalizer, online.mix(mb["gt_obs"], pred, mb["mix_weight"]))
       flat = {"obs": obs, **{n: mb[n] for n in ("raw_action", "log_prob", "advantage", "target")}}
       flat = jax.tree.map(lambda x: x.reshape((-1,) + x.shape[2:]), flat)
       loss, metrics = loss_fn(policy_params, batch=flat, key=k)
