@@ -2,6 +2,7 @@
 # The image modality's GPU results (issue 5), in parts that each fit a 10-minute GPU command:
 #
 #   experiments/image_gpu.sh bench OUT   # bench train --modality image for the CNN variants, same card
+#   experiments/image_gpu.sh epochs OUT  # bf16 + space-to-depth at 4, 3 and 2 PPO epochs (and the rollout's share)
 #   CNN_ARGS="--cnn-dtype bfloat16" experiments/image_gpu.sh train OUT [SCENE] [SEEDS]
 #                                        # the image modality at the grid modality's budget
 #                                        # (open_room 20 M, complex_room 120 M env steps per seed)
@@ -18,6 +19,11 @@ if [[ $part == bench ]]; then
     timeout 100 python -m eden_jax.bench train --modality image --iterations 3 --repeats 3 $v \
       --out "$res/bench_train_image_$i.json" 2>&1 | grep -v "^wrote"
     i=$((i + 1))
+  done
+elif [[ $part == epochs ]]; then
+  for e in 4 3 2; do
+    timeout 120 python -m eden_jax.bench train --modality image --iterations 3 --repeats 3 --epochs $e \
+      --cnn-dtype bfloat16 --cnn-space-to-depth --out "$res/bench_train_image_bf16_s2d_epochs$e.json" 2>&1 | grep -v "^wrote"
   done
 elif [[ $part == train ]]; then
   scene=${3:-complex_room}
