@@ -147,6 +147,8 @@ def section_speed(results: Path) -> list[str]:
         c = r.get("config", {})
         extra = " bf16" if c.get("cnn_dtype") == "bfloat16" else ""
         extra += " s2d" if c.get("cnn_space_to_depth") else ""
+        extra += ", physics" if c.get("physics") else ""
+        extra += f", {c['epochs']} epochs" if c.get("epochs", 4) != 4 else ""
         out.append(f"| train | {r.get('scene')} / {r.get('modality')}{extra}, {c.get('num_envs')} envs x "
                    f"{r.get('num_seeds', 1)} seeds | {r['env_steps_per_s']:,.0f} env steps/s | {dev(r)} |")
       elif r.get("bench") == "env":
