@@ -308,7 +308,7 @@ class Trainer:
       key, k = jax.random.split(key)
       grads, metrics = grad_fn(params, mb, k)
       updates, opt_state = self.tx.update(grads, opt_state, params)
-      metrics["loss/grad_norm"] = optax.tree_utils.tree_l2_norm(grads)
+      metrics["loss/grad_norm"] = optax.tree_utils.tree_norm(grads)
       return (optax.apply_updates(params, updates), opt_state, key), metrics
 
     def epoch(carry, k):
@@ -338,7 +338,7 @@ class Trainer:
       key, k = jax.random.split(key)
       grads, metrics = grad_fn(params, mb, c0, k)
       updates, opt_state = self.tx.update(grads, opt_state, params)
-      metrics["loss/grad_norm"] = optax.tree_utils.tree_l2_norm(grads)
+      metrics["loss/grad_norm"] = optax.tree_utils.tree_norm(grads)
       return (optax.apply_updates(params, updates), opt_state, key), metrics
 
     def epoch(carry, k):
@@ -383,8 +383,8 @@ class Trainer:
       (g_p, g_e), metrics = grad_fn((pp, ep), mb, c0, k)
       up, po = self.tx.update(g_p, po, pp)
       ue, eo = online.tx.update(g_e, eo, ep)
-      metrics["loss/grad_norm"] = optax.tree_utils.tree_l2_norm(g_p)
-      metrics["encoder/grad_norm"] = optax.tree_utils.tree_l2_norm(g_e)
+      metrics["loss/grad_norm"] = optax.tree_utils.tree_norm(g_p)
+      metrics["encoder/grad_norm"] = optax.tree_utils.tree_norm(g_e)
       return ((optax.apply_updates(pp, up), po, optax.apply_updates(ep, ue), eo), key), metrics
 
     def epoch(carry, k):
