@@ -71,7 +71,14 @@ def bench_env(scene: str, num_envs: int, steps: int, modality: str, sensors: str
   """
   from eden_jax.envs import RobotConfig
 
-  extra = tuple(n for n in SENSOR_NAMES if n not in ("velocity", "image")) if sensors == "all" else ()
+  if sensors == "all":
+    extra = tuple(n for n in SENSOR_NAMES if n not in ("velocity", "image"))
+  elif sensors == "encoder":
+    from eden_jax.encoder.online import ENCODER_SENSORS
+
+    extra = ENCODER_SENSORS  # what the online encoder's env adds
+  else:
+    extra = ()
   env = make_env(scene, modality=modality, lidar=lidar, extra_sensors=extra,
                  physics=RobotConfig() if physics else None)
 
@@ -305,8 +312,9 @@ def main(argv: list[str] | None = None) -> None:
   e.add_argument("--steps", type=int, default=400, help="steps per timed scan")
   e.add_argument("--modality", default="grid")
   e.add_argument("--lidar", action="store_true", help="LiDAR in the observation")
-  e.add_argument("--sensors", choices=("modality", "all"), default="modality",
-                 help="'all': also compute every other sensor each step (into info)")
+  e.add_argument("--sensors", choices=("modality", "all", "encoder"), default="modality",
+                 help="'all': also compute every other sensor each step (into info); 'encoder': also the online "
+                      "encoder's inputs (landmarks, velocity)")
   e.add_argument("--repeats", type=int, default=5)
   e.add_argument("--physics", action="store_true", help="the high-fidelity tier: the base moved by mjx.step")
   e.add_argument("--out", type=Path, default=None, help="JSON file (default: experiments/results/bench_env_<device>.json)")

@@ -24,6 +24,11 @@ elif [[ $part == online ]]; then
   # SETTINGS_4096 / SETTINGS_16384 choose them (empty: skip that env count). Each JSON is written as it goes.
   s4096=${SETTINGS_4096-1024:1:1 1024:4:1 0:2:1 0:4:1}
   s16384=${SETTINGS_16384-0:1:1 0:4:1}
+  # What the encoder's inputs (the landmark sensor's occlusion rays) cost the env alone, same card.
+  for sens in modality encoder; do
+    timeout 60 python -m eden_jax.bench env --num-envs 4096 --steps 32 --repeats 5 --sensors $sens \
+      --out "$res/bench_env_sensors_$sens.json" 2>&1 | grep -v "^wrote"
+  done
   [[ -n $s4096 ]] && timeout 150 python -m eden_jax.bench online --iterations 5 --repeats 3 \
     --settings $s4096 --out "$res/bench_online_4096.json" 2>&1 | grep -v "^wrote"
   [[ -n $s16384 ]] && timeout 100 python -m eden_jax.bench online --iterations 3 --repeats 3 --num-envs 16384 \
