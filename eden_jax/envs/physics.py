@@ -145,6 +145,8 @@ def collision_bound(model: mujoco.MjModel, step: float = 0.05) -> int:
   mujoco.mj_kinematics(model, data)
   others = np.flatnonzero((model.geom_conaffinity & model.geom_contype[chassis]) != 0)
   others = others[others != chassis]
+  if others.size == 0:
+    return 1
   centre, radius = data.geom_xpos[others], model.geom_rbound[others]
   reach = model.geom_rbound[chassis] + step / math.sqrt(2.0)
   lo, hi = centre[:, :2].min(0) - 1.0, centre[:, :2].max(0) + 1.0
