@@ -18,6 +18,7 @@ import jax
 import jax.numpy as jnp
 
 import eden_jax
+from eden_jax.ppo.config import PRESETS
 from eden_jax.envs import SENSOR_NAMES, make_env
 
 
@@ -319,7 +320,7 @@ def main(argv: list[str] | None = None) -> None:
   e.add_argument("--physics", action="store_true", help="the high-fidelity tier: the base moved by mjx.step")
   e.add_argument("--out", type=Path, default=None, help="JSON file (default: experiments/results/bench_env_<device>.json)")
   t = sub.add_parser("train", help="env steps/s of the whole PPO training loop")
-  t.add_argument("--preset", default="fast", choices=("fast", "paper"))
+  t.add_argument("--preset", default="fast", choices=PRESETS)
   t.add_argument("--scene", default="complex_room")
   t.add_argument("--modality", default="grid")
   t.add_argument("--num-seeds", type=int, default=1)
@@ -338,7 +339,7 @@ def main(argv: list[str] | None = None) -> None:
   r.add_argument("--repeats", type=int, default=3)
   r.add_argument("--out", type=Path, default=None)
   sc = sub.add_parser("scale", help="training env steps/s against the number of devices (data parallel)")
-  sc.add_argument("--preset", default="fast", choices=("fast", "paper"))
+  sc.add_argument("--preset", default="fast", choices=PRESETS)
   sc.add_argument("--scene", default="complex_room")
   sc.add_argument("--modality", default="grid")
   sc.add_argument("--devices", type=int, nargs="+", default=None,
@@ -352,7 +353,7 @@ def main(argv: list[str] | None = None) -> None:
   sc.add_argument("--repeats", type=int, default=3)
   sc.add_argument("--out", type=Path, default=None)
   o = sub.add_parser("online", help="the online encoder's cost: train steps/s with it and without, same settings")
-  o.add_argument("--preset", default="fast", choices=("fast", "paper"))
+  o.add_argument("--preset", default="fast", choices=PRESETS)
   o.add_argument("--scene", default="complex_room")
   o.add_argument("--num-seeds", type=int, default=1)
   o.add_argument("--iterations", type=int, default=10)

@@ -89,9 +89,7 @@ def parse_config(argv: list[str] | None) -> tuple[TrainConfig, bool]:
   else:
     name = given.pop("preset", "fast")
     platform = "cpu" if jax.default_backend() == "cpu" else "gpu"
-    if name not in ("paper", "fast"):
-      raise ConfigError(f"unknown preset {name!r}; choose paper or fast")
-    cfg = preset(name, platform, **given)
+    cfg = preset(name, platform, **given)  # an unknown name raises ConfigError
     if not cfg.run_dir:
       stamp = time.strftime("%Y%m%d-%H%M%S")
       cfg = dataclasses.replace(cfg, run_dir=str(Path("runs") / f"{Path(cfg.scene).stem}-{cfg.modality}-{stamp}"))

@@ -38,11 +38,7 @@ from eden_jax import train  # noqa: E402
 SCENARIOS = ("open_room", "complex_room", "office_open", "office_complex")
 MODALITIES = ("grid", "position", "detector", "image")
 BUDGET = {"open_room": 20e6, "complex_room": 120e6, "office_open": 1e6, "office_complex": 1e6}
-# A budget of a few million steps needs many PPO updates per sample (the fast preset's 4,096 envs x 32 steps
-# make 1 M steps 8 iterations): 16 envs x 256 steps x 10 epochs of 256-row minibatches reached 55 % in
-# office_open at 1 M steps on the CPU, where the fast preset stays near chance. Used for budgets <= 10 M
-# unless --train-args sets the sizes.
-SMALL_BUDGET_ARGS = ["--num-envs", "16", "--rollout-length", "256", "--minibatch-size", "256", "--epochs", "10"]
+SMALL_BUDGET = 1e7  # budgets up to this many env steps (the offices' 1 M) train with --preset budget
 def _t95(n: int) -> float:
   from scipy import stats
 
@@ -187,7 +183,7 @@ def main(argv=None) -> int:
       run_dir = args.work / f"{scene}-{modality}"
       resume = prepare_run(run_dir, args.resume)
       t0 = time.perf_counter()
-      sizes = [] if args.smoke or budget[scene] > 1e7 or "--num-envs" in args.train_args else SMALL_BUDGET_ARGS
+      sizes = [] if args.smoke or budget[scene] > SMALL_BUDGET else ["--preset", "budget"]  # --train-args win
       opts = ["--resume", str(run_dir)] if resume else [
           "--scene", scene, "--modality", modality, "--num-seeds", str(args.seeds), "--total-steps",
           str(int(budget[scene])), "--eval-episodes", str(args.episodes), "--run-dir", str(run_dir), *extra,

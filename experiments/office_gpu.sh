@@ -26,11 +26,9 @@ elif [[ $part == train ]]; then
   shift 3
   mods=${*:-grid position detector image}
   tag=_$(python -c "b=float('$budget'); print(f'{b/1e6:g}M')")
-  # The paper's 1 M-step budget needs many PPO updates per sample: the fast preset's 4,096 envs x 32 make
-  # it 8 iterations (2-32 % success on the H100); 16 envs x 256 steps x 10 epochs of 256-row minibatches
-  # (245 iterations, 39 k gradient steps) reached 55 % test success at 1 M steps on the CPU (office_open, grid).
-  # TRAIN_ARGS overrides the choice.
-  small=$(python -c "print('--num-envs 16 --rollout-length 256 --minibatch-size 256 --epochs 10' if float('$budget') <= 1e7 else '')")
+  # The paper's 1 M-step budget needs many PPO updates per sample: --preset budget (eden_jax.ppo.config) for
+  # budgets <= 10 M; TRAIN_ARGS overrides the choice.
+  small=$(python -c "print('--preset budget' if float('$budget') <= 1e7 else '')")
   scenes=${SCENES:-office_open office_complex}
   timeout -s INT "${TRAIN_TIMEOUT:-560}" python experiments/ppo_ground_truth.py --scenes $scenes \
     --modalities $mods --num-seeds 3 --steps "office_open=$budget" "office_complex=$budget" --tag "$tag" \
