@@ -202,3 +202,36 @@ def test_position_and_velocity_observation():
   p = np.asarray(s.info["pose"])
   np.testing.assert_allclose(np.asarray(s.obs), [p[0] / 5 - 1, p[1] / 5 - 1, math.sin(p[2]), math.cos(p[2]), 0.2, -0.4],
                              atol=1e-6)
+
+
+@pytest.mark.parametrize("name", ["complex_room", "office_complex"])
+def test_slab_caster_equals_mjx_ray(name):
+  """The sensors' box caster against `mjx.ray` on the same reduced model: random rays from inside the arena,
+  level and tilted, for both geom-group masks (obstacles; obstacles and goal)."""
+  from mujoco import mjx
+
+  from eden_jax.envs.sensors import Sensors, SensorConfig, _ray_model
+  from eden_jax import gridcode
+  from eden_jax.scenes import load_scene
+
+  scene = load_scene(name)
+  sensors = Sensors(scene, gridcode.GridCodeConfig(), SensorConfig())
+  assert sensors._boxes is not None  # every shipped scene is made of boxes
+  rm, rd, _ = _ray_model(scene)
+  rng = np.random.default_rng(0)
+  xmin, ymin, xmax, ymax = scene.arena
+  n_hit = 0
+  for lidar, group in ((False, sensors._group_obstacle), (True, sensors._group_lidar)):
+    mjx_cast = jax.jit(jax.vmap(lambda o, v, group=group: mjx.ray(rm, rd, o, v, geomgroup=group)[0], (None, 0)))
+    for _ in range(8):
+      origin = np.array([rng.uniform(xmin, xmax), rng.uniform(ymin, ymax), rng.uniform(0.1, 1.0)], np.float32)
+      dirs = rng.normal(size=(64, 3)).astype(np.float32)
+      dirs[:32, 2] = 0.0  # level rays, as LiDAR's
+      dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+      got = np.asarray(sensors.ray_distance(jnp.asarray(origin), jnp.asarray(dirs), lidar=lidar))
+      ref = np.asarray(mjx_cast(jnp.asarray(origin), jnp.asarray(dirs)))
+      ref = np.where(ref < 0, np.inf, ref)
+      np.testing.assert_array_equal(np.isinf(got), np.isinf(ref))
+      np.testing.assert_allclose(got[np.isfinite(ref)], ref[np.isfinite(ref)], rtol=1e-5, atol=1e-5)
+      n_hit += int(np.isfinite(ref).sum())
+  assert n_hit > 500  # the comparison is not vacuous

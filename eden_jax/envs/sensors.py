@@ -8,9 +8,10 @@ Normalized image coordinates (u, v) lie in [-1, 1]: u to the image's right,
 v up; a point at camera coordinates (right, up, forward) = (xc, yc, zc) maps to
 u = xc / (zc tan(fov / 2)), v = yc / (zc tan(fov / 2)).
 
-All ray casts go through `mjx.ray` on a reduced MJX model that holds only the
-geoms a ray can hit (obstacles and the goal box), so each ray tests a handful
-of boxes instead of every tag and the floor.
+All ray casts run on a reduced model that holds only the geoms a ray can hit
+(obstacles and the goal box), so each ray tests a handful of boxes instead of
+every tag and the floor: by the slab test of `eden_jax.envs.raycast` where all
+of them are boxes (every shipped scene), else by `mjx.ray`.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from mujoco import mjx
 
 from eden_jax import gridcode
 from eden_jax.envs.camera import Camera, CameraConfig
+from eden_jax.envs.raycast import BoxCaster
 from eden_jax.networks import features
 from eden_jax.scenes import GROUP_GOAL, GROUP_OBSTACLE, Scene
 
@@ -37,8 +39,9 @@ OBJECT_FEATURES = 6  # per object, besides its class one-hot: seen, sin/cos of b
 _OBJECT_SPREAD = 0.6  # the sight-line points sit this fraction of the half extent from the object's centre
 
 
-def _ray_model(scene: Scene) -> tuple[mjx.Model, mjx.Data]:
-  """MJX model/data holding only obstacles and the goal (what rays can hit)."""
+def _ray_model(scene: Scene) -> tuple[mjx.Model, mjx.Data, BoxCaster | None]:
+  """MJX model/data holding only obstacles and the goal (what rays can hit), and their slab-test caster (None
+  unless every one is a box)."""
   spec = mujoco.MjSpec.from_file(str(scene.mjcf_path))
   for g in list(spec.geoms):
     if g.group not in (GROUP_OBSTACLE, GROUP_GOAL):
@@ -46,7 +49,7 @@ def _ray_model(scene: Scene) -> tuple[mjx.Model, mjx.Data]:
   model = spec.compile()
   data = mujoco.MjData(model)
   mujoco.mj_kinematics(model, data)
-  return mjx.put_model(model), mjx.put_data(model, data)
+  return mjx.put_model(model), mjx.put_data(model, data), BoxCaster.from_model(model, data)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -83,7 +86,7 @@ class Sensors:
   def __init__(self, scene: Scene, grid: gridcode.GridCodeConfig, cfg: SensorConfig):
     self.scene, self.cfg = scene, cfg
     self.cells = gridcode.make_grid_cells(grid)
-    self._rm, self._rd = _ray_model(scene)
+    self._rm, self._rd, self._boxes = _ray_model(scene)
     self._group_obstacle = tuple(int(i == GROUP_OBSTACLE) for i in range(mujoco.mjNGROUP))
     self._group_lidar = tuple(int(i in (GROUP_OBSTACLE, GROUP_GOAL)) for i in range(mujoco.mjNGROUP))
     self._tan = float(np.tan(scene.fovy / 2))
@@ -147,6 +150,8 @@ class Sensors:
   def ray_distance(self, origin: jnp.ndarray, direction: jnp.ndarray, lidar: bool = False) -> jnp.ndarray:
     """Distance (m) along unit `direction` (N, 3) from `origin` (3,) to the first hit; inf if none."""
     group = self._group_lidar if lidar else self._group_obstacle
+    if self._boxes is not None:
+      return self._boxes.distance(origin, direction, group)
     cast = lambda vec: mjx.ray(self._rm, self._rd, origin, vec, geomgroup=group)[0]
     dist = jax.vmap(cast)(direction)
     return jnp.where(dist < 0, jnp.inf, dist)
