@@ -129,6 +129,35 @@ def test_truncation_at_step_400(open_env):
   assert float(s.metrics["success"]) == 0.0 and float(s.reward) == pytest.approx(-0.01)
 
 
+def test_deferred_terminal_observation_equals_the_dense_one():
+  """AutoReset(terminal_obs=False) carries what the terminal observation is read from instead of reading it;
+  `terminal_observation` then gives `info['terminal_obs']` of the dense wrapper, image and velocity included,
+  for the envs whose episode ended (truncations). (The physics tier reads the same entries: its velocity
+  reading is `measured_velocity` with noise keyed by the rng; the kinematic tier keeps this test short.)"""
+  from eden_jax.envs import SensorConfig
+  from eden_jax.envs.camera import CameraConfig
+
+  dense = make_env("complex_room", modality="image", max_steps=6, sensors=SensorConfig(camera=CameraConfig(16, 16)))
+  deferred = dense.deferred()
+  n = 6
+  keys = jax.random.split(jax.random.PRNGKey(5), n)
+  s_dense, s_def = jax.vmap(dense.reset)(keys), jax.vmap(deferred.reset)(keys)
+  assert "terminal_obs" not in s_def.info and "ended" in s_def.info
+  step_dense, step_def = jax.jit(jax.vmap(dense.step)), jax.jit(jax.vmap(deferred.step))
+  term = jax.jit(jax.vmap(deferred.terminal_observation))
+  rng = np.random.default_rng(0)
+  ended = 0
+  for _ in range(14):
+    a = jnp.asarray(rng.uniform(-1, 1, (n, 2)), jnp.float32)
+    s_dense, s_def = step_dense(s_dense, a), step_def(s_def, a)
+    np.testing.assert_array_equal(np.asarray(s_dense.info["pose"]), np.asarray(s_def.info["pose"]))
+    got = term(s_def.info["ended"])
+    for k in ("image", "vector"):
+      np.testing.assert_array_equal(np.asarray(got[k]), np.asarray(s_dense.info["terminal_obs"][k]))
+    ended += int(np.sum(np.asarray(s_dense.done)))
+  assert ended >= n  # every env truncated at least once
+
+
 def test_auto_reset_starts_a_fresh_random_episode():
   env, reset, step = env_fns("open_room", auto_reset=True)
   s = at_pose(reset(jax.random.PRNGKey(4)), (2.0, 8.0, 0.0), steps=399)

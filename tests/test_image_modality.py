@@ -50,7 +50,7 @@ def test_image_observations_stay_uint8_in_the_rollout_and_train(image_trainer):
   one = jax.tree.map(lambda x: x[0], ts)
   _, _, _, traj = jax.jit(lambda s: tr._rollout(s, jax.random.PRNGKey(1), 0.0))(one)
   assert traj["obs"]["image"].dtype == jnp.uint8 and traj["obs"]["image"].shape == (8, 8, SMALL, SMALL, 3)
-  assert traj["terminal_obs"] is None and traj["next_value"].shape == (8, 8)  # no second image buffer
+  assert traj["terminal_obs"] is None and traj["truncated_value"].shape == (8, 8)  # no second image buffer
   assert int(jnp.max(traj["obs"]["image"])) > 0
   ts, m = tr.run(ts, 2)
   assert np.all(np.isfinite(np.asarray(m["loss/total"])))
@@ -58,6 +58,34 @@ def test_image_observations_stay_uint8_in_the_rollout_and_train(image_trainer):
   fresh = tr.init_seeds([0])
   k0 = lambda s: np.asarray(s.params["params"]["conv_0"]["kernel"])
   assert not np.allclose(k0(ts), k0(fresh))
+
+
+def test_truncated_steps_bootstrap_from_their_terminal_image():
+  """The image trainer renders terminal images only for truncated episodes and takes V(obs[t + 1]) from the
+  next step's forward pass: its next values equal V(info['terminal_obs']) of the dense env, replayed with
+  the rollout's actions, on every step that bootstraps (all but the terminated ones)."""
+  cfg = preset("fast", "cpu", modality="image", image_size=SMALL, num_envs=8, rollout_length=12, minibatch_size=32,
+               max_steps=5)
+  dense = make_env("open_room", modality="image", max_steps=5, sensors=SensorConfig(camera=CameraConfig(SMALL, SMALL)))
+  tr = Trainer(dense, cfg)
+  assert tr.env.terminal_obs is False and tr._terminal_chunk == 1  # 8 envs: one per loop pass
+  ts = jax.tree.map(lambda x: x[0], tr.init_seeds([0]))
+  env_state, _, _, traj = jax.jit(lambda s: tr._rollout(s, jax.random.PRNGKey(1), 0.0))(ts)
+  values, next_values = jax.jit(lambda *a: tr._bootstrap_values(ts, ts.normalizer, None, *a))(env_state, traj)
+  # Replay: the dense wrapper from the same start with the same actions.
+  step = jax.jit(jax.vmap(dense.step))
+  value = jax.jit(lambda o: tr._values(ts.params, tr.normalize(ts.normalizer, o)))
+  s = ts.env_state
+  ref = []
+  for t in range(12):
+    s = step(s, tr.dist.postprocess(traj["raw_action"][t]))
+    ref.append(value(s.info["terminal_obs"]))
+  ref = np.stack([np.asarray(r) for r in ref])
+  trunc, done = np.asarray(traj["truncation"]) > 0, np.asarray(traj["done"]) > 0
+  assert trunc.sum() >= 8 and (~done).sum() > 0  # every env truncated at step 5 and 10, most steps go on
+  boots = trunc | ~done
+  np.testing.assert_allclose(np.asarray(next_values)[boots], ref[boots], rtol=1e-5, atol=1e-5)
+  np.testing.assert_allclose(np.asarray(values), np.asarray(traj["value"]))
 
 
 def test_fast_cnn_variants_train():

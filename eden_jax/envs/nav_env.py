@@ -287,6 +287,10 @@ class NavEnv(Env):
     pts = jax.vmap(lambda s: motion.arc_move(pose, s * vel[0] * self.config.v_max, s * vel[1] * self.config.w_max))(frac)
     return jnp.any(jax.vmap(self.collides)(pts[:, :2]))
 
+  OBSERVATION_INFO = ("rng", "pose", "measured_velocity")
+  """The info entries that `observation` reads (every sensor is a function of the pose; their noise keys
+  come from the rng; the velocity sensor reads `velocity_reading`)."""
+
   def _read(self, names, info) -> dict:
     key = jax.random.fold_in(info["rng"], 1)  # sensor noise; the same key for a state's every reading
     return {n: self.sensors.read(n, info["pose"], self.velocity_reading(info, key), key) for n in names}

@@ -31,6 +31,8 @@ from brax.training.acme import running_statistics
 from brax.training.distribution import NormalTanhDistribution
 
 from eden_jax.encoder.online import EncoderState, OnlineEncoder
+from eden_jax.envs.wrappers import AutoReset
+from eden_jax.masked_rows import map_masked_rows
 from eden_jax.networks import make_actor_critic
 from eden_jax.networks.cnn import ImageActorCritic
 from eden_jax.networks import recurrent
@@ -71,6 +73,9 @@ class Trainer:
     object.__setattr__(self, "online", online)
     images = isinstance(self.env.observation_size, dict)
     object.__setattr__(self, "images", images)
+    if images and isinstance(self.env, AutoReset) and self.env.terminal_obs:
+      # The terminal image is read only for truncated episodes (`_rollout`), not rendered every step.
+      object.__setattr__(self, "env", self.env.deferred())
     object.__setattr__(self, "recurrent", self.cfg.policy == "recurrent")
     if self.recurrent:
       net = recurrent.RecurrentActorCritic(self.env.action_size)
@@ -86,6 +91,12 @@ class Trainer:
     tx = optax.chain(optax.clip_by_global_norm(self.cfg.max_grad_norm),
                      optax.adam(self.cfg.learning_rate, eps=1e-5))
     object.__setattr__(self, "tx", tx)
+
+  @property
+  def _terminal_chunk(self) -> int:
+    """Truncated envs whose terminal image is rendered per loop pass: a 32nd of the envs (MiniWorld's
+    400-step episodes truncate ~1 env in 400 per step once they are out of step)."""
+    return max(1, self.cfg.num_envs // 32)
 
   # -- policy --------------------------------------------------------------------------
 
@@ -185,7 +196,7 @@ class Trainer:
       nxt = jax.vmap(env.step)(env_state, self.dist.postprocess(raw))
       ep_ret = ep_ret + nxt.reward
       done = nxt.done
-      terminal_obs = nxt.info["terminal_obs"]
+      terminal_obs = nxt.info.get("terminal_obs")  # absent for images (below)
       if online is not None:
         terminal_obs = online.mix(terminal_obs, pred, w_env)  # see eden_jax.encoder.online on this choice
       if self.recurrent:
@@ -197,9 +208,14 @@ class Trainer:
       elif self.images:
         # Images: the values come from the rollout's own forward passes, so that no second image
         # buffer (the terminal observations) is stored and no extra pass over the rollout is made.
+        # V(terminal obs) is V(obs[t + 1]) unless the episode ended; of the ended ones only the truncated
+        # need it (a terminated step does not bootstrap), so only their terminal images are rendered and
+        # valued (`masked_rows`); `iteration` takes the others from the next step's value.
         extra["value"] = value
-        extra["next_value"] = self.net.apply(ts.params, self.normalize(ts.normalizer, terminal_obs))[1]
-        terminal_obs = None
+        extra["truncated_value"] = map_masked_rows(
+            lambda ended: self._values(ts.params, self.normalize(ts.normalizer,
+                                                                 jax.vmap(env.terminal_observation)(ended))),
+            nxt.info["truncation"] > 0, self._terminal_chunk, nxt.info["ended"])
       out = {
           "obs": obs,
           "raw_action": raw,
@@ -222,6 +238,19 @@ class Trainer:
     (env_state, ep_ret, enc_carry, pol_carry), traj = jax.lax.scan(step, init, jax.random.split(key, cfg.rollout_length))
     return env_state, ep_ret, (enc_carry, pol_carry), traj
 
+  def _bootstrap_values(self, ts: TrainState, normalizer, obs_n, env_state, traj):
+    """V(obs[t]) and V(terminal obs[t]) [T, B] of a rollout (`losses.compute_gae` says what each is for);
+    `env_state` is the state after the rollout, `obs_n` its observations normalized by `normalizer`."""
+    if self.images:
+      values = traj["value"]
+      last = self._values(ts.params, self.normalize(ts.normalizer, env_state.obs))  # V(obs[T])
+      following = jnp.concatenate([values[1:], last[None]])  # V(obs[t + 1])
+      return values, jnp.where(traj["truncation"] > 0, traj["truncated_value"], following)
+    if self.recurrent:
+      return traj["value"], traj["next_value"]
+    return (self._values(ts.params, obs_n),
+            self._values(ts.params, self.normalize(normalizer, traj["terminal_obs"])))
+
   def iteration(self, ts: TrainState):
     """One PPO iteration for one seed: (new TrainState, metrics dict of scalars)."""
     cfg, online = self.cfg, self.online
@@ -234,11 +263,7 @@ class Trainer:
       vec = self._vector(traj["obs"])
       normalizer = running_statistics.update(normalizer, vec.reshape(-1, vec.shape[-1]))
     obs_n = self.normalize(normalizer, traj["obs"])
-    if self.images or self.recurrent:
-      values, next_values = traj["value"], traj["next_value"]
-    else:
-      values = self._values(ts.params, obs_n)
-      next_values = self._values(ts.params, self.normalize(normalizer, traj["terminal_obs"]))
+    values, next_values = self._bootstrap_values(ts, normalizer, obs_n, env_state, traj)
     adv, target = compute_gae(traj["reward"], values, next_values, traj["done"], traj["truncation"],
                               cfg.gamma, cfg.gae_lambda)
     batch = {"obs": obs_n, "raw_action": traj["raw_action"], "log_prob": traj["log_prob"],
