@@ -83,3 +83,4 @@ def test_recurrent_cli_trains_evaluates_and_names_bad_settings(tmp_path, capsys)
   # The budget preset: the offices' 1 M steps are 245 iterations of 16 x 256 (the fast GPU preset's: 8).
   b = preset("budget", "gpu", scene="office_open")
   assert -(-1_000_000 // b.batch_size) == 245 and b.epochs == 10 and b.physics and b.lidar
+  assert b.gamma == 0.995 and preset("paper", scene="office_open").gamma == 0.99  # the paper's stays 0.99

@@ -190,7 +190,9 @@ def preset(name: str, platform: str = "cpu", **overrides) -> TrainConfig:
 
   `budget` is for budgets of a few million env steps: the fast preset's 4,096 GPU envs x 32 steps make 1 M
   steps 8 PPO iterations, which leave the offices near chance; 16 envs x 256 steps x 10 epochs of 256-row
-  minibatches (245 iterations, 39 k gradient steps) reached 55 % in office_open at 1 M steps (2-core CPU).
+  minibatches (245 iterations, 39 k gradient steps) reached 55 % in office_open at 1 M steps with the
+  paper's gamma 0.99, and 94.5 % [90.4, 96.9] with gamma 0.995 (200 test episodes, 2-core CPU): at the
+  offices' 0.05 s control step a path is 100-300 steps, beyond 0.99's horizon of ~100 steps (0.995: ~200).
 
   In a gazebo-tier scene (office_open, office_complex) the tier's defaults come first (physics, LiDAR of
   8 rays per beam; in the paper preset the recurrent policy and the gazebo encoder); explicit overrides
@@ -216,7 +218,7 @@ def preset(name: str, platform: str = "cpu", **overrides) -> TrainConfig:
                   total_steps=50_000_000)
   elif name == "budget":
     base = dict(num_envs=16, rollout_length=256, minibatch_size=256, epochs=10, iterations_per_call=10,
-                total_steps=1_000_000)
+                total_steps=1_000_000, gamma=0.995)
   else:
     raise ConfigError(f"unknown preset {name!r}; choose {' or '.join(PRESETS)}")
   base.update(overrides)
