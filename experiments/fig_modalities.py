@@ -25,6 +25,7 @@ import json
 import math
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -71,8 +72,10 @@ def curves(run_dir: Path, seeds: int) -> dict:
 def _band(rows):
   arr = np.asarray([[np.nan if v is None else v for v in row] for row in rows], np.float64)
   n = np.sum(np.isfinite(arr), axis=1)
-  mean = np.nanmean(arr, axis=1)
-  sd = np.nanstd(arr, axis=1, ddof=1) if arr.shape[1] > 1 else np.zeros_like(mean)
+  with np.errstate(all="ignore"), warnings.catch_warnings():  # a log point where no seed ended an episode: NaN
+    warnings.simplefilter("ignore", RuntimeWarning)
+    mean = np.nanmean(arr, axis=1)
+    sd = np.nanstd(arr, axis=1, ddof=1) if arr.shape[1] > 1 else np.zeros_like(mean)
   h = np.array([_t95(k) for k in n]) * np.nan_to_num(sd) / np.sqrt(np.maximum(n, 1))
   return mean, mean - h, mean + h
 
