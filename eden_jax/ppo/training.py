@@ -73,7 +73,7 @@ class Trainer:
     object.__setattr__(self, "online", online)
     images = isinstance(self.env.observation_size, dict)
     object.__setattr__(self, "images", images)
-    if images and isinstance(self.env, AutoReset) and self.env.terminal_obs:
+    if images and self.cfg.policy == "mlp" and isinstance(self.env, AutoReset) and self.env.terminal_obs:
       # The terminal image is read only for truncated episodes (`_rollout`), not rendered every step.
       object.__setattr__(self, "env", self.env.deferred())
     object.__setattr__(self, "recurrent", self.cfg.policy == "recurrent")
