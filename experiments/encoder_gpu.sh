@@ -25,7 +25,7 @@ elif [[ $part == online ]]; then
   s4096=${SETTINGS_4096-1024:1:1 1024:4:1 0:2:1 0:4:1}
   s16384=${SETTINGS_16384-0:1:1 0:4:1}
   # What the encoder's inputs (the landmark sensor's occlusion rays) cost the env alone, same card.
-  for sens in modality encoder; do
+  for sens in ${SENSOR_BENCH-modality encoder}; do  # SENSOR_BENCH="": skip
     timeout 60 python -m eden_jax.bench env --num-envs 4096 --steps 32 --repeats 5 --sensors $sens \
       --out "$res/bench_env_sensors_$sens.json" 2>&1 | grep -v "^wrote"
   done

@@ -2,7 +2,8 @@
 # The image modality's GPU results (issue 5), in parts that each fit a 10-minute GPU command:
 #
 #   experiments/image_gpu.sh bench OUT   # bench train --modality image for the CNN variants, same card
-#   experiments/image_gpu.sh epochs OUT  # bf16 + space-to-depth at 4, 3 and 2 PPO epochs (and the rollout's share)
+#   experiments/image_gpu.sh epochs OUT  # bf16 + space-to-depth at 4, 3 and 2 PPO epochs (EPOCHS: which), and the
+#                                        # rollout's share
 #   CNN_ARGS="--cnn-dtype bfloat16" experiments/image_gpu.sh train OUT [SCENE] [SEEDS]
 #                                        # the image modality at the grid modality's budget
 #                                        # (open_room 20 M, complex_room 120 M env steps per seed)
@@ -21,7 +22,7 @@ if [[ $part == bench ]]; then
     i=$((i + 1))
   done
 elif [[ $part == epochs ]]; then
-  for e in 4 3 2; do
+  for e in ${EPOCHS:-4 3 2}; do
     timeout 120 python -m eden_jax.bench train --modality image --iterations 3 --repeats 3 --epochs $e \
       --cnn-dtype bfloat16 --cnn-space-to-depth --out "$res/bench_train_image_bf16_s2d_epochs$e.json" 2>&1 | grep -v "^wrote"
   done
