@@ -250,7 +250,7 @@ class Sensors:
     """Per object, the image coordinates (K, 5, 2) and depths (K, 5) of its 5 sight-line points (the bounding
     box's centre and the points `_OBJECT_SPREAD` of its half extent to the camera's left, right, up and
     down); whether each is seen
-    (K, 5): in the image and not occluded (`mjx.ray` from the camera hits nothing before the ray enters
+    (K, 5): in the image and not occluded (the ray cast from the camera hits nothing before the ray enters
     the object's box: the object's own parts are not occluders); and the extent of the box across the
     view (K,) (half width along the camera's right)."""
     cam, _, right = self._camera(pose)
