@@ -72,7 +72,7 @@ def curves(run_dir: Path, seeds: int) -> dict:
 def _band(rows):
   arr = np.asarray([[np.nan if v is None else v for v in row] for row in rows], np.float64)
   n = np.sum(np.isfinite(arr), axis=1)
-  with np.errstate(all="ignore"), warnings.catch_warnings():  # a log point where no seed ended an episode: NaN
+  with warnings.catch_warnings():  # a log point where no seed ended an episode: NaN, without numpy's warning
     warnings.simplefilter("ignore", RuntimeWarning)
     mean = np.nanmean(arr, axis=1)
     sd = np.nanstd(arr, axis=1, ddof=1) if arr.shape[1] > 1 else np.zeros_like(mean)
