@@ -66,6 +66,21 @@ def test_rl_gradient_reaches_the_encoder_only_through_what_the_policy_reads():
   assert moved["reads ground truth"] < 1e-6, moved
 
 
+def test_anneal_lr_moves_policy_and_encoder_until_total_steps_and_not_after():
+  tr = _trainer(total_steps=16 * 16 * 3, anneal_lr=True, encoder_mix=(0.0, 0.0))  # 3 iterations
+  ts = tr.init_seeds([3])
+  moved = []
+  for _ in range(4):  # the 4th iteration lies past total-steps: both step sizes are 0 there
+    before = jax.tree.map(np.asarray, (ts.params, ts.encoder.params))
+    ts, _ = tr.run(ts, 1)
+    after = jax.tree.map(np.asarray, (ts.params, ts.encoder.params))
+    moved.append([max(float(np.max(np.abs(a - b))) for a, b in zip(jax.tree.leaves(x), jax.tree.leaves(y)))
+                  for x, y in zip(after, before)])
+  assert all(m > 1e-4 for row in moved[:2] for m in row), moved
+  assert all(0 < b < a for a, b in zip(moved[0], moved[2])), moved  # smaller steps as the step size decays
+  assert max(moved[3]) < 1e-8, moved  # zero but for XLA's rounding of p + 0 * u
+
+
 def test_episode_mode_reads_one_code_or_the_other_for_a_whole_episode():
   tr = _trainer(encoder_mix_mode="episode", encoder_rl_grad=True, total_steps=16 * 16 * 4, encoder_mix=(0.0, 1.0))
   env = tr.env

@@ -75,6 +75,11 @@ class EncoderState:
   carry: tuple  # (c, h), each [num_envs, lstm_size]: the carry before the env's current state
 
 
+def step_size(value: float, anneal: bool, updates: int):
+  """Adam's step size: `value`, or with `anneal` a linear decay from it to 0 over `updates` steps."""
+  return optax.linear_schedule(value, 0.0, max(updates, 1)) if anneal else value
+
+
 class EncoderReader:
   """Steps an encoder per env and splices its prediction into the policy's observation."""
 
@@ -123,8 +128,12 @@ class OnlineEncoder(EncoderReader):
     super().__init__(env, GridEncoder(self.arch))
     self.cfg = cfg
     self.initial_params = params  # a trained encoder to start from, or None
-    self.tx = optax.chain(optax.clip_by_global_norm(cfg.max_grad_norm), optax.adam(cfg.encoder_learning_rate))
-    self.total_iterations = -(-cfg.total_steps // cfg.batch_size)
+    self.total_iterations = cfg.total_iterations
+    per_iteration = (cfg.epochs * (cfg.batch_size // cfg.minibatch_size) if cfg.encoder_rl_grad
+                     else cfg.encoder_epochs * cfg.encoder_minibatches)  # the encoder's Adam steps per iteration
+    self.tx = optax.chain(optax.clip_by_global_norm(cfg.max_grad_norm),
+                          optax.adam(step_size(cfg.encoder_learning_rate, cfg.anneal_lr,
+                                               self.total_iterations * per_iteration)))
 
   def init(self, key, env_state) -> EncoderState:
     params = self.initial_params

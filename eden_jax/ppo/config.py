@@ -65,6 +65,9 @@ class TrainConfig:
   """Passes over each rollout buffer."""
   learning_rate: float = 3e-4
   """Adam step size."""
+  anneal_lr: bool = False
+  """Decay the Adam step sizes (the policy's and the online encoder's) linearly from their value to 0 at
+  total-steps (CleanRL's anneal-lr): the last updates small, so that the end of a run moves the policy little."""
   entropy_coef: float = 0.01
   """Weight of the entropy bonus."""
   vf_coef: float = 0.5
@@ -140,6 +143,11 @@ class TrainConfig:
   @property
   def batch_size(self) -> int:
     return self.num_envs * self.rollout_length
+
+  @property
+  def total_iterations(self) -> int:
+    """Training iterations of a run of total-steps (the last one may pass it)."""
+    return -(-self.total_steps // self.batch_size)
 
   def to_json(self) -> str:
     return json.dumps(dataclasses.asdict(self), indent=1)
@@ -353,6 +361,9 @@ def check_resume(stored: TrainConfig, requested: dict) -> TrainConfig:
     raise ConfigError(f"cannot change total-steps ({stored.total_steps} -> {requested['total_steps']}) when "
                       "resuming an encoder-online run: its ground-truth-to-prediction schedule is a fraction "
                       "of total-steps")
+  if stored.anneal_lr and requested.get("total_steps", stored.total_steps) != stored.total_steps:
+    raise ConfigError(f"cannot change total-steps ({stored.total_steps} -> {requested['total_steps']}) when "
+                      "resuming an anneal-lr run: its step sizes decay to 0 at total-steps")
   if bad:
     desc = ", ".join(f"{k.replace('_', '-')}: run has {a!r}, asked {b!r}" for k, (a, b) in bad.items())
     raise ConfigError(f"cannot resume with a different config ({desc}); only "

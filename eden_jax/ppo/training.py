@@ -30,7 +30,7 @@ import optax
 from brax.training.acme import running_statistics
 from brax.training.distribution import NormalTanhDistribution
 
-from eden_jax.encoder.online import EncoderState, OnlineEncoder
+from eden_jax.encoder.online import EncoderState, OnlineEncoder, step_size
 from eden_jax.envs.wrappers import AutoReset
 from eden_jax.masked_rows import map_masked_rows
 from eden_jax.networks import make_actor_critic
@@ -88,8 +88,9 @@ class Trainer:
       net, dist = make_actor_critic(self.env.action_size, self.cfg.hidden)
     object.__setattr__(self, "net", net)
     object.__setattr__(self, "dist", dist)
+    updates = self.cfg.total_iterations * self.cfg.epochs * (self.cfg.batch_size // self.cfg.minibatch_size)
     tx = optax.chain(optax.clip_by_global_norm(self.cfg.max_grad_norm),
-                     optax.adam(self.cfg.learning_rate, eps=1e-5))
+                     optax.adam(step_size(self.cfg.learning_rate, self.cfg.anneal_lr, updates), eps=1e-5))
     object.__setattr__(self, "tx", tx)
 
   @property
