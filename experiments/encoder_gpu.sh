@@ -7,6 +7,10 @@
 #                                               # one within 1.5x the ground-truth time, evaluate, analyze
 #                                               # (ONLINE_EXTRA: more training options, e.g. "--encoder-mix 0.25 0.6";
 #                                               # SETTINGS_4096, SETTINGS_16384: the settings benched)
+#   VARIANTS="anneal=--anneal-lr;episode=--encoder-mix-mode episode" experiments/encoder_gpu.sh variants OUT
+#                                               # online runs side by side on the one GPU (each its own process
+#                                               # with a share of its memory), each with ONLINE_BASE + its options,
+#                                               # into OUT/res_<name> and runs/ep_<name>
 #
 # Both write into OUT/res and tar OUT/res plus the run folders (no dataset, no TensorBoard) into OUT/<part>.tgz.
 source "$(dirname "$0")/gpu_common.sh"
@@ -56,6 +60,36 @@ EOF
     --skip gt collect train dropin --results "$res" --online-args $pick ${ONLINE_EXTRA:-} > "$out/online.log" 2>&1
   echo "pipeline exit $?"
   tail -5 "$out/online.log"
+elif [[ $part == variants ]]; then
+  base=${ONLINE_BASE:---num-envs 4096 --encoder-envs 512 --encoder-epochs 1 --encoder-minibatches 1 --encoder-mix 0.5 0.8 --total-steps 1000000000 --num-seeds 1}
+  IFS=';' read -ra specs <<< "${VARIANTS:?VARIANTS=name=options;...}"
+  export XLA_PYTHON_CLIENT_MEM_FRACTION=$(python -c "print(round(0.9 / ${#specs[@]}, 2))")
+  names=()
+  for spec in "${specs[@]}"; do
+    name=${spec%%=*}; opts=${spec#*=}; names+=("$name")
+    mkdir -p "$out/res_$name"
+    cp experiments/results/encoder_complex_room_*.json "$out/res_$name/" 2>/dev/null
+    rm -f "$out/res_$name"/*first_pass*.json
+    (timeout "${ONLINE_TIMEOUT:-480}" python experiments/encoder_pipeline.py --work "runs/ep_$name" \
+       --skip gt collect train dropin --results "$out/res_$name" --online-args $base $opts > "$out/$name.log" 2>&1
+     echo "$name: pipeline exit $?") &
+  done
+  wait
+  parts=()
+  for name in "${names[@]}"; do
+    parts+=("res_$name" "$name.log")
+    python - "$out/res_$name" "$name" <<'EOF'
+import json, pathlib, sys
+for p in pathlib.Path(sys.argv[1]).glob("encoder_*.json"):
+  o = json.loads(p.read_text()).get("online") or {}
+  print(f"{sys.argv[2]}: online success {o.get('success_rate')} over {o.get('episodes')} episodes ({p.name})")
+EOF
+  done
+  tar czf "$out/$part.tgz" --exclude=tb --exclude=checkpoints -C "$out" "${parts[@]}" -C "$PWD" \
+    "${names[@]/#/runs/ep_}" 2>/dev/null
+  (cd "$out" && rm -rf "${parts[@]}")
+  ls -la "$out"
+  exit 0
 fi
 tar czf "$out/$part.tgz" --exclude=tb --exclude=data.npz --exclude=checkpoints "$res" runs/ep 2>/dev/null
 ls -la "$out"
