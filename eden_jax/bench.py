@@ -359,8 +359,9 @@ def main(argv: list[str] | None = None) -> None:
   o.add_argument("--iterations", type=int, default=10)
   o.add_argument("--repeats", type=int, default=3)
   o.add_argument("--num-envs", type=int, default=None)
-  o.add_argument("--settings", nargs="+", default=["0:1:1"], metavar="ENVS:EPOCHS:MINIBATCHES",
-                 help="encoder-update settings to time against one ground-truth baseline (ENVS 0: all envs)")
+  o.add_argument("--settings", nargs="+", default=["0:1:1"], metavar="ENVS:EPOCHS:MINIBATCHES[:EXPLORE]",
+                 help="encoder-update settings to time against one ground-truth baseline (ENVS 0: all policy "
+                      "envs; EXPLORE: encoder-explore-envs, default 0)")
   o.add_argument("--encoder-rl-grad", action="store_true")
   o.add_argument("--out", type=Path, default=None)
   args = p.parse_args(argv)
@@ -400,11 +401,15 @@ def main(argv: list[str] | None = None) -> None:
     settings = []
     for text in args.settings:
       try:
-        envs, epochs, minibatches = (int(v) for v in text.split(":"))
+        values = [int(v) for v in text.split(":")]
+        if len(values) not in (3, 4):
+          raise ValueError
       except ValueError:
-        p.error(f"--settings takes ENVS:EPOCHS:MINIBATCHES (e.g. 1024:2:1), got {text!r}")
+        p.error(f"--settings takes ENVS:EPOCHS:MINIBATCHES[:EXPLORE] (e.g. 1024:2:1 or 512:1:1:256), got {text!r}")
+      envs, epochs, minibatches, explore = (values + [0])[:4]
       settings.append({"encoder": "online", "encoder_envs": envs, "encoder_epochs": epochs,
-                       "encoder_minibatches": minibatches, "encoder_rl_grad": args.encoder_rl_grad})
+                       "encoder_minibatches": minibatches, "encoder_explore_envs": explore,
+                       "encoder_rl_grad": args.encoder_rl_grad})
     tag = f"_{args.num_envs}envs" if args.num_envs else ""
     rows: list[dict] = []
     rec = {"bench": "online_encoder_cost", "target_ratio_at_most": 1.5, "ground_truth": None, "settings": rows}
@@ -417,12 +422,14 @@ def main(argv: list[str] | None = None) -> None:
       for enc in settings:
         on = bench_train(args.preset, args.scene, "grid", args.num_seeds, args.iterations, args.repeats,
                          {**over, **enc})
+        # Env steps are the policy's (explorer envs, encoder_explore_envs, step beside them uncounted).
         ratio = gt["env_steps_per_s"] / on["env_steps_per_s"]
-        rows.append({**{k: enc[k] for k in ("encoder_envs", "encoder_epochs", "encoder_minibatches")},
+        rows.append({**{k: enc[k] for k in ("encoder_envs", "encoder_epochs", "encoder_minibatches",
+                                            "encoder_explore_envs")},
                      "time_per_env_step_ratio_online_over_ground_truth": ratio, "online": on})
         print(f"  online encoder envs {enc['encoder_envs'] or 'all'}, epochs {enc['encoder_epochs']}, minibatches "
-              f"{enc['encoder_minibatches']}: {on['env_steps_per_s']:,.0f} env steps/s, {ratio:.4f}x the time per "
-              "env step", flush=True)
+              f"{enc['encoder_minibatches']}, explorers {enc['encoder_explore_envs']}: {on['env_steps_per_s']:,.0f} "
+              f"env steps/s, {ratio:.4f}x the time per env step", flush=True)
         # Written after every setting, so that a run cut by a time limit keeps the settings it measured.
         path = _write(args.out, stem, rec, quiet=True)
     except ValueError as e:

@@ -81,6 +81,26 @@ def test_anneal_lr_moves_policy_and_encoder_until_total_steps_and_not_after():
   assert max(moved[3]) < 1e-8, moved  # zero but for XLA's rounding of p + 0 * u
 
 
+def test_explorer_envs_follow_the_random_agent_and_stay_out_of_ppo():
+  tr = _trainer(encoder_explore_envs=8, total_steps=16 * 16 * 4, encoder_mix=(0.0, 0.0))  # envs 16..23 explore
+  step = jax.jit(tr.iteration)
+  ts = tr.init(jax.random.PRNGKey(4))
+  assert ts.env_state.obs.shape[0] == 24 and ts.encoder.carry[0].shape[0] == 24
+  new, m = step(ts)
+  assert np.isfinite(float(m["encoder/explore_mse"]))
+  # The explorers' moves do not depend on the policy: other policy weights, the same explorer states.
+  other, _ = step(ts.replace(params=jax.tree.map(lambda p: p * 1.5 + 0.1, ts.params)))
+  obs, obs_other = np.asarray(new.env_state.obs), np.asarray(other.env_state.obs)
+  np.testing.assert_array_equal(obs[16:], obs_other[16:])
+  assert not np.array_equal(obs[:16], obs_other[:16])
+  # PPO does not read the explorers' transitions; the encoder does: other explorer states, the same
+  # policy update and a different encoder update.
+  fresh = jax.vmap(tr.env.reset)(jax.random.split(jax.random.PRNGKey(99), 24))
+  swapped, _ = step(ts.replace(env_state=jax.tree.map(lambda a, b: a.at[16:].set(b[16:]), ts.env_state, fresh)))
+  assert _close(swapped.params, new.params) and _close(swapped.normalizer, new.normalizer)
+  assert not _close(swapped.encoder.params, new.encoder.params)
+
+
 def test_episode_mode_reads_one_code_or_the_other_for_a_whole_episode():
   tr = _trainer(encoder_mix_mode="episode", encoder_rl_grad=True, total_steps=16 * 16 * 4, encoder_mix=(0.0, 1.0))
   env = tr.env
@@ -117,6 +137,8 @@ def test_episode_mode_reads_one_code_or_the_other_for_a_whole_episode():
     (["--encoder", "online", "--encoder-rl-grad", "--rollout-length", "48", "--minibatch-size", "1024"],
      "whole env sequences"),
     (["--encoder", "online", "--encoder-init", "/nonexistent/encoder"], "not a folder"),
+    (["--encoder", "online", "--encoder-explore-envs", "-1"], "encoder-explore-envs must be"),
+    (["--encoder", "online", "--encoder-explore-envs", "4", "--encoder-rl-grad"], "separate encoder update"),
 ])
 def test_bad_encoder_options_fail_before_compiling(args, message, capsys, tmp_path):
   assert train.main(["--run-dir", str(tmp_path / "r"), *args]) == 2

@@ -17,8 +17,9 @@ Per rollout step and env (all inside the jitted iteration):
 After the rollout, beside the PPO update, the encoder takes
 `encoder_epochs` x `encoder_minibatches` Adam steps on the MSE of its
 predictions over the rollout's sequences of `encoder_envs` envs picked at
-random, unrolled from the carries it had when the rollout began (truncated
-backpropagation through time, resets where episodes start).
+random (and of every `encoder_explore_envs` env: the random agent's, which
+PPO leaves out), unrolled from the carries it had when the rollout began
+(truncated backpropagation through time, resets where episodes start).
 
 With `encoder_rl_grad` the PPO loss's gradient also reaches the encoder: PPO
 minibatches become whole env sequences, the policy's input is recomputed
@@ -174,7 +175,9 @@ class OnlineEncoder(EncoderReader):
     """The separate MSE update on the rollout's sequences; (params, opt_state, metrics)."""
     cfg = self.cfg
     num_envs = traj["enc_input"].shape[1]
-    n = cfg.encoder_envs or num_envs
+    explore = cfg.encoder_explore_envs  # the last envs: the random agent's, trained on every time
+    policy_envs = num_envs - explore
+    n = cfg.encoder_envs or policy_envs
     n_mb = cfg.encoder_minibatches
     seq = {"inputs": traj["enc_input"], "starts": traj["start"], "targets": traj["target"]}
     grad_fn = jax.value_and_grad(lambda p, c, s: self.sequence_loss(p, c, s)[0])
@@ -188,8 +191,11 @@ class OnlineEncoder(EncoderReader):
       return (optax.apply_updates(params, updates), opt_state), loss
 
     def epoch(carry, k):
-      envs = jax.random.permutation(k, num_envs)[:n].reshape(n_mb, n // n_mb)
-      return jax.lax.scan(sgd, carry, envs)
+      if not explore:
+        return jax.lax.scan(sgd, carry, jax.random.permutation(k, num_envs)[:n].reshape(n_mb, n // n_mb))
+      k_pick, k_order = jax.random.split(k)
+      envs = jnp.concatenate([jax.random.permutation(k_pick, policy_envs)[:n], jnp.arange(policy_envs, num_envs)])
+      return jax.lax.scan(sgd, carry, jax.random.permutation(k_order, envs).reshape(n_mb, (n + explore) // n_mb))
 
     (params, opt_state), losses = jax.lax.scan(epoch, (es.params, es.opt_state),
                                                jax.random.split(key, cfg.encoder_epochs))

@@ -129,7 +129,13 @@ class TrainConfig:
   encoder_learning_rate: float = 1e-3
   """Adam step size of the encoder's MSE update."""
   encoder_envs: int = 0
-  """Envs (picked at random each iteration) whose rollout sequences train the encoder; 0: all."""
+  """Policy envs (picked at random each iteration) whose rollout sequences train the encoder; 0: all."""
+  encoder_explore_envs: int = 0
+  """Envs added to the num-envs policy envs and driven by the paper's random agent (uniformly random
+  accelerations, as in `encoder collect`) instead of the policy. Their sequences, long and wandering, train the
+  online encoder every iteration beside those of encoder-envs policy envs (short and straight once the policy
+  is good: an encoder that only ever saw those fails as soon as an episode leaves them). PPO, total-steps, the
+  observation statistics and the train/ metrics count only the policy envs."""
   encoder_epochs: int = 1
   """Passes of the encoder's update over those sequences per iteration."""
   encoder_minibatches: int = 1
@@ -339,11 +345,18 @@ def _validate_encoder(cfg: TrainConfig) -> None:
   for name in ("encoder_learning_rate", "encoder_epochs", "encoder_minibatches", "encoder_loss_coef"):
     if not getattr(cfg, name) > 0:
       raise ConfigError(f"{name.replace('_', '-')} must be positive, got {getattr(cfg, name)}")
-  n = cfg.encoder_envs or cfg.num_envs
+  explore = cfg.encoder_explore_envs
+  if explore < 0:
+    raise ConfigError(f"encoder-explore-envs must be 0 or more, got {explore}")
+  if explore and (cfg.encoder_rl_grad or cfg.policy != "mlp" or cfg.devices != 1):
+    raise ConfigError("encoder-explore-envs works with the separate encoder update, the mlp policy and one "
+                      "device (not encoder-rl-grad, not the recurrent policy, not devices > 1 yet)")
   if not 0 <= cfg.encoder_envs <= cfg.num_envs:
     raise ConfigError(f"encoder-envs must be between 0 and num-envs = {cfg.num_envs}, got {cfg.encoder_envs}")
+  n = (cfg.encoder_envs or cfg.num_envs) + explore
   if n % cfg.encoder_minibatches:
-    raise ConfigError(f"encoder-minibatches {cfg.encoder_minibatches} does not divide the {n} encoder envs")
+    raise ConfigError(f"encoder-minibatches {cfg.encoder_minibatches} does not divide the {n} encoder envs"
+                      + (f" ({n - explore} policy + {explore} explorer envs)" if explore else ""))
   if cfg.encoder_rl_grad and (cfg.minibatch_size % cfg.rollout_length
                               or cfg.num_envs % (cfg.minibatch_size // cfg.rollout_length)):
     raise ConfigError(

@@ -71,6 +71,7 @@ class Trainer:
   def __post_init__(self):
     online = OnlineEncoder(self.env, self.cfg, self.encoder_params) if self.cfg.encoder == "online" else None
     object.__setattr__(self, "online", online)
+    object.__setattr__(self, "explore_envs", self.cfg.encoder_explore_envs if online is not None else 0)
     images = isinstance(self.env.observation_size, dict)
     object.__setattr__(self, "images", images)
     if images and self.cfg.policy == "mlp" and isinstance(self.env, AutoReset) and self.env.terminal_obs:
@@ -140,7 +141,8 @@ class Trainer:
   def init(self, key: jax.Array) -> TrainState:
     """A fresh TrainState for one seed."""
     k_net, k_env, k_run = jax.random.split(key, 3)
-    env_state = jax.vmap(self.env.reset)(jax.random.split(k_env, self.cfg.num_envs))
+    envs = self.cfg.num_envs + self.explore_envs  # the policy's, then the random agent's (encoder_explore_envs)
+    env_state = jax.vmap(self.env.reset)(jax.random.split(k_env, envs))
     if self.recurrent:
       params = self.net.init(k_net, recurrent.initial_carry(1), env_state.obs[None, :1], jnp.zeros((1, 1)))
     else:
@@ -153,7 +155,7 @@ class Trainer:
         opt_state=self.tx.init(params),
         normalizer=running_statistics.init_state(jnp.zeros((obs_size,))),
         env_state=env_state,
-        episode_return=jnp.zeros(self.cfg.num_envs),
+        episode_return=jnp.zeros(envs),
         rng=k_run,
         iteration=jnp.zeros((), jnp.int32),
         policy_carry=self.initial_policy_carry(self.cfg.num_envs),
@@ -193,8 +195,15 @@ class Trainer:
         extra["start"] = start
       else:
         logits, value = self.net.apply(ts.params, self.normalize(ts.normalizer, obs))
+      if self.explore_envs:
+        k, k_explore = jax.random.split(k)
       raw = self.dist.sample_no_postprocessing(logits, k)
-      nxt = jax.vmap(env.step)(env_state, self.dist.postprocess(raw))
+      action = self.dist.postprocess(raw)
+      if self.explore_envs:  # the last envs act as the paper's random agent (TrainConfig.encoder_explore_envs)
+        explorer = jnp.arange(action.shape[0]) >= action.shape[0] - self.explore_envs
+        action = jnp.where(explorer[:, None], jax.random.uniform(k_explore, action.shape, minval=-1.0, maxval=1.0),
+                           action)
+      nxt = jax.vmap(env.step)(env_state, action)
       ep_ret = ep_ret + nxt.reward
       done = nxt.done
       terminal_obs = nxt.info.get("terminal_obs")  # absent for images (below)
@@ -258,13 +267,19 @@ class Trainer:
     rng, k_roll, k_sgd = jax.random.split(ts.rng, 3)
     w = jnp.zeros(()) if online is None else online.mix_weight(ts.iteration)
     env_state, ep_ret, (enc_carry, pol_carry), traj = self._rollout(ts, k_roll, w)
+    full_traj = traj  # the encoder's update reads every env's sequence; PPO and the metrics the policy's envs
+    if self.explore_envs:
+      traj = jax.tree.map(lambda x: x[:, :cfg.num_envs], traj)
+      env_state_policy = jax.tree.map(lambda x: x[:cfg.num_envs], env_state)
+    else:
+      env_state_policy = env_state
 
     normalizer = ts.normalizer
     if cfg.normalize_observations:
       vec = self._vector(traj["obs"])
       normalizer = running_statistics.update(normalizer, vec.reshape(-1, vec.shape[-1]))
     obs_n = self.normalize(normalizer, traj["obs"])
-    values, next_values = self._bootstrap_values(ts, normalizer, obs_n, env_state, traj)
+    values, next_values = self._bootstrap_values(ts, normalizer, obs_n, env_state_policy, traj)
     adv, target = compute_gae(traj["reward"], values, next_values, traj["done"], traj["truncation"],
                               cfg.gamma, cfg.gae_lambda)
     batch = {"obs": obs_n, "raw_action": traj["raw_action"], "log_prob": traj["log_prob"],
@@ -282,7 +297,7 @@ class Trainer:
     else:
       params, opt_state, loss_metrics = self._ppo_update(ts, batch, loss_fn, k_sgd)
       if online is not None:
-        enc_params, enc_opt, enc_metrics = online.update(ts.encoder, ts.encoder.carry, traj,
+        enc_params, enc_opt, enc_metrics = online.update(ts.encoder, ts.encoder.carry, full_traj,
                                                          jax.random.fold_in(k_sgd, 1))
         encoder = EncoderState(params=enc_params, opt_state=enc_opt, carry=enc_carry)
 
@@ -303,6 +318,8 @@ class Trainer:
     if online is not None:
       # The error of the predictions the policy acted on in this rollout (before this iteration's update).
       metrics["encoder/rollout_mse"] = jnp.mean(traj["enc_sq_error"])
+      if self.explore_envs:  # the error on the random agent's sequences
+        metrics["encoder/explore_mse"] = jnp.mean(full_traj["enc_sq_error"][:, cfg.num_envs:])
       metrics["encoder/mix"] = w
     new = TrainState(params=params, opt_state=opt_state, normalizer=normalizer, env_state=env_state,
                      episode_return=ep_ret, rng=rng, iteration=ts.iteration + 1, encoder=encoder,
