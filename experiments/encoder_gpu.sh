@@ -24,7 +24,8 @@ elif [[ $part == online ]]; then
   # A fresh machine has no sequential outputs: start from the committed record so that its drop-in part is kept.
   cp experiments/results/encoder_complex_room_*.json "$res/" 2>/dev/null
   rm -f "$res"/*first_pass*.json
-  # One ground-truth baseline per env count, then each encoder-update setting (ENVS:EPOCHS:MINIBATCHES), same card;
+  # One ground-truth baseline per env count, then each encoder-update setting (ENVS:EPOCHS:MINIBATCHES[:EXPLORE]),
+  # same card;
   # SETTINGS_4096 / SETTINGS_16384 choose them (empty: skip that env count). Each JSON is written as it goes.
   s4096=${SETTINGS_4096-1024:1:1 1024:4:1 0:2:1 0:4:1}
   s16384=${SETTINGS_16384-0:1:1 0:4:1}
@@ -43,7 +44,8 @@ rows = []
 for p in sorted(pathlib.Path(sys.argv[1]).glob("bench_online_*.json")):
   for r in json.loads(p.read_text())["settings"]:
     c = r["online"]["config"]
-    work = (c["encoder_envs"] or c["num_envs"]) * c["encoder_epochs"]  # encoder sequences trained per iteration
+    # Encoder sequences trained per iteration (policy envs + explorer envs) x epochs.
+    work = ((c["encoder_envs"] or c["num_envs"]) + c.get("encoder_explore_envs", 0)) * c["encoder_epochs"]
     rows.append((r["time_per_env_step_ratio_online_over_ground_truth"], work, c))
 if not rows:
   sys.exit("no online bench measured a setting")
@@ -51,7 +53,7 @@ inside = [r for r in rows if r[0] <= 1.5]
 # The most encoder training within the target; else the cheapest setting measured.
 ratio, _, c = max(inside, key=lambda r: r[1]) if inside else min(rows, key=lambda r: r[0])
 print(f"--num-envs {c['num_envs']} --encoder-envs {c['encoder_envs']} --encoder-epochs {c['encoder_epochs']} "
-      f"--encoder-minibatches {c['encoder_minibatches']}")
+      f"--encoder-minibatches {c['encoder_minibatches']} --encoder-explore-envs {c.get('encoder_explore_envs', 0)}")
 EOF
 )
   [[ -n $pick ]] || { echo "no setting to train with"; exit 1; }
