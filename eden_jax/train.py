@@ -186,6 +186,8 @@ def train(cfg: TrainConfig, resuming: bool) -> int:
   total_iters = math.ceil(cfg.total_steps / batch)
   it = int(np.asarray(state.iteration)[0])
   online = f" + online encoder ({cfg.encoder_input})" if cfg.encoder == "online" else ""
+  if cfg.encoder == "online" and cfg.encoder_explore_envs:
+    online += f" + {cfg.encoder_explore_envs} random-agent envs for it"
   online += f", {cfg.policy} policy on MJX physics" if cfg.physics else ""
   print(f"run {run_dir}: {cfg.scene} / {cfg.modality}{' + lidar' if cfg.lidar else ''}{online}, preset {cfg.preset}, "
         f"{cfg.num_seeds} seed(s) x {cfg.num_envs} envs, {total_iters} iterations of {batch:,} steps, "
