@@ -18,7 +18,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import math
 import sys
 import time
 from pathlib import Path
@@ -183,7 +182,7 @@ def train(cfg: TrainConfig, resuming: bool) -> int:
   log = MetricsLog(run_dir, start_step if resuming else None)
 
   batch = cfg.batch_size
-  total_iters = math.ceil(cfg.total_steps / batch)
+  total_iters = cfg.total_iterations
   it = int(np.asarray(state.iteration)[0])
   online = f" + online encoder ({cfg.encoder_input})" if cfg.encoder == "online" else ""
   if cfg.encoder == "online" and cfg.encoder_explore_envs:

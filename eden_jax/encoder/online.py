@@ -129,12 +129,11 @@ class OnlineEncoder(EncoderReader):
     super().__init__(env, GridEncoder(self.arch))
     self.cfg = cfg
     self.initial_params = params  # a trained encoder to start from, or None
-    self.total_iterations = cfg.total_iterations
     per_iteration = (cfg.epochs * (cfg.batch_size // cfg.minibatch_size) if cfg.encoder_rl_grad
                      else cfg.encoder_epochs * cfg.encoder_minibatches)  # the encoder's Adam steps per iteration
     self.tx = optax.chain(optax.clip_by_global_norm(cfg.max_grad_norm),
                           optax.adam(step_size(cfg.encoder_learning_rate, cfg.anneal_lr,
-                                               self.total_iterations * per_iteration)))
+                                               cfg.total_iterations * per_iteration)))
 
   def init(self, key, env_state) -> EncoderState:
     params = self.initial_params
@@ -160,7 +159,7 @@ class OnlineEncoder(EncoderReader):
   def mix_weight(self, iteration):
     """w of the schedule at the start of `iteration` (0-based)."""
     lo, hi = self.cfg.encoder_mix
-    frac = iteration / self.total_iterations
+    frac = iteration / self.cfg.total_iterations
     if hi <= lo:
       return jnp.where(frac >= lo, 1.0, 0.0)
     return jnp.clip((frac - lo) / (hi - lo), 0.0, 1.0)
