@@ -51,6 +51,37 @@ def test_resume_covers_the_encoder(online_trainer, tmp_path):
   assert _close(resumed.params, straight.params, atol=1e-6)
 
 
+def test_values_bootstrap_from_the_code_the_policy_read_next(online_trainer):
+  # With the prediction in the observation, V(next state) must read the prediction made at that state (the
+  # next step's observation, or for the last step the next rollout's first), not the env's terminal
+  # observation with the prediction of the state left. Reference: the stored observations of this rollout
+  # and the next one, valued by the critic directly.
+  tr = online_trainer
+  roll = jax.jit(lambda s: tr._rollout(s, jax.random.PRNGKey(7), jnp.ones(())))
+  ts = tr.init(jax.random.PRNGKey(6))
+  trajs = []
+  for _ in range(5):  # 80 steps: the episodes of 60 steps end inside the 4th rollout
+    env_state, _, (enc_carry, pol_carry), traj = roll(ts)
+    trajs.append((ts, env_state, enc_carry, pol_carry, traj))
+    ts = ts.replace(env_state=env_state, encoder=ts.encoder.replace(carry=enc_carry))
+  ts, env_state, enc_carry, pol_carry, traj = trajs[3]
+  following_obs = trajs[4][4]["obs"][0]  # what the policy read at the state this rollout reached
+  done = np.asarray(traj["done"]) > 0
+  assert done.any() and not done.all()
+  norm = lambda o: tr.normalize(ts.normalizer, o)
+  value = lambda o: np.asarray(tr._values(ts.params, norm(o)))
+  next_obs = jnp.concatenate([traj["obs"][1:], following_obs[None]])
+  expected = np.where(done, value(traj["terminal_obs"]), value(next_obs))
+  obs_n = norm(traj["obs"])
+  last_obs = tr._policy_view(ts, enc_carry, env_state, jnp.ones(()))
+  values, next_values = tr._bootstrap_values(ts, ts.normalizer, obs_n, env_state, traj, last_obs, pol_carry)
+  np.testing.assert_allclose(np.asarray(values), value(traj["obs"]), atol=1e-5)
+  np.testing.assert_allclose(np.asarray(next_values), expected, atol=1e-5)
+  # The env's terminal observation of a running episode has the ground truth's pose but the prediction of
+  # the step before: a different code, so a different value (what the old bootstrap read).
+  assert np.abs(value(traj["terminal_obs"]) - value(next_obs))[~done].mean() > 1e-4
+
+
 def test_rl_gradient_reaches_the_encoder_only_through_what_the_policy_reads():
   # A negligible MSE weight isolates the PPO gradient: it moves the encoder when the policy reads
   # the prediction (w = 1), and not at all when it reads the ground truth (w = 0).

@@ -26,10 +26,16 @@ minibatches become whole env sequences, the policy's input is recomputed
 from the encoder inside the loss, and the encoder's MSE (weight
 `encoder_loss_coef`) is added to the PPO loss; the separate update is skipped.
 
-Truncated episodes bootstrap their value from the pre-reset pose; there the
-code part of that observation mixes the ground truth with the encoder's last
-prediction (the landmarks of that pose are not read: it would cost a second
-landmark sensor reading every step).
+The critic's value of the state a step reached is read from the observation
+the policy reads there next (the next step's, or for the rollout's last step
+the prediction at the state reached: `Trainer._policy_view`), its code made
+by the encoder after reading that state's landmarks. Only truncated episodes
+bootstrap from the env's pre-reset observation, whose code part mixes the
+ground truth with the encoder's prediction of the step before (the landmarks
+of that pose are not read: it would cost a second landmark sensor reading
+every step). Until session 8 every step bootstrapped that way: the critic saw
+each step's code one step stale, blind to the progress the code showed, and
+the policy degraded as w grew (NOTES.md, issue 4).
 """
 
 from __future__ import annotations
