@@ -327,8 +327,10 @@ def main(argv: list[str] | None = None) -> None:
   t.add_argument("--iterations", type=int, default=10, help="training iterations per timed call")
   t.add_argument("--repeats", type=int, default=3)
   t.add_argument("--num-envs", type=int, default=None)
-  t.add_argument("--cnn-dtype", default=None, choices=("float32", "bfloat16"), help="image modality")
-  t.add_argument("--cnn-space-to-depth", action="store_true", help="image modality")
+  t.add_argument("--cnn-dtype", default=None, choices=("float32", "bfloat16"),
+                 help="image modality (default: the preset's)")
+  t.add_argument("--cnn-space-to-depth", action=argparse.BooleanOptionalAction, default=None,
+                 help="image modality (default: the preset's)")
   t.add_argument("--epochs", type=int, default=None, help="PPO epochs per iteration (default: the preset's)")
   t.add_argument("--out", type=Path, default=None)
   r = sub.add_parser("render", help="camera frames/s (vmapped ray-cast renders)")
@@ -442,8 +444,8 @@ def main(argv: list[str] | None = None) -> None:
     over = {} if args.num_envs is None else {"num_envs": args.num_envs}
     if args.cnn_dtype is not None:
       over["cnn_dtype"] = args.cnn_dtype
-    if args.cnn_space_to_depth:
-      over["cnn_space_to_depth"] = True
+    if args.cnn_space_to_depth is not None:
+      over["cnn_space_to_depth"] = args.cnn_space_to_depth
     if args.epochs is not None:
       over["epochs"] = args.epochs
     try:

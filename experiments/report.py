@@ -66,7 +66,10 @@ def section_ppo(results: Path) -> list[str]:
     hi = [s["success_rate_ci95"][1] for s in rec["per_seed"]]
     ours = ", ".join(f"{_pct(r)} [{_pct(a)}, {_pct(b)}]" for r, a, b in zip(rates, lo, hi))
     paper = paper_finding(m.group(1), m.group(2))
-    rows.append(f"| {m.group(1)} | {m.group(2)} | {rec['env_steps_per_seed']:,} x {len(rates)} | {ours} | {paper} | "
+    method = m.group(2)
+    if method == "image" and "epochs" in rec.get("config", {}):  # runs at 4 and at 3 PPO epochs are committed
+      method = f"image ({rec['config']['epochs']} PPO epochs)"
+    rows.append(f"| {m.group(1)} | {method} | {rec['env_steps_per_seed']:,} x {len(rates)} | {ours} | {paper} | "
                 f"{rec.get('device', _card(path.name))} |")
   if not rows:
     return ["No training runs committed yet.", ""]

@@ -179,3 +179,15 @@ def test_detector_miss_rate_and_noise(scenes):
   noisy = Sensors(scene, grid, SensorConfig(detector_noise=0.2))
   u = [float(np.arcsin(noisy.detector(pose, jax.random.PRNGKey(i))[0]) * 2 / np.pi) for i in range(200)]
   assert 0.15 < np.std(u) < 0.25 and abs(np.mean(u)) < 0.05
+
+
+def test_fast_preset_image_defaults_give_way_to_explicit_options():
+  from eden_jax.ppo.config import preset
+
+  gpu = preset("fast", "gpu", modality="image")
+  assert (gpu.epochs, gpu.cnn_dtype, gpu.cnn_space_to_depth) == (3, "bfloat16", True)
+  cpu = preset("fast", "cpu", modality="image")
+  assert (cpu.epochs, cpu.cnn_dtype, cpu.cnn_space_to_depth) == (3, "float32", False)
+  mine = preset("fast", "gpu", modality="image", epochs=4, cnn_dtype="float32", cnn_space_to_depth=False)
+  assert (mine.epochs, mine.cnn_dtype, mine.cnn_space_to_depth) == (4, "float32", False)
+  assert preset("fast", "gpu", modality="grid").epochs == 4  # the vector modalities keep 4

@@ -230,6 +230,14 @@ def preset(name: str, platform: str = "cpu", **overrides) -> TrainConfig:
     else:
       base = dict(num_envs=4096, rollout_length=32, minibatch_size=16384, epochs=4, iterations_per_call=20,
                   total_steps=50_000_000)
+    if overrides.get("modality") == "image":
+      # The image modality: 3 PPO epochs (on the H100 318 k env steps/s against 283 k at 4, and 120 M steps
+      # still solve the complex room: 99.7 % against 100.0 %); on a GPU the CNN in bfloat16 on space-to-depth
+      # blocks (213 k env steps/s against float32's 108 k on the H200). Those runs and benches:
+      # experiments/results/ppo_*_room_image_* and bench_train_fast_complex_room_image_*.
+      base.update(epochs=3)
+      if platform != "cpu":
+        base.update(cnn_dtype="bfloat16", cnn_space_to_depth=True)
   elif name == "budget":
     base = dict(num_envs=16, rollout_length=256, minibatch_size=256, epochs=10, iterations_per_call=10,
                 total_steps=1_000_000, gamma=0.995)
