@@ -6,7 +6,8 @@
 #   experiments/office_gpu.sh train OUT BUDGET [MODALITIES...]
 #                                                  # every modality (default grid position detector image), with the
 #                                                  # tier's LiDAR and physics, in both offices, at BUDGET env steps
-#                                                  # per seed (1e6: the paper's; 1e8), 3 seeds, 1,000 test episodes
+#                                                  # per seed (1e6: the paper's; 1e8), SEEDS seeds (3), 1,000 test
+#                                                  # episodes; SCENES: which offices (both)
 #
 # Runs live in runs/office (kept on a warm machine between commands; running the same part again resumes a run
 # cut by the time limit). Results go to OUT/res as ppo_<scene>_<modality>_<budget>_<card>.json + figures.
@@ -31,7 +32,7 @@ elif [[ $part == train ]]; then
   small=$(python -c "print('--preset budget' if float('$budget') <= 1e7 else '')")
   scenes=${SCENES:-office_open office_complex}
   timeout -s INT "${TRAIN_TIMEOUT:-560}" python experiments/ppo_ground_truth.py --scenes $scenes \
-    --modalities $mods --num-seeds 3 --steps "office_open=$budget" "office_complex=$budget" --tag "$tag" \
+    --modalities $mods --num-seeds "${SEEDS:-3}" --steps "office_open=$budget" "office_complex=$budget" --tag "$tag" \
     --out "$res" --work runs/office --resume --train-args ${TRAIN_ARGS:-$small} > "$out/train$tag.log" 2>&1
   echo "experiment exit $?"
   tail -12 "$out/train$tag.log"

@@ -67,8 +67,11 @@ def section_ppo(results: Path) -> list[str]:
     ours = ", ".join(f"{_pct(r)} [{_pct(a)}, {_pct(b)}]" for r, a, b in zip(rates, lo, hi))
     paper = paper_finding(m.group(1), m.group(2))
     method = m.group(2)
-    if method == "image" and "epochs" in rec.get("config", {}):  # runs at 4 and at 3 PPO epochs are committed
-      method = f"image ({rec['config']['epochs']} PPO epochs)"
+    cfg = rec.get("config", {})
+    if method == "image" and "epochs" in cfg:  # runs at 4 and at 3 PPO epochs are committed
+      method = f"image ({cfg['epochs']} PPO epochs)"
+    if cfg.get("preset", "fast") != "fast":
+      method += f" ({cfg['preset']} preset)"
     rows.append(f"| {m.group(1)} | {method} | {rec['env_steps_per_seed']:,} x {len(rates)} | {ours} | {paper} | "
                 f"{rec.get('device', _card(path.name))} |")
   if not rows:
@@ -84,18 +87,40 @@ def section_ppo(results: Path) -> list[str]:
           "| --- | --- | --- | --- | --- | --- |", *rows, "", *notes]
 
 
+def _online_line(path: Path, rec: dict) -> str:
+  """One sentence for an online-encoder record: a pipeline run (`online`), a variant's evaluation
+  (`evaluation`, experiments/encoder_gpu.sh variants) or a set of CPU check runs (`runs`)."""
+  head = f"From `{path.name}` ({rec.get('device') or _card(path.name)}): "
+  if "online" in rec:
+    on, a = rec["online"], rec.get("online_analysis") or {}
+    c = on.get("config", {})
+    text = (f"online encoder, encoder-mix {c.get('encoder_mix')} ({c.get('encoder_mix_mode', 'blend')}), "
+            f"{c.get('encoder_explore_envs', 0)} explorer envs, {on.get('env_steps_per_seed', 0):,} steps per seed: "
+            f"test success {', '.join(_pct(r) for r in on.get('success_rate', []))}")
+    if a:
+      text += (f"; on random-agent episodes median position error {a['median_position_error_m_at_last_step']:.2f} m "
+               f"at step {a['last_step_in_episode']}, gridness within 0.2 for "
+               f"{_pct(a['gridness_fraction_within_0.2'])} of cells")
+    return head + text + " (not in the paper)."
+  if "evaluation" in rec:
+    ev = rec["evaluation"]
+    return (head + f"{rec.get('what', 'online encoder variant')}, {ev['env_steps_per_seed']:,} steps per seed: "
+            f"test success {', '.join(_pct(s['success_rate']) for s in ev['per_seed'])} (not in the paper).")
+  if "runs" in rec:
+    parts = [f"{name}: drop-in {_pct(r['dropin_success'])}, random-agent median position error "
+             f"{r['random_agent_analysis']['median_position_error_m_at_last_step']:.2f} m"
+             for name, r in rec["runs"].items()]
+    return head + f"{rec.get('what', 'online encoder check')}: " + "; ".join(parts) + "."
+  return head + "an online-encoder record of an unknown layout."
+
+
 def section_encoder(results: Path) -> list[str]:
   out = []
   for path in sorted(results.glob("encoder_*_*.json")):
     if "first_pass" in path.name:
       continue
     if path.name.startswith("encoder_online_"):
-      rec = json.loads(path.read_text())
-      on = rec.get("online") or {}
-      c = on.get("config", {})
-      out += [f"From `{path.name}` ({rec.get('device')}): online encoder, encoder-mix {c.get('encoder_mix')}, "
-              f"{on.get('env_steps_per_seed', 0):,} steps per seed: test success "
-              f"{', '.join(_pct(r) for r in on.get('success_rate', []))} (not in the paper).", ""]
+      out += [_online_line(path, json.loads(path.read_text())), ""]
       continue
     rec = json.loads(path.read_text())
     d, a = rec.get("dropin"), rec.get("dropin_analysis")
@@ -162,8 +187,9 @@ def section_speed(results: Path) -> list[str]:
             {**{k: r["online"]["config"][k] for k in ("encoder_envs", "encoder_epochs", "encoder_minibatches")},
              "time_per_env_step_ratio_online_over_ground_truth": r["time_per_env_step_ratio_online_over_ground_truth"]}]
         for row in settings:
+          explore = f" + {row['encoder_explore_envs']} explorer envs" if row.get("encoder_explore_envs") else ""
           out.append(f"| online encoder cost | {row['encoder_envs'] or 'all'} envs x {row['encoder_epochs']} epochs x "
-                     f"{row['encoder_minibatches']} minibatches | "
+                     f"{row['encoder_minibatches']} minibatches{explore} | "
                      f"{row['time_per_env_step_ratio_online_over_ground_truth']:.3f}x the ground truth's time per "
                      f"env step (target <= 1.5x) | {dev(r['ground_truth'])} |")
   out += ["", "The paper: 91 env steps/s with images, 455 with vectors (MiniWorld, SB3, a 2-core CPU).", ""]
