@@ -64,7 +64,7 @@ def test_values_bootstrap_from_the_code_the_policy_read_next(online_trainer):
     env_state, _, (enc_carry, pol_carry), traj = roll(ts)
     trajs.append((ts, env_state, enc_carry, pol_carry, traj))
     ts = ts.replace(env_state=env_state, encoder=ts.encoder.replace(carry=enc_carry))
-  ts, env_state, enc_carry, pol_carry, traj = trajs[3]
+  ts, env_state, enc_carry, _, traj = trajs[3]
   following_obs = trajs[4][4]["obs"][0]  # what the policy read at the state this rollout reached
   done = np.asarray(traj["done"]) > 0
   assert done.any() and not done.all()
@@ -74,7 +74,7 @@ def test_values_bootstrap_from_the_code_the_policy_read_next(online_trainer):
   expected = np.where(done, value(traj["terminal_obs"]), value(next_obs))
   obs_n = norm(traj["obs"])
   last_obs = tr._policy_view(ts, enc_carry, env_state, jnp.ones(()))
-  values, next_values = tr._bootstrap_values(ts, ts.normalizer, obs_n, env_state, traj, last_obs, pol_carry)
+  values, next_values = tr._bootstrap_values(ts, ts.normalizer, obs_n, env_state, traj, last_obs)
   np.testing.assert_allclose(np.asarray(values), value(traj["obs"]), atol=1e-5)
   np.testing.assert_allclose(np.asarray(next_values), expected, atol=1e-5)
   # The env's terminal observation of a running episode has the ground truth's pose but the prediction of

@@ -254,27 +254,19 @@ class Trainer:
     _, pred, _, _ = self.online.step(ts.encoder.params, enc_carry, env_state)
     return self.online.mix(env_state.obs, pred, self.online.env_weights(env_state, w))[:self.cfg.num_envs]
 
-  def _bootstrap_values(self, ts: TrainState, normalizer, obs_n, env_state, traj, last_obs=None, last_carry=None):
+  def _bootstrap_values(self, ts: TrainState, normalizer, obs_n, env_state, traj, last_obs=None):
     """V(obs[t]) and V(terminal obs[t]) [T, B] of a rollout (`losses.compute_gae` says what each is for);
     `env_state` is the state after the rollout, `obs_n` its observations normalized by `normalizer`.
 
     With the online encoder, `last_obs` is the policy's view of `env_state` (its code part mixed with the
-    encoder's prediction there), `last_carry` the recurrent policy's carry after the rollout, and the value
-    of a step that did not end an episode is V(obs[t + 1]), the observation the policy read next: the env's
-    terminal observation has the code of the pose reached, but the prediction mixed into it is the one of
-    the pose left (the encoder has not read the new pose's landmarks yet), a code one step stale that would
-    hide the progress of every step from the critic."""
-    if self.online is not None:
-      if self.recurrent:
-        values = traj["value"]
-        start = jnp.zeros(values.shape[1:])
-        last = recurrent.step(self.net, ts.params, last_carry,
-                              self.normalize(ts.normalizer, last_obs), start)[2]
-        ended = traj["next_value"]
-      else:
-        values = self._values(ts.params, obs_n)
-        last = self._values(ts.params, self.normalize(normalizer, last_obs))
-        ended = self._values(ts.params, self.normalize(normalizer, traj["terminal_obs"]))
+    encoder's prediction there), and the value of a step that did not end an episode is V(obs[t + 1]), the
+    observation the policy read next: the env's terminal observation has the code of the pose reached, but
+    the prediction mixed into it is the one of the pose left (the encoder has not read the new pose's
+    landmarks yet), a code one step stale that would hide the progress of every step from the critic."""
+    if self.online is not None:  # MLP policy only (validate refuses the recurrent one and images with it)
+      values = self._values(ts.params, obs_n)
+      last = self._values(ts.params, self.normalize(normalizer, last_obs))
+      ended = self._values(ts.params, self.normalize(normalizer, traj["terminal_obs"]))
       following = jnp.concatenate([values[1:], last[None]])  # V(obs[t + 1])
       return values, jnp.where(traj["done"] > 0, ended, following)
     if self.images:
@@ -306,7 +298,7 @@ class Trainer:
       normalizer = running_statistics.update(normalizer, vec.reshape(-1, vec.shape[-1]))
     obs_n = self.normalize(normalizer, traj["obs"])
     last_obs = None if online is None else self._policy_view(ts, enc_carry, env_state, w)
-    values, next_values = self._bootstrap_values(ts, normalizer, obs_n, env_state_policy, traj, last_obs, pol_carry)
+    values, next_values = self._bootstrap_values(ts, normalizer, obs_n, env_state_policy, traj, last_obs)
     adv, target = compute_gae(traj["reward"], values, next_values, traj["done"], traj["truncation"],
                               cfg.gamma, cfg.gae_lambda)
     batch = {"obs": obs_n, "raw_action": traj["raw_action"], "log_prob": traj["log_prob"],
