@@ -19,6 +19,7 @@ fi
 for r in $runs; do
   [[ -n ${SKIP_TRAIN:-} ]] && break  # SKIP_TRAIN=1: only summarize the runs already in WORK
   name=${r%%:*}; src=${r#*:}
+  git -C "$src" rev-parse --short HEAD > "$work/$name.commit"  # the code the run is made with (its tree clean)
   (cd "$src" && PYTHONPATH="$src" python -m eden_jax.train --scene complex_room --encoder online \
      --encoder-mix 0.5 0.8 --encoder-explore-envs 32 --total-steps "$steps" --eval-episodes 200 \
      --run-dir "$work/$name") > "$work/$name.log" 2>&1
@@ -36,7 +37,9 @@ for name in names:
   rows = [r for r in rows if "encoder/mix" in r]
   at = lambda w: next(r for r in rows if r["encoder/mix"] >= w)  # the first iteration at that mix
   rec["device"] = json.loads((run / "eval.json").read_text()).get("device", "cpu")
+  commit = work / f"{name}.commit"
   rec["runs"][name] = {
+      "commit": commit.read_text().strip() if commit.is_file() else None,
       "success": ev["success_rate"], "success_ci95": ev["success_rate_ci95"], "episodes": ev["episodes"],
       "spl": ev.get("spl"), "env_steps": rows[-1]["step"],
       "training_by_mix": {f"{w:g}": {k: at(w)[k] for k in ("step", "encoder/mix", "train/success_rate",

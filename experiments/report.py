@@ -107,9 +107,15 @@ def _online_line(path: Path, rec: dict) -> str:
     return (head + f"{rec.get('what', 'online encoder variant')}, {ev['env_steps_per_seed']:,} steps per seed: "
             f"test success {', '.join(_pct(s['success_rate']) for s in ev['per_seed'])} (not in the paper).")
   if "runs" in rec:
-    parts = [f"{name}: drop-in {_pct(r['dropin_success'])}, random-agent median position error "
-             f"{r['random_agent_analysis']['median_position_error_m_at_last_step']:.2f} m"
-             for name, r in rec["runs"].items()]
+    parts = []
+    for name, r in rec["runs"].items():
+      if "dropin_success" in r:  # experiments/online_explorers_cpu.sh
+        parts.append(f"{name}: drop-in {_pct(r['dropin_success'])}, random-agent median position error "
+                     f"{r['random_agent_analysis']['median_position_error_m_at_last_step']:.2f} m")
+      else:  # experiments/online_mix_cpu.sh
+        lo, hi = r["success_ci95"]
+        at = f" (code at {r['commit']})" if r.get("commit") else ""
+        parts.append(f"{name}{at}: {_pct(r['success'])} [{_pct(lo)}, {_pct(hi)}] of {r['episodes']}")
     return head + f"{rec.get('what', 'online encoder check')}: " + "; ".join(parts) + "."
   return head + "an online-encoder record of an unknown layout."
 
