@@ -47,3 +47,12 @@ def test_report_leaves_smoke_lines_out_and_says_what_was_not_run(smoke_results, 
   assert "has not been run on a GPU yet" in text  # the smoke figure lines are not reported as results
   assert "| open_room | grid |" in text  # the ppo_ground_truth smoke file is a training run on this CPU
   assert "cpu-" in text or "cpu" in text
+
+
+def test_report_reads_every_committed_result(tmp_path):
+  # The committed records come in several layouts (sessions added fields); the report must take them all.
+  out = tmp_path / "REPORT.md"
+  assert _script("report").main(["--results", str(EXPERIMENTS / "results"), "--out", str(out)]) == 0
+  text = out.read_text()
+  assert "an online-encoder record of an unknown layout" not in text
+  assert "| complex_room | image (3 PPO epochs) |" in text and "online encoder cost" in text
