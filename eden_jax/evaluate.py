@@ -12,9 +12,16 @@ unless `--stochastic`. Per seed, `eval.json` holds
 * spl: success * l / max(p, l), l the shortest collision-free path from the
   start into the goal disc (`eden_jax.scenes.shortest_path`), p the path length
   travelled;
+* success_by_shortest_path: the success rate (Wilson interval, episode count)
+  of the starts in each band of shortest-path length (0-2, 2-4, 4-6, 6-8,
+  8-12, 12+ m): in a complex scene it tells a policy that solves the goal's
+  own room from one that finds the way round the walls;
 
 each with a 95 % interval (normal approximation for means), and a PNG of
-sample trajectories over the floorplan.
+sample trajectories over the floorplan. The evaluation starts come from
+`eval_key(seed)`, the key the end of a training run uses, so that
+``python -m eden_jax.evaluate RUN_DIR`` on a finished run recomputes its
+eval.json episode for episode (`--seed` draws other starts).
 """
 
 from __future__ import annotations
@@ -32,6 +39,15 @@ import numpy as np
 from eden_jax.analysis.floorplan import plot_trajectories
 from eden_jax.scenes import Scene, load_scene
 from eden_jax.scenes.shortest_path import shortest_path_length
+
+# Band edges (m) of success_by_shortest_path; the last band is open.
+SHORTEST_PATH_BANDS_M = (0.0, 2.0, 4.0, 6.0, 8.0, 12.0)
+EVAL_SEED_OFFSET = 1_000_003  # eval starts: PRNGKey(run seed + this), the same in train and evaluate
+
+
+def eval_key(run_seed: int) -> jax.Array:
+  """The key of a run's evaluation starts (seed i of a multi-seed run folds in i)."""
+  return jax.random.PRNGKey(run_seed + EVAL_SEED_OFFSET)
 
 
 def make_episode_runner(trainer, episodes: int, num_trajectories: int = 8, deterministic: bool = True,
@@ -124,6 +140,23 @@ def spl(success: np.ndarray, shortest: np.ndarray, travelled: np.ndarray) -> np.
   return success * shortest / np.maximum(np.maximum(travelled, shortest), 1e-9)
 
 
+def success_by_shortest_path(success: np.ndarray, shortest: np.ndarray,
+                             edges: tuple[float, ...] = SHORTEST_PATH_BANDS_M) -> list[dict]:
+  """Success rate of the episodes whose start's shortest path lies in [edges[i], edges[i + 1]) (the last band
+  open: "hi" None), each with its episode count and Wilson interval ("success_rate" None for an empty band).
+  Starts with no path (an infinite length) fall in no band."""
+  success = np.asarray(success) > 0
+  shortest = np.asarray(shortest, dtype=np.float64)
+  bands = []
+  for i, lo in enumerate(edges):
+    hi = edges[i + 1] if i + 1 < len(edges) else None
+    inside = np.isfinite(shortest) & (shortest >= lo) & (shortest < (np.inf if hi is None else hi))
+    n, k = int(inside.sum()), int(success[inside].sum())
+    bands.append({"shortest_path_m": [lo, hi], "episodes": n, "success_rate": k / n if n else None,
+                  "success_rate_ci95": _wilson(k, n)})
+  return bands
+
+
 def summarize(scene: Scene, ep: dict) -> dict:
   """The eval.json metrics of one seed from the per-episode arrays."""
   ep = {k: np.asarray(v) for k, v in ep.items()}
@@ -142,6 +175,7 @@ def summarize(scene: Scene, ep: dict) -> dict:
       "normalized_steps": _mean_ci(ns[success]),
       "spl": _mean_ci(spl(success, shortest, ep["path_length"])),
       "mean_shortest_path_m": float(np.mean(shortest[np.isfinite(shortest)])),
+      "success_by_shortest_path": success_by_shortest_path(success, shortest),
       "code_mse": float(np.mean(ep["code_sq_error"])) if "code_sq_error" in ep else 0.0,
   }
 
@@ -219,7 +253,16 @@ def format_summary(record: dict) -> str:
         f"  seed {seed}: success {s['success_rate']:.1%} [{lo:.1%}, {hi:.1%}] of {s['episodes']}, "
         f"reward {s['mean_reward']['mean']:+.3f}, steps {s['mean_steps']['mean']:.1f}, "
         f"normalized steps {'n/a' if ns is None else f'{ns:.2f}'}, SPL {s['spl']['mean']:.3f}")
+    if "success_by_shortest_path" in s:
+      lines.append("    by shortest path: " + ", ".join(_band_text(b) for b in s["success_by_shortest_path"]
+                                                        if b["episodes"]))
   return "\n".join(lines)
+
+
+def _band_text(band: dict) -> str:
+  lo, hi = band["shortest_path_m"]
+  where = f"{lo:g}-{hi:g} m" if hi is not None else f">= {lo:g} m"
+  return f"{where} {band['success_rate']:.0%} of {band['episodes']}"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -230,12 +273,14 @@ def main(argv: list[str] | None = None) -> int:
   p = argparse.ArgumentParser(prog="python -m eden_jax.evaluate", description=__doc__,
                               formatter_class=argparse.RawDescriptionHelpFormatter)
   p.add_argument("run_dir", type=Path)
-  p.add_argument("--episodes", type=int, default=1000)
+  p.add_argument("--episodes", type=int, default=None, help="test episodes (default: the run's eval-episodes)")
   p.add_argument("--stochastic", action="store_true", help="sample actions instead of the mean")
-  p.add_argument("--seed", type=int, default=12345, help="seed of the evaluation starts")
+  p.add_argument("--seed", type=int, default=None,
+                 help="seed of the evaluation starts (default: the run's own, which recomputes the eval.json "
+                      "that the end of training wrote)")
   args = p.parse_args(argv)
   try:
-    if args.episodes <= 0:
+    if args.episodes is not None and args.episodes <= 0:
       raise ConfigError(f"--episodes must be positive, got {args.episodes}")
     cfg = load_run_config(args.run_dir)
   except ConfigError as e:
@@ -247,8 +292,9 @@ def main(argv: list[str] | None = None) -> int:
   if state is None:
     print(f"error: {args.run_dir} has no checkpoint to evaluate", file=sys.stderr)
     return 2
-  summaries, raws = evaluate_seeds(trainer, state, jax.random.PRNGKey(args.seed), args.episodes,
-                                   deterministic=not args.stochastic)
+  key = eval_key(cfg.seed) if args.seed is None else jax.random.PRNGKey(args.seed)
+  episodes = cfg.eval_episodes if args.episodes is None else args.episodes
+  summaries, raws = evaluate_seeds(trainer, state, key, episodes, deterministic=not args.stochastic)
   record = write_eval(args.run_dir, cfg, summaries, raws, step, not args.stochastic)
   print(format_summary(record))
   print(f"wrote {args.run_dir / 'eval.json'} and {args.run_dir / 'eval_trajectories.png'}")

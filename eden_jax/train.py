@@ -197,7 +197,7 @@ def train(cfg: TrainConfig, resuming: bool) -> int:
              desc="train", file=sys.stdout)
   calls = 0
   last_saved = start_step if resuming else None
-  eval_key = jax.random.PRNGKey(cfg.seed + 1_000_003)
+  eval_key = evaluate.eval_key(cfg.seed)
   try:
     while it < total_iters:
       k = min(cfg.iterations_per_call, total_iters - it)

@@ -101,6 +101,18 @@ def test_spl_on_hand_built_episodes():
   np.testing.assert_allclose(evaluate.spl(success, shortest, travelled), [1.0, 0.5, 0.0, 1.0])
 
 
+def test_success_by_shortest_path_counts_each_band_by_hand():
+  # Lengths 1, 1.5 (band 0-2), 3 (2-4), 8 (8-12: a length on an edge goes up), 20 (>= 12), inf (no band).
+  shortest = np.array([1.0, 1.5, 3.0, 8.0, 20.0, np.inf])
+  success = np.array([1.0, 0.0, 1.0, 1.0, 0.0, 1.0])
+  bands = evaluate.success_by_shortest_path(success, shortest, edges=(0.0, 2.0, 4.0, 8.0, 12.0))
+  assert [b["shortest_path_m"] for b in bands] == [[0.0, 2.0], [2.0, 4.0], [4.0, 8.0], [8.0, 12.0], [12.0, None]]
+  assert [b["episodes"] for b in bands] == [2, 1, 0, 1, 1]
+  assert [b["success_rate"] for b in bands] == [0.5, 1.0, None, 1.0, 0.0]
+  lo, hi = bands[0]["success_rate_ci95"]
+  assert lo < 0.5 < hi and bands[2]["success_rate_ci95"] == [0.0, 1.0]
+
+
 def test_normalized_steps_over_doors_and_in_the_open_room(scenes):
   cx = scenes["complex_room"]
   start = np.array([[1.0, 1.0]])

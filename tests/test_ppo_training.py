@@ -9,7 +9,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from eden_jax import train
+from eden_jax import evaluate, train
 from eden_jax.envs import make_env
 from eden_jax.ppo import checkpoint
 from eden_jax.ppo.config import preset
@@ -93,6 +93,13 @@ def test_resume_equals_a_straight_run(tmp_path, tiny_trainer, capsys):
     assert key in ev["per_seed"][0]
   assert (split / "eval_trajectories.png").stat().st_size > 1000
   assert any((split / "tb").iterdir())
+  # `python -m eden_jax.evaluate RUN_DIR` draws the training's own evaluation starts: the same episodes.
+  bands = ev["per_seed"][0]["success_by_shortest_path"]
+  assert sum(b["episodes"] for b in bands) == ev["per_seed"][0]["episodes"] == 8
+  assert evaluate.main([str(split)]) == 0
+  again = json.loads((split / "eval.json").read_text())
+  assert again["per_seed"] == ev["per_seed"] and again["env_steps_per_seed"] == 8 * batch
+  assert "by shortest path:" in capsys.readouterr().out
 
 
 def test_resume_with_an_incompatible_config_fails_cleanly(tmp_path, capsys):
