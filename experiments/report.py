@@ -34,6 +34,15 @@ def _card(name: str) -> str:
   return m.group(1).replace("_", " ") if m else "?"
 
 
+def _device(rec: dict, path: Path) -> str:
+  """The card of a record; for a CPU one the file name's tag, which counts the cores (cpu-2core)."""
+  d = rec.get("device")
+  return _card(path.name) if not d or d == "cpu" else d
+
+
+PRESET_GAMMA = {"budget": 0.995}  # the presets' discount where it is not TrainConfig's 0.99
+
+
 def section_figures(results: Path) -> list[str]:
   out = []
   for path in sorted((results / "report").glob("*.json")):
@@ -53,8 +62,14 @@ def section_figures(results: Path) -> list[str]:
   return out
 
 
+def _band(b: dict) -> str:
+  lo, hi = b["shortest_path_m"]
+  return f"{lo:g}-{hi:g} m: {_pct(b['success_rate'])} of {b['episodes']}" if hi is not None else \
+      f"{lo:g}+ m: {_pct(b['success_rate'])} of {b['episodes']}"
+
+
 def section_ppo(results: Path) -> list[str]:
-  rows = []
+  rows, bands = [], []
   for path in sorted(results.glob("ppo_*.json")):
     m = re.match(r"ppo_(open_room|complex_room|office_open|office_complex)_(grid|position|detector|image)"
                  r"(_[0-9.]+M)?_(.+)\.json$", path.name)
@@ -72,8 +87,16 @@ def section_ppo(results: Path) -> list[str]:
       method = f"image ({cfg['epochs']} PPO epochs)"
     if cfg.get("preset", "fast") != "fast":
       method += f" ({cfg['preset']} preset)"
+    if cfg.get("policy") == "recurrent":
+      method += ", recurrent"
+    if "gamma" in cfg and cfg["gamma"] != PRESET_GAMMA.get(cfg.get("preset"), 0.99):
+      method += f", gamma {cfg['gamma']}"
     rows.append(f"| {m.group(1)} | {method} | {rec['env_steps_per_seed']:,} x {len(rates)} | {ours} | {paper} | "
-                f"{rec.get('device', _card(path.name))} |")
+                f"{_device(rec, path)} |")
+    for seed, s in zip(rec.get("seeds", range(len(rates))), rec["per_seed"]):
+      if s.get("success_by_shortest_path"):
+        cells = ", ".join(_band(b) for b in s["success_by_shortest_path"] if b["episodes"])
+        bands.append(f"| {m.group(1)} | {method} | {seed} | {cells} | `{path.name}` |")
   if not rows:
     return ["No training runs committed yet.", ""]
   notes = []
@@ -84,13 +107,22 @@ def section_ppo(results: Path) -> list[str]:
   return ["Per seed, test success over its episodes with the 95 % Wilson interval "
           "(`experiments/ppo_ground_truth.py`, files `ppo_<scene>_<modality>_<card>.json`).", "",
           "| scenario | method | env steps x seeds | ours (per seed) | paper | card |",
-          "| --- | --- | --- | --- | --- | --- |", *rows, "", *notes]
+          "| --- | --- | --- | --- | --- | --- |", *rows, "", *notes, *_band_table(bands)]
+
+
+def _band_table(bands: list[str]) -> list[str]:
+  if not bands:
+    return []
+  return ["Success by the start's shortest-path length (`success_by_shortest_path` of eval.json; runs evaluated "
+          "since it exists): a policy that only solves starts in the goal's own room stops at a few metres.", "",
+          "| scenario | method | seed | success by shortest path | file |", "| --- | --- | --- | --- | --- |",
+          *bands, ""]
 
 
 def _online_line(path: Path, rec: dict) -> str:
   """One sentence for an online-encoder record: a pipeline run (`online`), a variant's evaluation
   (`evaluation`, experiments/encoder_gpu.sh variants) or a set of CPU check runs (`runs`)."""
-  head = f"From `{path.name}` ({rec.get('device') or _card(path.name)}): "
+  head = f"From `{path.name}` ({_device(rec, path)}): "
   if "online" in rec:
     on, a = rec["online"], rec.get("online_analysis") or {}
     c = on.get("config", {})
@@ -133,7 +165,7 @@ def section_encoder(results: Path) -> list[str]:
     if not d or not a:
       continue
     rates = d["success_rate"] if isinstance(d["success_rate"], list) else [d["success_rate"]]
-    out += [f"From `{path.name}` ({rec.get('device', _card(path.name))}):", "",
+    out += [f"From `{path.name}` ({_device(rec, path)}):", "",
             "| measure | ours | paper |", "| --- | --- | --- |",
             f"| drop-in encoder, {rec['scene']}: test success | {', '.join(_pct(r) for r in rates)} | > 94 % |",
             f"| code MSE on fresh episodes | {a['code_mse']:.4f} | smooth convergence (loss figure) |",

@@ -2,6 +2,7 @@
 
 import importlib.util
 import json
+import re
 from pathlib import Path
 
 import pytest
@@ -47,6 +48,9 @@ def test_report_leaves_smoke_lines_out_and_says_what_was_not_run(smoke_results, 
   assert "has not been run on a GPU yet" in text  # the smoke figure lines are not reported as results
   assert "| open_room | grid |" in text  # the ppo_ground_truth smoke file is a training run on this CPU
   assert "cpu-" in text or "cpu" in text
+  # Its eval.json has success_by_shortest_path: the report's band table lists the run, seed 0.
+  assert "| scenario | method | seed | success by shortest path | file |" in text
+  assert re.search(r"\| open_room \| grid \| 0 \| [0-9]+(-[0-9]+ m|\+ m): [0-9.]+ % of \d+", text)
 
 
 def test_report_reads_every_committed_result(tmp_path):
