@@ -91,6 +91,8 @@ def section_ppo(results: Path) -> list[str]:
       method += ", recurrent"
     if "gamma" in cfg and cfg["gamma"] != PRESET_GAMMA.get(cfg.get("preset"), 0.99):
       method += f", gamma {cfg['gamma']}"
+    if cfg.get("entropy_coef", 0.01) != 0.01:
+      method += f", entropy {cfg['entropy_coef']}"
     rows.append(f"| {m.group(1)} | {method} | {rec['env_steps_per_seed']:,} x {len(rates)} | {ours} | {paper} | "
                 f"{_device(rec, path)} |")
     for seed, s in zip(rec.get("seeds", range(len(rates))), rec["per_seed"]):
