@@ -40,7 +40,11 @@ def _device(rec: dict, path: Path) -> str:
   return _card(path.name) if not d or d == "cpu" else d
 
 
-PRESET_GAMMA = {"budget": 0.995}  # the presets' discount where it is not TrainConfig's 0.99
+def _preset_value(name: str | None, field: str):
+  """A field's default in the named preset (TrainConfig's own for a record without one)."""
+  from eden_jax.ppo.config import PRESETS, TrainConfig, preset
+
+  return getattr(preset(name) if name in PRESETS else TrainConfig(), field)
 
 
 def section_figures(results: Path) -> list[str]:
@@ -89,10 +93,9 @@ def section_ppo(results: Path) -> list[str]:
       method += f" ({cfg['preset']} preset)"
     if cfg.get("policy") == "recurrent":
       method += ", recurrent"
-    if "gamma" in cfg and cfg["gamma"] != PRESET_GAMMA.get(cfg.get("preset"), 0.99):
-      method += f", gamma {cfg['gamma']}"
-    if cfg.get("entropy_coef", 0.01) != 0.01:
-      method += f", entropy {cfg['entropy_coef']}"
+    for field, label in (("gamma", "gamma"), ("entropy_coef", "entropy")):
+      if field in cfg and cfg[field] != _preset_value(cfg.get("preset"), field):
+        method += f", {label} {cfg[field]}"
     rows.append(f"| {m.group(1)} | {method} | {rec['env_steps_per_seed']:,} x {len(rates)} | {ours} | {paper} | "
                 f"{_device(rec, path)} |")
     for seed, s in zip(rec.get("seeds", range(len(rates))), rec["per_seed"]):
