@@ -1,6 +1,7 @@
 """The grid-cell encoder results: the paper's sequential pipeline and the online mode, in one scene.
 
     python experiments/encoder_pipeline.py [--scene complex_room] [--smoke] [--work DIR]
+    python experiments/encoder_pipeline.py --scene office_open --gt-run RUN_DIR --skip online   # the Gazebo tier
 
 1. a policy trained on the ground-truth grid code (fast preset);
 2. ``python -m eden_jax.encoder collect`` (half from that policy, half from a random agent),
@@ -48,6 +49,12 @@ def main(argv=None) -> int:
   p.add_argument("--gt-steps", type=int, default=60_000_000, help="env steps of the ground-truth policy")
   p.add_argument("--online-steps", type=int, default=120_000_000, help="env steps per seed of the online run")
   p.add_argument("--online-seeds", type=int, default=3)
+  p.add_argument("--gt-run", type=Path, default=None,
+                 help="an already trained ground-truth policy to use (its run directory); skips the gt stage")
+  p.add_argument("--gt-args", default="", help="extra options for the gt stage's training, e.g. '--preset budget'")
+  p.add_argument("--arch", default="", help="encoder architecture: miniworld | gazebo (default: gazebo in the "
+                 "offices, miniworld elsewhere)")
+  p.add_argument("--collect-args", default="", help="extra options for `encoder collect`, e.g. '--length 400'")
   p.add_argument("--encoder-minutes", type=float, default=4.0, help="training-time cap of the supervised encoder")
   p.add_argument("--skip", nargs="*", default=[], choices=("gt", "collect", "train", "dropin", "online"),
                  help="stages not run (their outputs in --work, if any, are reused)")
@@ -58,6 +65,15 @@ def main(argv=None) -> int:
   work = args.work / ("smoke" if args.smoke else args.scene)
   work.mkdir(parents=True, exist_ok=True)
   scene = args.scene
+  arch = args.arch or ("gazebo" if Path(scene).stem.startswith("office") else "miniworld")
+  if args.gt_run is not None:
+    if not (args.gt_run / "config.json").is_file():
+      raise SystemExit(f"--gt-run {args.gt_run}: no config.json there (not a run directory)")
+    gt_cfg = json.loads((args.gt_run / "config.json").read_text())
+    if (gt_cfg.get("scene"), gt_cfg.get("modality")) != (scene, "grid"):
+      raise SystemExit(f"--gt-run {args.gt_run} is a {gt_cfg.get('scene')}/{gt_cfg.get('modality')} run; "
+                       f"the pipeline needs a grid run of {scene}")
+    args.skip.append("gt")
   if args.smoke:
     small = ["--num-envs", "16", "--rollout-length", "16", "--minibatch-size", "128", "--eval-episodes", "50"]
     gt_opts = ["--total-steps", "32768", *small]
@@ -84,19 +100,19 @@ def main(argv=None) -> int:
     fn()
     timing[name] = time.perf_counter() - t0
 
-  gt, data, enc, online = work / "gt", work / "data.npz", work / "encoder", work / "online"
-  stage("gt", lambda: _check(train.main(["--scene", scene, "--modality", "grid", "--run-dir", str(gt), *gt_opts]),
-                             "ground-truth policy"))
+  gt, data, enc, online = args.gt_run or work / "gt", work / "data.npz", work / "encoder", work / "online"
+  stage("gt", lambda: _check(train.main(["--scene", scene, "--modality", "grid", "--run-dir", str(gt), *gt_opts,
+                                         *args.gt_args.split()]), "ground-truth policy"))
   stage("collect", lambda: _check(encoder_cli.main(["collect", "--scene", scene, "--out", str(data), "--policy",
-                                                    str(gt), *collect_opts]), "collect"))
+                                                    str(gt), *collect_opts, *args.collect_args.split()]), "collect"))
   stage("train", lambda: _check(encoder_cli.main(["train", "--scene", scene, "--dataset", str(data), "--out",
-                                                  str(enc), *train_opts]), "encoder training"))
+                                                  str(enc), "--arch", arch, *train_opts]), "encoder training"))
   stage("dropin", lambda: (_check(encoder_cli.main(["evaluate", "--run", str(gt), "--encoder", str(enc),
                                                     *eval_opts]), "drop-in evaluation"),
                            _check(encoder_cli.main(["analyze", "--encoder", str(enc), *analyze_opts]),
                                   "analysis")))
   stage("online", lambda: (_check(train.main(["--scene", scene, "--modality", "grid", "--encoder", "online",
-                                              "--run-dir", str(online), *online_opts, *args.online_args]),
+                                              "--encoder-arch", arch, "--run-dir", str(online), *online_opts, *args.online_args]),
                                   "online training"),
                            _check(encoder_cli.main(["analyze", "--encoder", str(online / "encoder"),
                                                     *analyze_opts]), "online analysis")))

@@ -8,6 +8,11 @@
 #                                                  # tier's LiDAR and physics, in both offices, at BUDGET env steps
 #                                                  # per seed (1e6: the paper's; 1e8), SEEDS seeds (3), 1,000 test
 #                                                  # episodes; SCENES: which offices (both)
+#   GT_RUNS="office_open=RUN office_complex=RUN" experiments/office_gpu.sh encoder OUT
+#                                                  # the grid modality read through the Gazebo-tier encoder: for
+#                                                  # each scene, collect with that ground-truth policy (e.g. a 1 M
+#                                                  # CPU run, carried) and a random agent, train the encoder
+#                                                  # (MINUTES each), evaluate the drop-in over 1,000 episodes, analyze
 #
 # Runs live in runs/office (kept on a warm machine between commands; running the same part again resumes a run
 # cut by the time limit). Results go to OUT/res as ppo_<scene>_<modality>_<budget>_<card>.json + figures.
@@ -36,5 +41,14 @@ elif [[ $part == train ]]; then
     --out "$res" --work runs/office --resume --train-args ${TRAIN_ARGS:-$small} > "$out/train$tag.log" 2>&1
   echo "experiment exit $?"
   tail -12 "$out/train$tag.log"
+elif [[ $part == encoder ]]; then
+  for spec in ${GT_RUNS:?GT_RUNS="scene=run_dir ..."}; do
+    scene=${spec%%=*}; run=${spec#*=}
+    timeout "${ENCODER_TIMEOUT:-280}" python experiments/encoder_pipeline.py --scene "$scene" --gt-run "$run" \
+      --skip online --work runs/office_ep --encoder-minutes "${MINUTES:-2}" --collect-args "${COLLECT_ARGS:---length 400}" \
+      --results "$res" > "$out/encoder_$scene.log" 2>&1
+    echo "$scene: pipeline exit $?"
+    tail -4 "$out/encoder_$scene.log"
+  done
 fi
 ls -la "$out" "$res"

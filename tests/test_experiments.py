@@ -60,3 +60,12 @@ def test_report_reads_every_committed_result(tmp_path):
   text = out.read_text()
   assert "an online-encoder record of an unknown layout" not in text
   assert "| complex_room | image (3 PPO epochs) |" in text and "online encoder cost" in text
+
+
+def test_encoder_pipeline_refuses_a_gt_run_that_does_not_fit(tmp_path):
+  pipeline = _script("encoder_pipeline")
+  with pytest.raises(SystemExit, match="no config.json"):
+    pipeline.main(["--scene", "office_open", "--gt-run", str(tmp_path), "--work", str(tmp_path / "w")])
+  (tmp_path / "config.json").write_text(json.dumps({"scene": "office_complex", "modality": "grid"}))
+  with pytest.raises(SystemExit, match="office_complex/grid run; the pipeline needs a grid run of office_open"):
+    pipeline.main(["--scene", "office_open", "--gt-run", str(tmp_path), "--work", str(tmp_path / "w")])
