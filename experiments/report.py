@@ -40,11 +40,14 @@ def _device(rec: dict, path: Path) -> str:
   return _card(path.name) if not d or d == "cpu" else d
 
 
-def _preset_value(name: str | None, field: str):
-  """A field's default in the named preset (TrainConfig's own for a record without one)."""
+def _preset_value(name: str | None, field: str, scene: str | None = None):
+  """A field's default in the named preset for the scene (its tier may change it; TrainConfig's own for a
+  record without a preset)."""
   from eden_jax.ppo.config import PRESETS, TrainConfig, preset
 
-  return getattr(preset(name) if name in PRESETS else TrainConfig(), field)
+  if name not in PRESETS:
+    return getattr(TrainConfig(), field)
+  return getattr(preset(name, **({"scene": scene} if scene else {})), field)
 
 
 def section_figures(results: Path) -> list[str]:
@@ -94,7 +97,7 @@ def section_ppo(results: Path) -> list[str]:
     if cfg.get("policy") == "recurrent":
       method += ", recurrent"
     for field, label in (("gamma", "gamma"), ("entropy_coef", "entropy")):
-      if field in cfg and cfg[field] != _preset_value(cfg.get("preset"), field):
+      if field in cfg and cfg[field] != _preset_value(cfg.get("preset"), field, cfg.get("scene")):
         method += f", {label} {cfg[field]}"
     rows.append(f"| {m.group(1)} | {method} | {rec['env_steps_per_seed']:,} x {len(rates)} | {ours} | {paper} | "
                 f"{_device(rec, path)} |")
@@ -170,7 +173,9 @@ def section_encoder(results: Path) -> list[str]:
     if not d or not a:
       continue
     rates = d["success_rate"] if isinstance(d["success_rate"], list) else [d["success_rate"]]
-    out += [f"From `{path.name}` ({_device(rec, path)}):", "",
+    where = _device(rec, path) + (f"; the encoder trained on {rec['encoder_trained_on']}"
+                                  if rec.get("encoder_trained_on") else "")
+    out += [f"From `{path.name}` ({where}):", "",
             "| measure | ours | paper |", "| --- | --- | --- |",
             f"| drop-in encoder, {rec['scene']}: test success | {', '.join(_pct(r) for r in rates)} | > 94 % |",
             f"| code MSE on fresh episodes | {a['code_mse']:.4f} | smooth convergence (loss figure) |",
@@ -181,8 +186,15 @@ def section_encoder(results: Path) -> list[str]:
             f"| heatmap correlation, predicted vs ground truth | {a['heatmap_correlation_mean']:.3f} | visual match |"]
     online = rec.get("online")
     if online:
-      out.append(f"| online encoder (one program), test success | "
-                 f"{', '.join(_pct(r) for r in online['success_rate'])} | not in the paper |")
+      lo_hi = "; ".join(f"[{_pct(a)}, {_pct(b)}]" for a, b in online.get("success_rate_ci95", []))
+      out.append(f"| online encoder (one program), test success over {online['episodes']:,} episodes | "
+                 f"{', '.join(_pct(r) for r in online['success_rate'])} {lo_hi} | not in the paper |")
+      oa = rec.get("online_analysis")
+      if oa:
+        out += [f"| online encoder: median position decoding error at step {oa['last_step_in_episode']} | "
+                f"{oa['median_position_error_m_at_last_step']:.3f} m | not measured |",
+                f"| online encoder: cells with gridness within 0.2 of their ground-truth cell | "
+                f"{_pct(oa['gridness_fraction_within_0.2'])} | not measured |"]
     out.append("")
   return out or ["No encoder results committed yet.", ""]
 

@@ -160,3 +160,15 @@ def test_broadphase_keeps_the_physics():
   assert float(out[False][1].sum()) > 50  # the random drive does hit things
   np.testing.assert_array_equal(np.asarray(out[True][1]), np.asarray(out[False][1]))
   np.testing.assert_allclose(np.asarray(out[True][0]), np.asarray(out[False][0]), atol=2e-3)
+
+
+def test_tier_defaults_of_the_presets_give_way_to_explicit_options():
+  from eden_jax.ppo.config import preset
+
+  office = preset("fast", "gpu", scene="office_complex")
+  assert (office.physics, office.lidar, office.lidar_rays_per_beam, office.gamma) == (True, True, 8, 0.998)
+  assert preset("fast", "gpu", scene="complex_room").gamma == 0.99  # MiniWorld keeps 0.99
+  assert preset("fast", "cpu", scene="office_open", gamma=0.99).gamma == 0.99
+  assert preset("paper", scene="office_open").gamma == 0.99  # the paper's own value
+  assert preset("budget", scene="office_open").gamma == 0.995
+  assert not preset("fast", "cpu", scene="office_open", physics=False).physics

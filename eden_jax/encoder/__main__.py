@@ -286,11 +286,18 @@ def cmd_analyze(args) -> int:
                  batch=2048 if _on_gpu() else 256, env_options={"physics": physics})
   out = Path(args.out or enc_dir / "analysis")
   summary = analyze_encoder(module, params, env.scene, env.sensors.cells, data, out, args.darkness_after,
-                            label=f"{Path(scene).stem}: encoder {enc_dir.name}")
+                            label=f"{Path(scene).stem}: {_encoder_label(enc_dir)}")
   for k, v in summary.items():
     print(f"  {k}: {v:.4g}" if isinstance(v, float) else f"  {k}: {v}")
   print(f"wrote {out}/summary.json, heatmaps, gridness, decoding, darkness (.png + .json)")
   return 0
+
+
+def _encoder_label(enc_dir: Path) -> str:
+  """'online encoder of run R' for the encoder a `train --encoder online` run keeps, else 'encoder DIR'."""
+  if (enc_dir.parent / "config.json").is_file():
+    return f"online encoder of run {enc_dir.parent.name}"
+  return f"encoder {enc_dir.parent.name}/{enc_dir.name}" if enc_dir.name == "encoder" else f"encoder {enc_dir.name}"
 
 
 def parser() -> argparse.ArgumentParser:

@@ -209,8 +209,8 @@ def preset(name: str, platform: str = "cpu", **overrides) -> TrainConfig:
   offices' 0.05 s control step a path is 100-300 steps, beyond 0.99's horizon of ~100 steps (0.995: ~200).
 
   In a gazebo-tier scene (office_open, office_complex) the tier's defaults come first (physics, LiDAR of
-  8 rays per beam; in the paper preset the recurrent policy and the gazebo encoder); explicit overrides
-  (e.g. --no-physics) still win."""
+  8 rays per beam; in the paper preset the recurrent policy and the gazebo encoder; in the fast preset
+  gamma 0.998); explicit overrides (e.g. --no-physics, --gamma 0.99) still win."""
   tier = dict(GAZEBO_TIER) if scene_tier(overrides.get("scene", TrainConfig.scene)) == "gazebo" else {}
   if tier and name == "paper":
     tier.update(GAZEBO_PAPER)
@@ -238,6 +238,11 @@ def preset(name: str, platform: str = "cpu", **overrides) -> TrainConfig:
       base.update(epochs=3)
       if platform != "cpu":
         base.update(cnn_dtype="bfloat16", cnn_space_to_depth=True)
+    if tier:
+      # The offices' paths are 100-400 control steps of 0.05 s: beyond gamma 0.99's horizon (~100 steps). At
+      # 100 M steps (H100, office_complex, grid, 1 seed, 1,000 episodes) 0.99 reached 35.7 % (0 % from starts
+      # 12 m or more away), 0.998 99.8 % (99 % of those): experiments/results/ppo_office_complex_grid_100M_*.
+      base.update(gamma=0.998)
   elif name == "budget":
     base = dict(num_envs=16, rollout_length=256, minibatch_size=256, epochs=10, iterations_per_call=10,
                 total_steps=1_000_000, gamma=0.995)
