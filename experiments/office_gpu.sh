@@ -15,7 +15,8 @@
 #                                                  # (MINUTES each), evaluate the drop-in over 1,000 episodes, analyze
 #
 # Runs live in runs/office (kept on a warm machine between commands; running the same part again resumes a run
-# cut by the time limit). Results go to OUT/res as ppo_<scene>_<modality>_<budget>_<card>.json + figures.
+# cut by the time limit). Results go to OUT/res as ppo_<scene>_<modality>_<budget>_<card>.json + figures, and
+# the train and encoder parts pack OUT/res, their logs and run folders into OUT/<part>[_<budget>].tgz.
 source "$(dirname "$0")/gpu_common.sh"
 
 if [[ $part == bench ]]; then
@@ -41,6 +42,10 @@ elif [[ $part == train ]]; then
     --out "$res" --work runs/office --resume --train-args ${TRAIN_ARGS:-$small} > "$out/train$tag.log" 2>&1
   echo "experiment exit $?"
   tail -12 "$out/train$tag.log"
+  # What comes back from a GPU call is a few files: the results, the log and the run folders (without
+  # TensorBoard; a cut run resumes from its folder: put it back under runs/office and run the part again).
+  runs=(); for sc in $scenes; do for m in $mods; do [[ -d runs/office/$sc-$m$tag ]] && runs+=("runs/office/$sc-$m$tag"); done; done
+  tar czf "$out/train$tag.tgz" --exclude=tb -C "$out" res "train$tag.log" -C "$PWD" "${runs[@]}" && rm -rf "$res"
 elif [[ $part == encoder ]]; then
   for spec in ${GT_RUNS:?GT_RUNS="scene=run_dir ..."}; do
     scene=${spec%%=*}; run=${spec#*=}
@@ -50,5 +55,10 @@ elif [[ $part == encoder ]]; then
     echo "$scene: pipeline exit $?"
     tail -4 "$out/encoder_$scene.log"
   done
+  # The results, logs and encoder folders (not the datasets), as one file.
+  tar czf "$out/encoder.tgz" --exclude=data.npz -C "$out" res $(cd "$out" && ls encoder_*.log) -C "$PWD" runs/office_ep \
+    && rm -rf "$res"
 fi
-ls -la "$out" "$res"
+ls -la "$out"
+[[ -d $res ]] && ls -la "$res"
+exit 0
