@@ -7,7 +7,8 @@
 #                                                  # every modality (default grid position detector image), with the
 #                                                  # tier's LiDAR and physics, in both offices, at BUDGET env steps
 #                                                  # per seed (1e6: the paper's; 1e8), SEEDS seeds (3), 1,000 test
-#                                                  # episodes; SCENES: which offices (both)
+#                                                  # episodes; SCENES: which offices (both); PARALLEL=1: each
+#                                                  # (scene, modality) its own process, side by side
 #   GT_RUNS="office_open=RUN office_complex=RUN" experiments/office_gpu.sh encoder OUT
 #                                                  # the grid modality read through the Gazebo-tier encoder: for
 #                                                  # each scene, collect with that ground-truth policy (e.g. a 1 M
@@ -37,15 +38,28 @@ elif [[ $part == train ]]; then
   # budgets <= 10 M; TRAIN_ARGS overrides the choice.
   small=$(python -c "print('--preset budget' if float('$budget') <= 1e7 else '')")
   scenes=${SCENES:-office_open office_complex}
-  timeout -s INT "${TRAIN_TIMEOUT:-560}" python experiments/ppo_ground_truth.py --scenes $scenes \
-    --modalities $mods --num-seeds "${SEEDS:-3}" --steps "office_open=$budget" "office_complex=$budget" --tag "$tag" \
-    --out "$res" --work runs/office --resume --train-args ${TRAIN_ARGS:-$small} > "$out/train$tag.log" 2>&1
-  echo "experiment exit $?"
-  tail -12 "$out/train$tag.log"
+  train_runs() {  # scenes modalities log
+    timeout -s INT "${TRAIN_TIMEOUT:-560}" python experiments/ppo_ground_truth.py --scenes $1 \
+      --modalities $2 --num-seeds "${SEEDS:-3}" --steps "office_open=$budget" "office_complex=$budget" --tag "$tag" \
+      --out "$res" --work runs/office --resume --train-args ${TRAIN_ARGS:-$small} > "$out/$3" 2>&1
+    echo "$1 / $2: experiment exit $?"
+    tail -12 "$out/$3"
+  }
+  if [[ -n ${PARALLEL:-} ]]; then
+    # Every (scene, modality) its own process, side by side on the one GPU, each with a share of its memory:
+    # a physics run at 4,096 envs leaves the card partly idle. Their env steps/s are shared, not each's own.
+    pairs=(); for sc in $scenes; do for m in $mods; do pairs+=("$sc:$m"); done; done
+    export XLA_PYTHON_CLIENT_MEM_FRACTION=$(python -c "print(round(0.9 / ${#pairs[@]}, 2))")
+    for pr in "${pairs[@]}"; do train_runs "${pr%%:*}" "${pr#*:}" "train${tag}_${pr/:/-}.log" & done
+    wait
+  else
+    train_runs "$scenes" "$mods" "train$tag.log"
+  fi
   # What comes back from a GPU call is a few files: the results, the log and the run folders (without
   # TensorBoard; a cut run resumes from its folder: put it back under runs/office and run the part again).
   runs=(); for sc in $scenes; do for m in $mods; do [[ -d runs/office/$sc-$m$tag ]] && runs+=("runs/office/$sc-$m$tag"); done; done
-  tar czf "$out/train$tag.tgz" --exclude=tb -C "$out" res "train$tag.log" -C "$PWD" "${runs[@]}" && rm -rf "$res"
+  tar czf "$out/train$tag.tgz" --exclude=tb -C "$out" res $(cd "$out" && ls train"$tag"*.log) -C "$PWD" "${runs[@]}" \
+    && rm -rf "$res"
 elif [[ $part == encoder ]]; then
   for spec in ${GT_RUNS:?GT_RUNS="scene=run_dir ..."}; do
     scene=${spec%%=*}; run=${spec#*=}
