@@ -38,8 +38,8 @@ elif [[ $part == train ]]; then
   # budgets <= 10 M; TRAIN_ARGS overrides the choice.
   small=$(python -c "print('--preset budget' if float('$budget') <= 1e7 else '')")
   scenes=${SCENES:-office_open office_complex}
-  train_runs() {  # scenes modalities log
-    timeout -s INT "${TRAIN_TIMEOUT:-560}" python experiments/ppo_ground_truth.py --scenes $1 \
+  train_runs() {  # scenes modalities log [processes side by side]
+    timeout -s INT "${TRAIN_TIMEOUT:-560}" python experiments/ppo_ground_truth.py --scenes $1 --side-by-side "${4:-1}" \
       --modalities $2 --num-seeds "${SEEDS:-3}" --steps "office_open=$budget" "office_complex=$budget" --tag "$tag" \
       --out "$res" --work runs/office --resume --train-args ${TRAIN_ARGS:-$small} > "$out/$3" 2>&1
     echo "$1 / $2: experiment exit $?"
@@ -50,7 +50,7 @@ elif [[ $part == train ]]; then
     # a physics run at 4,096 envs leaves the card partly idle. Their env steps/s are shared, not each's own.
     pairs=(); for sc in $scenes; do for m in $mods; do pairs+=("$sc:$m"); done; done
     export XLA_PYTHON_CLIENT_MEM_FRACTION=$(python -c "print(round(0.9 / ${#pairs[@]}, 2))")
-    for pr in "${pairs[@]}"; do train_runs "${pr%%:*}" "${pr#*:}" "train${tag}_${pr/:/-}.log" & done
+    for pr in "${pairs[@]}"; do train_runs "${pr%%:*}" "${pr#*:}" "train${tag}_${pr/:/-}.log" ${#pairs[@]} & done
     wait
   else
     train_runs "$scenes" "$mods" "train$tag.log"

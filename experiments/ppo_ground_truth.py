@@ -74,6 +74,9 @@ def main(argv=None) -> int:
   p.add_argument("--tag", default="", help="appended to the results' file names (e.g. _1M for a 1 M-step budget)")
   p.add_argument("--resume", action="store_true",
                  help="continue a run already in --work (one cut by a time limit) instead of starting it again")
+  p.add_argument("--side-by-side", type=int, default=1,
+                 help="training processes sharing the device with this one, itself included (recorded: the wall "
+                 "time and env steps/s of such a run are a share of the card's)")
   p.add_argument("--train-args", nargs=argparse.REMAINDER, default=[],
                  help="extra options for every training run, e.g. --cnn-dtype bfloat16 (put last)")
   args = p.parse_args(argv)
@@ -107,6 +110,7 @@ def main(argv=None) -> int:
       record.update({"resumed": resume, "wall_s_incl_compile_and_eval": wall,  # a resumed run: this part only
                      "env_steps_total": record["env_steps_per_seed"] *
                      args.num_seeds, "median_train_sps_all_seeds": sorted(sps)[len(sps) // 2] if sps else None,
+                     "processes_side_by_side": args.side_by_side,
                      "config": cfg})
       stem = f"ppo_{scene}_{modality}{args.tag}_{dev}"
       (args.out / f"{stem}.json").write_text(json.dumps(record, indent=1) + "\n")
