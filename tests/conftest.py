@@ -2,9 +2,21 @@
 
 from __future__ import annotations
 
+import atexit
 import functools
+import os
+import shutil
+import tempfile
 
 import jax
+
+# One XLA compilation cache for the session, in a fresh folder (nothing carried between runs): tests, their
+# subprocesses and notebook kernels that build the same program again (a resumed run, an evaluation of
+# the same config) load it instead of compiling it once more. Programs and results are the same.
+if "JAX_COMPILATION_CACHE_DIR" not in os.environ:
+  os.environ["JAX_COMPILATION_CACHE_DIR"] = tempfile.mkdtemp(prefix="eden_jax_xla_cache_")
+  atexit.register(shutil.rmtree, os.environ["JAX_COMPILATION_CACHE_DIR"], ignore_errors=True)
+jax.config.update("jax_compilation_cache_dir", os.environ["JAX_COMPILATION_CACHE_DIR"])
 import jax.numpy as jnp
 import pytest
 
