@@ -67,6 +67,8 @@ def main(argv=None) -> int:
   scene = args.scene
   arch = args.arch or ("gazebo" if Path(scene).stem.startswith("office") else "miniworld")
   if args.gt_run is not None:
+    if args.gt_args:
+      raise SystemExit("--gt-args are options of the gt stage's training, and --gt-run skips that stage: give one")
     if not (args.gt_run / "config.json").is_file():
       raise SystemExit(f"--gt-run {args.gt_run}: no config.json there (not a run directory)")
     gt_cfg = json.loads((args.gt_run / "config.json").read_text())

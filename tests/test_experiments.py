@@ -66,6 +66,8 @@ def test_encoder_pipeline_refuses_a_gt_run_that_does_not_fit(tmp_path):
   pipeline = _script("encoder_pipeline")
   with pytest.raises(SystemExit, match="no config.json"):
     pipeline.main(["--scene", "office_open", "--gt-run", str(tmp_path), "--work", str(tmp_path / "w")])
+  with pytest.raises(SystemExit, match="--gt-run skips that stage"):
+    pipeline.main(["--scene", "office_open", "--gt-run", str(tmp_path), "--gt-args=--preset budget"])
   (tmp_path / "config.json").write_text(json.dumps({"scene": "office_complex", "modality": "grid"}))
   with pytest.raises(SystemExit, match="office_complex/grid run; the pipeline needs a grid run of office_open"):
     pipeline.main(["--scene", "office_open", "--gt-run", str(tmp_path), "--work", str(tmp_path / "w")])
