@@ -32,6 +32,7 @@ from common import device_tag  # noqa: E402
 
 from eden_jax import train  # noqa: E402
 from eden_jax.encoder import __main__ as encoder_cli  # noqa: E402
+from eden_jax.ppo.config import scene_tier  # noqa: E402
 
 RESULTS = Path(__file__).parent / "results"
 
@@ -52,8 +53,8 @@ def main(argv=None) -> int:
   p.add_argument("--gt-run", type=Path, default=None,
                  help="an already trained ground-truth policy to use (its run directory); skips the gt stage")
   p.add_argument("--gt-args", default="", help="extra options for the gt stage's training, e.g. '--preset budget'")
-  p.add_argument("--arch", default="", help="encoder architecture: miniworld | gazebo (default: gazebo in the "
-                 "offices, miniworld elsewhere)")
+  p.add_argument("--arch", default="", help="encoder architecture: miniworld | gazebo (default: the scene tier's, "
+                 "gazebo in the offices, miniworld elsewhere)")
   p.add_argument("--collect-args", default="", help="extra options for `encoder collect`, e.g. '--length 400'")
   p.add_argument("--encoder-minutes", type=float, default=4.0, help="training-time cap of the supervised encoder")
   p.add_argument("--skip", nargs="*", default=[], choices=("gt", "collect", "train", "dropin", "online"),
@@ -65,7 +66,7 @@ def main(argv=None) -> int:
   work = args.work / ("smoke" if args.smoke else args.scene)
   work.mkdir(parents=True, exist_ok=True)
   scene = args.scene
-  arch = args.arch or ("gazebo" if Path(scene).stem.startswith("office") else "miniworld")
+  arch = args.arch or ("gazebo" if scene_tier(scene) == "gazebo" else "miniworld")
   if args.gt_run is not None:
     if args.gt_args:
       raise SystemExit("--gt-args are options of the gt stage's training, and --gt-run skips that stage: give one")

@@ -47,7 +47,7 @@ def _preset_value(name: str | None, field: str, scene: str | None = None):
 
   if name not in PRESETS:
     return getattr(TrainConfig(), field)
-  return getattr(preset(name, **({"scene": scene} if scene else {})), field)
+  return getattr(preset(name, scene=scene or TrainConfig.scene), field)
 
 
 def section_figures(results: Path) -> list[str]:

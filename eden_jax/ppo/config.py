@@ -184,6 +184,11 @@ RESUMABLE_CHANGES = ("total_steps", "iterations_per_call", "checkpoint_every", "
 GAZEBO_TIER = dict(physics=True, lidar=True, lidar_rays_per_beam=8)
 # ... and in the paper preset its recurrent PPO and its encoder architecture.
 GAZEBO_PAPER = dict(policy="recurrent", encoder_arch="gazebo", num_envs=6)  # the paper ran 6 Gazebo envs
+# ... and in the fast preset a discount whose horizon spans the offices' paths: they are 100-400 control steps
+# of 0.05 s, beyond gamma 0.99's ~100. At 100 M steps (H100, office_complex, grid, 1 seed, 1,000 episodes)
+# 0.99 reached 35.7 % (0 % from starts 12 m or more away), 0.998 99.8 % (99 % of those):
+# experiments/results/ppo_office_complex_grid_100M_*.
+GAZEBO_FAST = dict(gamma=0.998)
 
 
 PRESETS = ("fast", "paper", "budget")
@@ -214,6 +219,8 @@ def preset(name: str, platform: str = "cpu", **overrides) -> TrainConfig:
   tier = dict(GAZEBO_TIER) if scene_tier(overrides.get("scene", TrainConfig.scene)) == "gazebo" else {}
   if tier and name == "paper":
     tier.update(GAZEBO_PAPER)
+  elif tier and name == "fast":
+    tier.update(GAZEBO_FAST)
   merged = {**tier, **overrides}
   if not merged.get("lidar", False) and "lidar_rays_per_beam" not in overrides:
     merged.pop("lidar_rays_per_beam", None)  # --no-lidar leaves no tier LiDAR setting behind
@@ -238,11 +245,6 @@ def preset(name: str, platform: str = "cpu", **overrides) -> TrainConfig:
       base.update(epochs=3)
       if platform != "cpu":
         base.update(cnn_dtype="bfloat16", cnn_space_to_depth=True)
-    if tier:
-      # The offices' paths are 100-400 control steps of 0.05 s: beyond gamma 0.99's horizon (~100 steps). At
-      # 100 M steps (H100, office_complex, grid, 1 seed, 1,000 episodes) 0.99 reached 35.7 % (0 % from starts
-      # 12 m or more away), 0.998 99.8 % (99 % of those): experiments/results/ppo_office_complex_grid_100M_*.
-      base.update(gamma=0.998)
   elif name == "budget":
     base = dict(num_envs=16, rollout_length=256, minibatch_size=256, epochs=10, iterations_per_call=10,
                 total_steps=1_000_000, gamma=0.995)
