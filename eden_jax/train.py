@@ -5,8 +5,8 @@ ground-truth grid code; on 2 CPU cores that is about a minute of training
 followed by a 1,000-episode evaluation. Every option is a field of
 `eden_jax.ppo.config.TrainConfig`; `--preset` picks the defaults the other
 options override. The run directory gets config.json, metrics.jsonl,
-TensorBoard events (tb/), orbax checkpoints (checkpoints/), eval.json and
-eval_trajectories.png. `--resume RUN_DIR` continues a run from its last
+TensorBoard events (tb/), orbax checkpoints (checkpoints/), devices.jsonl
+(the card each training segment ran on), eval.json and eval_trajectories.png. `--resume RUN_DIR` continues a run from its last
 checkpoint (only the length and logging cadence may change).
 
 Exit codes: 0 done, 2 bad options (nothing was compiled), 3 a non-finite loss
@@ -48,6 +48,28 @@ def _devices_text(cfg: TrainConfig) -> str:
   n = cfg.devices or jax.device_count()
   kind = jax.devices()[0].device_kind
   return kind if n == 1 else f"{n} x {kind} (shard {cfg.shard})"
+
+
+DEVICES_FILE = "devices.jsonl"
+
+
+def _note_devices(run_dir: Path, cfg: TrainConfig, from_step: int) -> None:
+  """Append where the training goes on from `from_step` (a run resumed on another machine gets a second line), so
+  that a result evaluated elsewhere can still name the card it was trained on."""
+  import os
+
+  row = {"from_step": from_step, "device": jax.devices()[0].device_kind, "platform": jax.default_backend(),
+         "devices": cfg.devices or jax.device_count()}
+  if row["platform"] == "cpu":
+    row["cpu_count"] = os.cpu_count()
+  with open(run_dir / DEVICES_FILE, "a") as f:
+    f.write(json.dumps(row) + "\n")
+
+
+def training_devices(run_dir: Path) -> list[dict]:
+  """The lines `_note_devices` wrote into the run (empty for a run trained before they were written)."""
+  path = Path(run_dir) / DEVICES_FILE
+  return [json.loads(l) for l in path.read_text().splitlines() if l.strip()] if path.is_file() else []
 
 
 def build_trainer(cfg: TrainConfig, encoder_sensors: bool = False):
@@ -195,6 +217,8 @@ def train(cfg: TrainConfig, resuming: bool) -> int:
   bar = tqdm(total=total_iters * batch, initial=it * batch, unit="step", unit_scale=True, dynamic_ncols=True,
              disable=None,
              desc="train", file=sys.stdout)
+  if it < total_iters:
+    _note_devices(run_dir, cfg, it * batch)
   calls = 0
   last_saved = start_step if resuming else None
   eval_key = evaluate.eval_key(cfg.seed)

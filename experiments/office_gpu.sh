@@ -8,7 +8,9 @@
 #                                                  # tier's LiDAR and physics, in both offices, at BUDGET env steps
 #                                                  # per seed (1e6: the paper's; 1e8), SEEDS seeds (3), 1,000 test
 #                                                  # episodes; SCENES: which offices (both); PARALLEL=1: each
-#                                                  # (scene, modality) its own process, side by side
+#                                                  # (scene, modality) its own process, side by side;
+#                                                  # PAIRS="office_open:grid office_complex:image": just
+#                                                  # those (scene, modality) pairs, side by side
 #   GT_RUNS="office_open=RUN office_complex=RUN" experiments/office_gpu.sh encoder OUT
 #                                                  # the grid modality read through the Gazebo-tier encoder: for
 #                                                  # each scene, collect with that ground-truth policy (e.g. a 1 M
@@ -16,7 +18,7 @@
 #                                                  # (MINUTES each), evaluate the drop-in over 1,000 episodes, analyze
 #
 # Runs live in runs/office (kept on a warm machine between commands; running the same part again resumes a run
-# cut by the time limit). Results go to OUT/res as ppo_<scene>_<modality>_<budget>_<card>.json + figures, and
+# cut by the time limit; a run archived as experiments/runs/<run>.tgz is unpacked there and resumed). Results go to OUT/res as ppo_<scene>_<modality>_<budget>_<card>.json + figures, and
 # the train and encoder parts pack OUT/res, their logs and run folders into OUT/<part>[_<budget>].tgz.
 source "$(dirname "$0")/gpu_common.sh"
 
@@ -45,10 +47,18 @@ elif [[ $part == train ]]; then
     echo "$1 / $2: experiment exit $?"
     tail -12 "$out/$3"
   }
+  pairs=(); for sc in $scenes; do for m in $mods; do pairs+=("$sc:$m"); done; done
+  [[ -n ${PAIRS:-} ]] && { read -ra pairs <<< "$PAIRS"; PARALLEL=1; }
+  # A run archived in git by an earlier session (experiments/archive_run.sh) goes on from its checkpoint.
+  for pr in "${pairs[@]}"; do
+    arc=experiments/runs/${pr/:/-}$tag.tgz
+    if [[ ! -d runs/office/${pr/:/-}$tag && -f $arc ]]; then
+      mkdir -p runs/office && tar xzf "$arc" -C runs/office && echo "resuming $arc"
+    fi
+  done
   if [[ -n ${PARALLEL:-} ]]; then
     # Every (scene, modality) its own process, side by side on the one GPU, each with a share of its memory:
     # a physics run at 4,096 envs leaves the card partly idle. Their env steps/s are shared, not each's own.
-    pairs=(); for sc in $scenes; do for m in $mods; do pairs+=("$sc:$m"); done; done
     export XLA_PYTHON_CLIENT_MEM_FRACTION=$(python -c "print(round(0.9 / ${#pairs[@]}, 2))")
     for pr in "${pairs[@]}"; do train_runs "${pr%%:*}" "${pr#*:}" "train${tag}_${pr/:/-}.log" ${#pairs[@]} & done
     wait
@@ -57,7 +67,7 @@ elif [[ $part == train ]]; then
   fi
   # What comes back from a GPU call is a few files: the results, the log and the run folders (without
   # TensorBoard; a cut run resumes from its folder: put it back under runs/office and run the part again).
-  runs=(); for sc in $scenes; do for m in $mods; do [[ -d runs/office/$sc-$m$tag ]] && runs+=("runs/office/$sc-$m$tag"); done; done
+  runs=(); for pr in "${pairs[@]}"; do [[ -d runs/office/${pr/:/-}$tag ]] && runs+=("runs/office/${pr/:/-}$tag"); done
   tar czf "$out/train$tag.tgz" --exclude=tb -C "$out" res $(cd "$out" && ls train"$tag"*.log) -C "$PWD" "${runs[@]}" \
     && rm -rf "$res"
 elif [[ $part == encoder ]]; then

@@ -112,10 +112,16 @@ def main(argv=None) -> int:
                      args.num_seeds, "median_train_sps_all_seeds": sorted(sps)[len(sps) // 2] if sps else None,
                      "processes_side_by_side": args.side_by_side,
                      "config": cfg})
-      stem = f"ppo_{scene}_{modality}{args.tag}_{dev}"
+      # A run trained on one card and evaluated on another (a GPU run whose evaluation was cut by the time
+      # limit, finished on a CPU) is named for the card it was trained on, and says where it was evaluated.
+      segments = train.training_devices(run_dir)
+      cards = sorted({device_tag(d) for d in segments})
+      record["trained_on"] = sorted({d["device"] for d in segments}) or None
+      stem = f"ppo_{scene}_{modality}{args.tag}_{cards[0]}_eval_{dev}" if len(cards) == 1 and cards[0] != dev \
+          else f"ppo_{scene}_{modality}{args.tag}_{dev}"
       (args.out / f"{stem}.json").write_text(json.dumps(record, indent=1) + "\n")
       learning_curve(run_dir / "metrics.jsonl", args.out / f"{stem}_curve.png",
-                     f"{scene}, {modality}: {args.num_seeds} seeds, {dev}")
+                     f"{scene}, {modality}: {args.num_seeds} seeds, {cards[0] if len(cards) == 1 else dev}")
       shutil.copy(run_dir / "eval_trajectories.png", args.out / f"{stem}_trajectories.png")
       print(f"{stem}: success per seed {[round(s['success_rate'], 4) for s in record['per_seed']]}, "
             f"{record['env_steps_per_seed']:,} steps/seed, {wall:.0f} s", flush=True)

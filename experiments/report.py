@@ -29,13 +29,17 @@ def _pct(x) -> str:
 
 
 def _card(name: str) -> str:
-  m = re.search(r"_(cpu-\d+core|NVIDIA_[A-Za-z0-9_]+?)(?:_(?:curve|trajectories|dropin|online|first_pass).*)?\.json$",
-                name)
+  m = re.search(r"_(cpu-\d+core|NVIDIA_[A-Za-z0-9_]+?)"
+                r"(?:_(?:curve|trajectories|dropin|online|first_pass|eval).*)?\.json$", name)
   return m.group(1).replace("_", " ") if m else "?"
 
 
 def _device(rec: dict, path: Path) -> str:
-  """The card of a record; for a CPU one the file name's tag, which counts the cores (cpu-2core)."""
+  """The card of a record; for a CPU one the file name's tag, which counts the cores (cpu-2core); for a run
+  trained on one card and evaluated on another (`ppo_..._<card>_eval_<card>.json`), both."""
+  m = re.search(r"_eval_(cpu-\d+core|NVIDIA_[A-Za-z0-9_]+)\.json$", path.name)
+  if m:
+    return f"{_card(path.name)} (evaluated on {m.group(1).replace('_', ' ')})"
   d = rec.get("device")
   return _card(path.name) if not d or d == "cpu" else d
 

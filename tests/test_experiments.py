@@ -71,3 +71,11 @@ def test_encoder_pipeline_refuses_a_gt_run_that_does_not_fit(tmp_path):
   (tmp_path / "config.json").write_text(json.dumps({"scene": "office_complex", "modality": "grid"}))
   with pytest.raises(SystemExit, match="office_complex/grid run; the pipeline needs a grid run of office_open"):
     pipeline.main(["--scene", "office_open", "--gt-run", str(tmp_path), "--work", str(tmp_path / "w")])
+
+
+def test_report_names_the_card_a_run_was_trained_on_and_the_one_it_was_evaluated_on():
+  report = _script("report")
+  trained_elsewhere = Path("ppo_office_open_grid_100M_NVIDIA_H100_80GB_HBM3_eval_cpu-2core.json")
+  assert report._device({"device": "cpu"}, trained_elsewhere) == "NVIDIA H100 80GB HBM3 (evaluated on cpu-2core)"
+  assert report._device({"device": "cpu"}, Path("ppo_office_open_grid_1M_cpu-2core.json")) == "cpu-2core"
+  assert report._device({"device": "NVIDIA H200"}, Path("ppo_open_room_grid_NVIDIA_H200.json")) == "NVIDIA H200"

@@ -100,6 +100,12 @@ def test_resume_equals_a_straight_run(tmp_path, tiny_trainer, capsys):
   again = json.loads((split / "eval.json").read_text())
   assert again["per_seed"] == ev["per_seed"] and again["env_steps_per_seed"] == 8 * batch
   assert "by shortest path:" in capsys.readouterr().out
+  # Each training segment says where it ran; a resume of a finished run (its evaluation only) trains nothing.
+  assert train.main(["--resume", str(split)]) == 0
+  rows = train.training_devices(split)
+  assert [r["from_step"] for r in rows] == [0, 4 * batch]
+  assert all(r["platform"] == "cpu" and r["cpu_count"] > 0 for r in rows)
+  assert train.training_devices(tmp_path / "nowhere") == []
 
 
 def test_resume_with_an_incompatible_config_fails_cleanly(tmp_path, capsys):
