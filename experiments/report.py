@@ -164,6 +164,18 @@ def _online_line(path: Path, rec: dict) -> str:
   return head + "an online-encoder record of an unknown layout."
 
 
+def _dropin_text(d: dict, rates: list) -> str:
+  """The drop-in's success with its interval and, where recorded, the same policy's on the ground truth from the
+  same starts (what the encoder's error costs)."""
+  cis = d.get("success_rate_ci95") or []
+  text = ", ".join(f"{_pct(r)} [{_pct(c[0])}, {_pct(c[1])}]" if c else _pct(r)
+                   for r, c in zip(rates, cis + [None] * (len(rates) - len(cis))))
+  same = d.get("ground_truth_same_starts") or []
+  if same:
+    text += f" (the policy reading the ground truth, same starts: {', '.join(_pct(g['success_rate']) for g in same)})"
+  return text
+
+
 def section_encoder(results: Path) -> list[str]:
   out = []
   for path in sorted(results.glob("encoder_*_*.json")):
@@ -181,7 +193,7 @@ def section_encoder(results: Path) -> list[str]:
                                   if rec.get("encoder_trained_on") else "")
     out += [f"From `{path.name}` ({where}):", "",
             "| measure | ours | paper |", "| --- | --- | --- |",
-            f"| drop-in encoder, {rec['scene']}: test success | {', '.join(_pct(r) for r in rates)} | > 94 % |",
+            f"| drop-in encoder, {rec['scene']}: test success | {_dropin_text(d, rates)} | > 94 % |",
             f"| code MSE on fresh episodes | {a['code_mse']:.4f} | smooth convergence (loss figure) |",
             f"| median position decoding error at step {a['last_step_in_episode']} | "
             f"{a['median_position_error_m_at_last_step']:.3f} m | not measured |",

@@ -60,6 +60,9 @@ def test_report_reads_every_committed_result(tmp_path):
   text = out.read_text()
   assert "an online-encoder record of an unknown layout" not in text
   assert "| complex_room | image (3 PPO epochs) |" in text and "online encoder cost" in text
+  # A drop-in's success comes with its interval and the same policy's on the ground truth from the same starts.
+  assert "| drop-in encoder, complex_room: test success | 98.9 % [98.0 %, 99.4 %] (the policy reading the ground " \
+         "truth, same starts: 100.0 %) |" in text
 
 
 def test_encoder_pipeline_refuses_a_gt_run_that_does_not_fit(tmp_path):
