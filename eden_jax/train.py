@@ -6,8 +6,9 @@ followed by a 1,000-episode evaluation. Every option is a field of
 `eden_jax.ppo.config.TrainConfig`; `--preset` picks the defaults the other
 options override. The run directory gets config.json, metrics.jsonl,
 TensorBoard events (tb/), orbax checkpoints (checkpoints/), devices.jsonl
-(the card each training segment ran on), eval.json and eval_trajectories.png. `--resume RUN_DIR` continues a run from its last
-checkpoint (only the length and logging cadence may change).
+(the card each training segment ran on), eval.json and eval_trajectories.png.
+`--resume RUN_DIR` continues a run from its last checkpoint (only the length
+and logging cadence may change).
 
 Exit codes: 0 done, 2 bad options (nothing was compiled), 3 a non-finite loss
 (the last good checkpoint is kept), 130 interrupted.
@@ -18,6 +19,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -56,8 +58,6 @@ DEVICES_FILE = "devices.jsonl"
 def _note_devices(run_dir: Path, cfg: TrainConfig, from_step: int) -> None:
   """Append where the training goes on from `from_step` (a run resumed on another machine gets a second line), so
   that a result evaluated elsewhere can still name the card it was trained on."""
-  import os
-
   row = {"from_step": from_step, "device": jax.devices()[0].device_kind, "platform": jax.default_backend(),
          "devices": cfg.devices or jax.device_count()}
   if row["platform"] == "cpu":

@@ -10,7 +10,10 @@ set -euo pipefail
 run=${1:?usage: experiments/archive_run.sh RUN_DIR}
 run=${run%/}
 name=$(basename "$run")
-[[ -f $run/config.json && -d $run/checkpoints ]] || { echo "error: $run is not a run folder (no config.json or checkpoints/)" >&2; exit 2; }
+if [[ ! -f $run/config.json || ! -d $run/checkpoints ]]; then
+  echo "error: $run is not a run folder (no config.json or checkpoints/)" >&2
+  exit 2
+fi
 last=$(ls "$run/checkpoints" | grep -E '^[0-9]+$' | sort -n | tail -1)
 [[ -n $last ]] || { echo "error: $run/checkpoints holds no checkpoint" >&2; exit 2; }
 files=()

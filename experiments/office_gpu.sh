@@ -18,8 +18,9 @@
 #                                                  # (MINUTES each), evaluate the drop-in over 1,000 episodes, analyze
 #
 # Runs live in runs/office (kept on a warm machine between commands; running the same part again resumes a run
-# cut by the time limit; a run archived as experiments/runs/<run>.tgz is unpacked there and resumed). Results go to OUT/res as ppo_<scene>_<modality>_<budget>_<card>.json + figures, and
-# the train and encoder parts pack OUT/res, their logs and run folders into OUT/<part>[_<budget>].tgz.
+# cut by the time limit; a run archived as experiments/runs/<run>.tgz is unpacked there and resumed). Results
+# go to OUT/res as ppo_<scene>_<modality>_<budget>_<card>.json + figures, and the train and encoder parts
+# pack OUT/res, their logs and run folders into OUT/<part>[_<budget>].tgz.
 source "$(dirname "$0")/gpu_common.sh"
 
 if [[ $part == bench ]]; then
