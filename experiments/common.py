@@ -32,11 +32,9 @@ def paper_finding(scene: str, method: str) -> str:
 def device_tag(row: dict | None = None) -> str:
   """The device part of a results file name: cpu-<n>core or the card's name; of this machine, or of a line of a
   run's devices.jsonl (`eden_jax.train.training_devices`)."""
-  if row is not None:
-    return f"cpu-{row.get('cpu_count')}core" if row["platform"] == "cpu" else row["device"].replace(" ", "_")
-  if jax.default_backend() == "cpu":
-    return f"cpu-{os.cpu_count()}core"
-  return jax.devices()[0].device_kind.replace(" ", "_")
+  if row is None:
+    row = {"platform": jax.default_backend(), "device": jax.devices()[0].device_kind, "cpu_count": os.cpu_count()}
+  return f"cpu-{row.get('cpu_count')}core" if row["platform"] == "cpu" else row["device"].replace(" ", "_")
 
 
 def prepare_run(run_dir: Path, resume: bool) -> bool:

@@ -7,10 +7,11 @@
 #                                                  # every modality (default grid position detector image), with the
 #                                                  # tier's LiDAR and physics, in both offices, at BUDGET env steps
 #                                                  # per seed (1e6: the paper's; 1e8), SEEDS seeds (3), 1,000 test
-#                                                  # episodes; SCENES: which offices (both); PARALLEL=1: each
-#                                                  # (scene, modality) its own process, side by side;
+#                                                  # episodes; SCENES: which offices (both);
 #                                                  # PAIRS="office_open:grid office_complex:image": just
-#                                                  # those (scene, modality) pairs, side by side
+#                                                  # those (scene, modality) pairs, one after the other;
+#                                                  # PARALLEL=1: side by side instead (it does not pay for
+#                                                  # the 100 M runs: NOTES)
 #   GT_RUNS="office_open=RUN office_complex=RUN" experiments/office_gpu.sh encoder OUT
 #                                                  # the grid modality read through the Gazebo-tier encoder: for
 #                                                  # each scene, collect with that ground-truth policy (e.g. a 1 M
@@ -49,7 +50,7 @@ elif [[ $part == train ]]; then
     tail -12 "$out/$3"
   }
   pairs=(); for sc in $scenes; do for m in $mods; do pairs+=("$sc:$m"); done; done
-  [[ -n ${PAIRS:-} ]] && { read -ra pairs <<< "$PAIRS"; PARALLEL=1; }
+  [[ -n ${PAIRS:-} ]] && read -ra pairs <<< "$PAIRS"
   # A run archived in git by an earlier session (experiments/archive_run.sh) goes on from its checkpoint.
   for pr in "${pairs[@]}"; do
     arc=experiments/runs/${pr/:/-}$tag.tgz
@@ -58,13 +59,20 @@ elif [[ $part == train ]]; then
     fi
   done
   if [[ -n ${PARALLEL:-} ]]; then
-    # Every (scene, modality) its own process, side by side on the one GPU, each with a share of its memory:
-    # a physics run at 4,096 envs leaves the card partly idle. Their env steps/s are shared, not each's own.
+    # Every (scene, modality) its own process, side by side on the one GPU, each with a share of its memory.
+    # Their env steps/s are shared, not each's own; for the 100 M physics runs it does not pay (session 11,
+    # H100: two office_open runs 228 k env steps/s together, one alone 293 k).
     export XLA_PYTHON_CLIENT_MEM_FRACTION=$(python -c "print(round(0.9 / ${#pairs[@]}, 2))")
     for pr in "${pairs[@]}"; do train_runs "${pr%%:*}" "${pr#*:}" "train${tag}_${pr/:/-}.log" ${#pairs[@]} & done
     wait
   else
-    train_runs "$scenes" "$mods" "train$tag.log"
+    # One after the other within one TRAIN_TIMEOUT for them all (the call's limit), each given what is left.
+    deadline=$((SECONDS + ${TRAIN_TIMEOUT:-560}))
+    for pr in "${pairs[@]}"; do
+      left=$((deadline - SECONDS))
+      (( left > 30 )) || { echo "$pr: no time left in TRAIN_TIMEOUT; not started"; continue; }
+      TRAIN_TIMEOUT=$left train_runs "${pr%%:*}" "${pr#*:}" "train${tag}_${pr/:/-}.log"
+    done
   fi
   # What comes back from a GPU call is a few files: the results, the log and the run folders (without
   # TensorBoard; a cut run resumes from its folder: put it back under runs/office and run the part again).

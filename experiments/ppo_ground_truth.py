@@ -61,6 +61,22 @@ def learning_curve(metrics_path: Path, out: Path, title: str) -> None:
   plt.close(fig)
 
 
+def _median(xs):
+  return sorted(xs)[len(xs) // 2] if xs else None
+
+
+def train_speed(run_dir: Path) -> tuple[float | None, list[dict]]:
+  """The median env steps/s over the run's log points, and per training segment (`eden_jax.train`'s
+  devices.jsonl: a resumed run's segments may have run on other cards, or side by side with other runs)."""
+  rows = [json.loads(l) for l in (run_dir / "metrics.jsonl").read_text().splitlines() if l.strip()]
+  rows = [r for r in rows if r.get("perf/sps")]
+  segments = train.training_devices(run_dir)
+  ends = [s["from_step"] for s in segments[1:]] + [float("inf")]
+  out = [{**seg, "median_train_sps": _median([r["perf/sps"] for r in rows if seg["from_step"] < r["step"] <= end])}
+         for seg, end in zip(segments, ends)]
+  return _median([r["perf/sps"] for r in rows]), out
+
+
 def main(argv=None) -> int:
   p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
   p.add_argument("--scenes", nargs="+", default=["open_room", "complex_room"])
@@ -105,16 +121,14 @@ def main(argv=None) -> int:
         return rc
       record = json.loads((run_dir / "eval.json").read_text())
       cfg = json.loads((run_dir / "config.json").read_text())
-      sps = [json.loads(l).get("perf/sps") for l in (run_dir / "metrics.jsonl").read_text().splitlines()]
-      sps = [x for x in sps if x]
+      median_sps, segments = train_speed(run_dir)
       record.update({"resumed": resume, "wall_s_incl_compile_and_eval": wall,  # a resumed run: this part only
-                     "env_steps_total": record["env_steps_per_seed"] *
-                     args.num_seeds, "median_train_sps_all_seeds": sorted(sps)[len(sps) // 2] if sps else None,
-                     "processes_side_by_side": args.side_by_side,
+                     "env_steps_total": record["env_steps_per_seed"] * args.num_seeds,
+                     "median_train_sps_all_seeds": median_sps, "train_segments": segments or None,
+                     "processes_side_by_side": args.side_by_side,  # of this invocation's segment
                      "config": cfg})
       # A run trained on one card and evaluated on another (a GPU run whose evaluation was cut by the time
       # limit, finished on a CPU) is named for the card it was trained on, and says where it was evaluated.
-      segments = train.training_devices(run_dir)
       cards = sorted({device_tag(d) for d in segments})
       record["trained_on"] = sorted({d["device"] for d in segments}) or None
       stem = f"ppo_{scene}_{modality}{args.tag}_{cards[0]}_eval_{dev}" if len(cards) == 1 and cards[0] != dev \

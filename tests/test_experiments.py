@@ -82,3 +82,14 @@ def test_report_names_the_card_a_run_was_trained_on_and_the_one_it_was_evaluated
   assert report._device({"device": "cpu"}, trained_elsewhere) == "NVIDIA H100 80GB HBM3 (evaluated on cpu-2core)"
   assert report._device({"device": "cpu"}, Path("ppo_office_open_grid_1M_cpu-2core.json")) == "cpu-2core"
   assert report._device({"device": "NVIDIA H200"}, Path("ppo_open_room_grid_NVIDIA_H200.json")) == "NVIDIA H200"
+
+
+def test_train_speed_splits_the_log_at_each_training_segment(tmp_path):
+  # Two segments (the second a resume from step 200 on another card): each gets the median of its own points.
+  rows = [{"step": s, "perf/sps": v} for s, v in ((100, 10.0), (200, 30.0), (300, 500.0), (400, 700.0), (500, 600.0))]
+  (tmp_path / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows + [{"step": 500, "eval/spl": 1}]))
+  segs = [{"from_step": 0, "device": "A", "platform": "gpu"}, {"from_step": 200, "device": "B", "platform": "gpu"}]
+  (tmp_path / "devices.jsonl").write_text("".join(json.dumps(s) + "\n" for s in segs))
+  overall, per = _script("ppo_ground_truth").train_speed(tmp_path)
+  assert overall == 500.0 and [p["median_train_sps"] for p in per] == [30.0, 600.0]
+  assert [p["device"] for p in per] == ["A", "B"]
