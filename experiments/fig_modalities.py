@@ -15,7 +15,10 @@ YOLO, image = raw pixels), one training program trains --seeds seeds side by sid
 - modalities_<card>.json: every number behind them, and report/modalities.json, the lines of
   experiments/REPORT.md (``python experiments/report.py``) with the paper's findings beside ours.
 
-Runs live in --work (``--resume`` continues runs cut by a time limit).
+Runs live in --work (``--resume`` continues runs cut by a time limit). The full budgets take longer than one GPU
+command: run some (scenario, modality) pairs per call with ``--merge``, which adds them to the record of the same
+card already in --out and draws the figures from all of them; each run's test trajectories are copied into
+--out/modalities_runs/ so that the figure can be drawn again without the run folders.
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import shutil
 import sys
 import time
 import warnings
@@ -142,14 +146,47 @@ def plot(record: dict, out: Path, dev: str) -> list[Path]:
       ax = axes[i, j]
       ax.axis("off")
       r = next((r for r in complex_runs if r["scene"] == s and r["modality"] == m), None)
-      if r is not None and Path(r["trajectories_png"]).is_file():
-        ax.imshow(plt.imread(r["trajectories_png"]))
+      png = out / r["trajectories_png"] if r is not None else None
+      if png is not None and png.is_file():
+        ax.imshow(plt.imread(png))
         ax.set_title(f"{s} / {m}", fontsize=8)
   fig.tight_layout()
   files.append(out / f"modalities_trajectories_{dev}.png")
   fig.savefig(files[-1], dpi=110)
   plt.close(fig)
   return files
+
+
+def _keep_trajectories(run_dir: Path, out: Path, scene: str, modality: str, dev: str) -> str:
+  """Copy the run's test trajectories next to the figures (the run folder stays on the machine that trained it)
+  and return the copy's path relative to `out`, which the trajectory figure reads."""
+  src = run_dir / "eval_trajectories.png"
+  rel = Path("modalities_runs") / f"{scene}-{modality}_trajectories_{dev}.png"
+  if src.is_file():
+    (out / rel.parent).mkdir(exist_ok=True)
+    shutil.copyfile(src, out / rel)
+  return str(rel)
+
+
+def merge_runs(earlier: list[dict], now: list[dict]) -> list[dict]:
+  """`now` and those of `earlier` whose (scenario, modality) was not run again, in the figure's order."""
+  pairs = {(r["scene"], r["modality"]) for r in now}
+  return sorted([r for r in earlier if (r["scene"], r["modality"]) not in pairs] + now,
+                key=lambda r: (SCENARIOS.index(r["scene"]), MODALITIES.index(r["modality"])))
+
+
+def _earlier_runs(path: Path, record: dict) -> list[dict]:
+  """The runs of an earlier call's record at `path` (none if there is none), refused when it was made with other
+  seeds, episodes or smoke setting: mean and band over 5 seeds beside 3 would read as one experiment."""
+  if not path.is_file():
+    return []
+  old = json.loads(path.read_text())
+  differ = [k for k in ("seeds", "episodes", "smoke") if old.get(k) != record[k]]
+  if differ:
+    raise SystemExit(f"--merge: {path} was made with " + ", ".join(f"{k} {old.get(k)}" for k in differ) +
+                     "; this call has " + ", ".join(f"{k} {record[k]}" for k in differ) +
+                     ". Use the same settings, or another --out.")
+  return old["runs"]
 
 
 def main(argv=None) -> int:
@@ -163,6 +200,10 @@ def main(argv=None) -> int:
   p.add_argument("--work", type=Path, default=Path("runs/fig_modalities"))
   p.add_argument("--resume", action="store_true", help="continue runs already in --work")
   p.add_argument("--smoke", action="store_true", help="CPU-sized: open_room, grid and detector, 2 seeds")
+  p.add_argument("--merge", action="store_true",
+                 help="add these runs to the record of this card already in --out (modalities_<card>.json): the "
+                      "pairs run now replace theirs, the others stay, and the figures show them all (the full "
+                      "figure takes several GPU calls)")
   p.add_argument("--train-args", nargs=argparse.REMAINDER, default=[], help="more training options (put last)")
   args = p.parse_args(argv)
   budget = dict(BUDGET)
@@ -181,6 +222,7 @@ def main(argv=None) -> int:
   dev = device_tag()
   args.out.mkdir(parents=True, exist_ok=True)
   record = {"device": dev, "seeds": args.seeds, "episodes": args.episodes, "smoke": args.smoke, "runs": []}
+  earlier = _earlier_runs(args.out / f"modalities_{dev}.json", record) if args.merge else []
   for scene in args.scenarios:
     for modality in args.modalities:
       run_dir = args.work / f"{scene}-{modality}"
@@ -207,8 +249,9 @@ def main(argv=None) -> int:
                    "spl": mean_ci([s["spl"]["mean"] for s in per], (0.0, 1.0)),
                    "per_seed_success": [s["success_rate"] for s in per]},
           "curves": curves(run_dir, args.seeds),
-          "trajectories_png": str(run_dir / "eval_trajectories.png"),
+          "trajectories_png": _keep_trajectories(run_dir, args.out, scene, modality, dev),
       })
+  record["runs"] = merge_runs(earlier, record["runs"])
   files = plot(record, args.out, dev)
   (args.out / f"modalities_{dev}.json").write_text(json.dumps(record, indent=1) + "\n")
   lines = []
@@ -217,7 +260,7 @@ def main(argv=None) -> int:
     paper = paper_finding(r["scene"], r["modality"])
     lines.append({"figure": "modality comparison (paper Fig. 3)", "scenario": r["scene"], "method": r["modality"],
                   "ours": f"{sr['mean']:.1%} [{sr['ci95'][0]:.1%}, {sr['ci95'][1]:.1%}] test success, "
-                          f"{r['env_steps_per_seed']:,} steps x {args.seeds} seeds",
+                          f"{r['env_steps_per_seed']:,} steps x {record['seeds']} seeds",
                   "paper": paper, "device": dev, "files": [f.name for f in files]})
   (args.out / "report").mkdir(exist_ok=True)
   (args.out / "report" / "modalities.json").write_text(json.dumps({"smoke": args.smoke, "lines": lines}, indent=1))

@@ -32,6 +32,9 @@ def test_figure_script_writes_its_figures_and_report_lines(smoke_results):
   names = {p.name for p in smoke_results.iterdir()}
   for stem in ("modalities_curves", "modalities_bars", "modalities_trajectories"):
     assert any(n.startswith(stem) and n.endswith(".png") for n in names), stem
+  # Each run's trajectories are kept beside the figures (a merged figure is drawn without the run folders).
+  assert {p.name.split("_trajectories_")[0] for p in (smoke_results / "modalities_runs").iterdir()} == {
+      "open_room-grid", "open_room-detector"}
   rec = json.loads((smoke_results / "report" / "modalities.json").read_text())
   assert rec["smoke"] and {l["method"] for l in rec["lines"]} == {"grid", "detector"}
   data = json.loads(next(smoke_results.glob("modalities_*.json")).read_text())
@@ -93,3 +96,19 @@ def test_train_speed_splits_the_log_at_each_training_segment(tmp_path):
   overall, per = _script("ppo_ground_truth").train_speed(tmp_path)
   assert overall == 500.0 and [p["median_train_sps"] for p in per] == [30.0, 600.0]
   assert [p["device"] for p in per] == ["A", "B"]
+
+
+def test_merge_keeps_earlier_pairs_replaces_rerun_ones_and_refuses_other_settings(tmp_path):
+  fig = _script("fig_modalities")
+  run = lambda scene, mod, tag: {"scene": scene, "modality": mod, "tag": tag}
+  earlier = [run("complex_room", "grid", "old"), run("open_room", "image", "old"), run("open_room", "grid", "old")]
+  merged = fig.merge_runs(earlier, [run("office_open", "detector", "new"), run("open_room", "grid", "new")])
+  assert [(r["scene"], r["modality"], r["tag"]) for r in merged] == [
+      ("open_room", "grid", "new"), ("open_room", "image", "old"), ("complex_room", "grid", "old"),
+      ("office_open", "detector", "new")]
+  record = {"seeds": 5, "episodes": 1000, "smoke": False}
+  assert fig._earlier_runs(tmp_path / "none.json", record) == []
+  (tmp_path / "m.json").write_text(json.dumps({"seeds": 3, "episodes": 1000, "smoke": False, "runs": earlier}))
+  with pytest.raises(SystemExit, match="made with seeds 3; this call has seeds 5"):
+    fig._earlier_runs(tmp_path / "m.json", record)
+  assert fig._earlier_runs(tmp_path / "m.json", dict(record, seeds=3)) == earlier
