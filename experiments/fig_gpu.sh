@@ -1,0 +1,41 @@
+#!/usr/bin/env bash
+# The full-budget modality figure (issue 7, experiments/fig_modalities.py) in parts that each fit a 10-minute GPU
+# command:
+#
+#   experiments/fig_gpu.sh OUT SCENARIO:MODALITY ...     e.g. open_room:grid complex_room:image
+#
+# Each pair trains 5 seeds in one program at the figure's budget (fig_modalities.BUDGET; the offices with the
+# budget preset) and tests each over 1,000 episodes, the pairs one after the other within FIG_TIMEOUT seconds
+# (540) for them all. The record this card already has in experiments/results (modalities_<card>.json and
+# modalities_runs/) is copied into OUT/res first and every pair is merged into it (`--merge`), so OUT/res comes
+# back with the figures and report lines of all pairs run so far on this card: copy OUT/res/* into
+# experiments/results and run `python experiments/report.py`.
+#
+# A pair cut by the time limit resumes when it is given again: its folder stays in runs/fig on a warm machine;
+# for a later session archive it (experiments/archive_run.sh runs/fig/<scenario>-<modality> fig, commit
+# experiments/runs/fig/...), and this script unpacks experiments/runs/fig/<scenario>-<modality>.tgz before it
+# resumes. Everything comes back packed in OUT/fig.tgz (results, logs, run folders without TensorBoard).
+# FIG_ARGS: more fig_modalities options, e.g. "--steps open_room=16384 --seeds 2 --episodes 20" for a CPU check
+# (the record is merged only with one of the same seeds and episodes).
+source "$(dirname "$0")/gpu_common.sh" fig "$1"
+shift 1
+(( $# )) || { echo "usage: experiments/fig_gpu.sh OUT SCENARIO:MODALITY ..." >&2; exit 2; }
+card=$(python -c "import sys; sys.path.insert(0, 'experiments'); from common import device_tag; print(device_tag())")
+cp experiments/results/modalities_"$card".json "$res"/ 2>/dev/null && cp -r experiments/results/modalities_runs "$res"/ \
+  && echo "merging into the committed modalities_$card.json"
+mkdir -p runs/fig
+deadline=$((SECONDS + ${FIG_TIMEOUT:-540}))
+for pr in "$@"; do
+  scene=${pr%%:*}; mod=${pr#*:}
+  arc=experiments/runs/fig/$scene-$mod.tgz
+  [[ ! -d runs/fig/$scene-$mod && -f $arc ]] && tar xzf "$arc" -C runs/fig && echo "resuming $arc"
+  left=$((deadline - SECONDS))
+  (( left > 30 )) || { echo "$pr: no time left in FIG_TIMEOUT; not started"; continue; }
+  timeout -s INT "$left" python experiments/fig_modalities.py --scenarios "$scene" --modalities "$mod" --merge \
+    --resume --out "$res" --work runs/fig ${FIG_ARGS:-} > "$out/fig_$scene-$mod.log" 2>&1
+  echo "$pr: exit $?"
+  tail -6 "$out/fig_$scene-$mod.log"
+done
+tar czf "$out/fig.tgz" --exclude=tb -C "$out" res $(cd "$out" && ls fig_*.log) -C "$PWD" runs/fig && rm -rf "$res"
+ls -la "$out"
+exit 0
