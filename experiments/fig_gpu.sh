@@ -15,6 +15,7 @@
 # for a later session archive it (experiments/archive_run.sh runs/fig/<scenario>-<modality> fig, commit
 # experiments/runs/fig/...), and this script unpacks experiments/runs/fig/<scenario>-<modality>.tgz before it
 # resumes. Everything comes back packed in OUT/fig.tgz (results, logs, run folders without TensorBoard).
+# PARALLEL=1: the pairs side by side instead (their records merge under a lock).
 # FIG_ARGS: more fig_modalities options, e.g. "--steps open_room=16384 --seeds 2 --episodes 20" for a CPU check
 # (the record is merged only with one of the same seeds and episodes).
 source "$(dirname "$0")/gpu_common.sh" fig "$1"
@@ -24,18 +25,30 @@ card=$(python -c "import sys; sys.path.insert(0, 'experiments'); from common imp
 cp experiments/results/modalities_"$card".json "$res"/ 2>/dev/null && cp -r experiments/results/modalities_runs "$res"/ \
   && echo "merging into the committed modalities_$card.json"
 mkdir -p runs/fig
-deadline=$((SECONDS + ${FIG_TIMEOUT:-540}))
-for pr in "$@"; do
-  scene=${pr%%:*}; mod=${pr#*:}
-  arc=experiments/runs/fig/$scene-$mod.tgz
+fig_pair() {  # scenario:modality seconds
+  local scene=${1%%:*} mod=${1#*:}
+  local arc=experiments/runs/fig/$scene-$mod.tgz
   [[ ! -d runs/fig/$scene-$mod && -f $arc ]] && tar xzf "$arc" -C runs/fig && echo "resuming $arc"
-  left=$((deadline - SECONDS))
-  (( left > 30 )) || { echo "$pr: no time left in FIG_TIMEOUT; not started"; continue; }
-  timeout -s INT "$left" python experiments/fig_modalities.py --scenarios "$scene" --modalities "$mod" --merge \
+  timeout -s INT "$2" python experiments/fig_modalities.py --scenarios "$scene" --modalities "$mod" --merge \
     --resume --out "$res" --work runs/fig ${FIG_ARGS:-} > "$out/fig_$scene-$mod.log" 2>&1
-  echo "$pr: exit $?"
+  echo "$1: exit $?"
   tail -6 "$out/fig_$scene-$mod.log"
-done
+}
+if [[ -n ${PARALLEL:-} ]]; then
+  # Side by side on the one GPU, each with a share of its memory: for runs that leave the card idle most of the
+  # time (the offices' 1 M budget preset: 16 envs per seed, latency-bound). Not for the big-batch MiniWorld
+  # runs, which keep the card busy (two 100 M office runs side by side made 0.78x the env steps/s of one alone: NOTES).
+  export XLA_PYTHON_CLIENT_MEM_FRACTION=$(python -c "print(round(0.9 / $#, 2))")
+  for pr in "$@"; do fig_pair "$pr" "${FIG_TIMEOUT:-540}" & done
+  wait
+else
+  deadline=$((SECONDS + ${FIG_TIMEOUT:-540}))
+  for pr in "$@"; do
+    left=$((deadline - SECONDS))
+    (( left > 30 )) || { echo "$pr: no time left in FIG_TIMEOUT; not started"; continue; }
+    fig_pair "$pr" "$left"
+  done
+fi
 tar czf "$out/fig.tgz" --exclude=tb -C "$out" res $(cd "$out" && ls fig_*.log) -C "$PWD" runs/fig && rm -rf "$res"
 ls -la "$out"
 exit 0

@@ -24,6 +24,7 @@ card already in --out and draws the figures from all of them; each run's test tr
 from __future__ import annotations
 
 import argparse
+import fcntl
 import json
 import math
 import shutil
@@ -189,6 +190,25 @@ def _earlier_runs(path: Path, record: dict) -> list[dict]:
   return old["runs"]
 
 
+def _write_figures(record: dict, out: Path, dev: str) -> None:
+  """The figures, modalities_<card>.json and the report lines (report/modalities.json) of `record`'s runs."""
+  files = plot(record, out, dev)
+  (out / f"modalities_{dev}.json").write_text(json.dumps(record, indent=1) + "\n")
+  lines = []
+  for r in record["runs"]:
+    sr = r["test"]["success_rate"]
+    paper = paper_finding(r["scene"], r["modality"])
+    lines.append({"figure": "modality comparison (paper Fig. 3)", "scenario": r["scene"], "method": r["modality"],
+                  "ours": f"{sr['mean']:.1%} [{sr['ci95'][0]:.1%}, {sr['ci95'][1]:.1%}] test success, "
+                          f"{r['env_steps_per_seed']:,} steps x {record['seeds']} seeds",
+                  "paper": paper, "device": dev, "files": [f.name for f in files]})
+  (out / "report").mkdir(exist_ok=True)
+  (out / "report" / "modalities.json").write_text(json.dumps({"smoke": record["smoke"], "lines": lines}, indent=1))
+  for line in lines:
+    print(f"{line['scenario']} / {line['method']}: {line['ours']} (paper: {line['paper']})")
+  print(f"wrote {', '.join(str(f) for f in files)} and {out / f'modalities_{dev}.json'}")
+
+
 def main(argv=None) -> int:
   p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
   p.add_argument("--scenarios", nargs="+", default=list(SCENARIOS), choices=SCENARIOS)
@@ -222,7 +242,8 @@ def main(argv=None) -> int:
   dev = device_tag()
   args.out.mkdir(parents=True, exist_ok=True)
   record = {"device": dev, "seeds": args.seeds, "episodes": args.episodes, "smoke": args.smoke, "runs": []}
-  earlier = _earlier_runs(args.out / f"modalities_{dev}.json", record) if args.merge else []
+  if args.merge:  # refuse a record of other settings now, not after the training
+    _earlier_runs(args.out / f"modalities_{dev}.json", record)
   for scene in args.scenarios:
     for modality in args.modalities:
       run_dir = args.work / f"{scene}-{modality}"
@@ -241,7 +262,7 @@ def main(argv=None) -> int:
       cfg = json.loads((run_dir / "config.json").read_text())
       per = ev["per_seed"]
       record["runs"].append({
-          "scene": scene, "modality": modality, "env_steps_per_seed": ev["env_steps_per_seed"],
+          "scene": scene, "modality": modality, "device": dev, "env_steps_per_seed": ev["env_steps_per_seed"],
           "physics": cfg["physics"], "lidar": cfg["lidar"], "policy": cfg["policy"],
           "wall_s": time.perf_counter() - t0, "resumed": resume,
           "test": {"success_rate": mean_ci([s["success_rate"] for s in per], (0.0, 1.0)),
@@ -251,22 +272,16 @@ def main(argv=None) -> int:
           "curves": curves(run_dir, args.seeds),
           "trajectories_png": _keep_trajectories(run_dir, args.out, scene, modality, dev),
       })
-  record["runs"] = merge_runs(earlier, record["runs"])
-  files = plot(record, args.out, dev)
-  (args.out / f"modalities_{dev}.json").write_text(json.dumps(record, indent=1) + "\n")
-  lines = []
-  for r in record["runs"]:
-    sr = r["test"]["success_rate"]
-    paper = paper_finding(r["scene"], r["modality"])
-    lines.append({"figure": "modality comparison (paper Fig. 3)", "scenario": r["scene"], "method": r["modality"],
-                  "ours": f"{sr['mean']:.1%} [{sr['ci95'][0]:.1%}, {sr['ci95'][1]:.1%}] test success, "
-                          f"{r['env_steps_per_seed']:,} steps x {record['seeds']} seeds",
-                  "paper": paper, "device": dev, "files": [f.name for f in files]})
-  (args.out / "report").mkdir(exist_ok=True)
-  (args.out / "report" / "modalities.json").write_text(json.dumps({"smoke": args.smoke, "lines": lines}, indent=1))
-  for line in lines:
-    print(f"{line['scenario']} / {line['method']}: {line['ours']} (paper: {line['paper']})")
-  print(f"wrote {', '.join(str(f) for f in files)} and {args.out / f'modalities_{dev}.json'}")
+  path = args.out / f"modalities_{dev}.json"
+  if not args.merge:
+    _write_figures(record, args.out, dev)
+    return 0
+  # Pairs trained side by side (experiments/fig_gpu.sh with PARALLEL=1) merge into one record one at a time: the
+  # record is read again under the lock, after the training, so that none overwrites another's runs.
+  with open(args.out / ".modalities.lock", "w") as lock:
+    fcntl.flock(lock, fcntl.LOCK_EX)
+    record["runs"] = merge_runs(_earlier_runs(path, record), record["runs"])
+    _write_figures(record, args.out, dev)
   return 0
 
 

@@ -21,7 +21,8 @@ def _script(name):
 def smoke_results(tmp_path_factory):
   out = tmp_path_factory.mktemp("results")
   work = tmp_path_factory.mktemp("work")
-  assert _script("fig_modalities").main(["--smoke", "--out", str(out), "--work", str(work / "fig")]) == 0
+  # --merge with no earlier record: the path fig_gpu.sh takes (merged under a lock), drawn from this run alone.
+  assert _script("fig_modalities").main(["--smoke", "--merge", "--out", str(out), "--work", str(work / "fig")]) == 0
   assert _script("ppo_ground_truth").main(["--smoke", "--scenes", "open_room", "--modalities", "grid",
                                            "--num-seeds", "1", "--out", str(out), "--work", str(work / "ppo")]) == 0
   assert _script("encoder_pipeline").main(["--smoke", "--work", str(work / "enc"), "--results", str(out)]) == 0
