@@ -36,10 +36,13 @@ def _card(name: str) -> str:
 
 def _device(rec: dict, path: Path) -> str:
   """The card of a record; for a CPU one the file name's tag, which counts the cores (cpu-2core); for a run
-  trained on one card and evaluated on another (`ppo_..._<card>_eval_<card>.json`), both."""
+  trained on one card and evaluated on another (`ppo_..._<card>_eval_<card>.json`), both (the training cards
+  from the record's `trained_on` where it has one)."""
   m = re.search(r"_eval_(cpu-\d+core|NVIDIA_[A-Za-z0-9_]+)\.json$", path.name)
   if m:
-    return f"{_card(path.name)} (evaluated on {m.group(1).replace('_', ' ')})"
+    # The record's trained_on (every card of the run's devices.jsonl) over the file name, which has room for one.
+    trained = " + ".join(rec.get("trained_on") or []) or _card(path.name)
+    return f"{trained} (evaluated on {m.group(1).replace('_', ' ')})"
   d = rec.get("device")
   return _card(path.name) if not d or d == "cpu" else d
 

@@ -84,6 +84,8 @@ def test_report_names_the_card_a_run_was_trained_on_and_the_one_it_was_evaluated
   report = _script("report")
   trained_elsewhere = Path("ppo_office_open_grid_100M_NVIDIA_H100_80GB_HBM3_eval_cpu-2core.json")
   assert report._device({"device": "cpu"}, trained_elsewhere) == "NVIDIA H100 80GB HBM3 (evaluated on cpu-2core)"
+  both = {"device": "cpu", "trained_on": ["NVIDIA H100 80GB HBM3", "NVIDIA H200"]}  # resumed on another card
+  assert report._device(both, trained_elsewhere) == "NVIDIA H100 80GB HBM3 + NVIDIA H200 (evaluated on cpu-2core)"
   assert report._device({"device": "cpu"}, Path("ppo_office_open_grid_1M_cpu-2core.json")) == "cpu-2core"
   assert report._device({"device": "NVIDIA H200"}, Path("ppo_open_room_grid_NVIDIA_H200.json")) == "NVIDIA H200"
 
