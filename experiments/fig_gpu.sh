@@ -27,28 +27,16 @@ cp experiments/results/modalities_"$card".json "$res"/ 2>/dev/null && cp -r expe
 mkdir -p runs/fig
 fig_pair() {  # scenario:modality seconds
   local scene=${1%%:*} mod=${1#*:}
-  local arc=experiments/runs/fig/$scene-$mod.tgz
-  [[ ! -d runs/fig/$scene-$mod && -f $arc ]] && tar xzf "$arc" -C runs/fig && echo "resuming $arc"
+  unpack_archived "experiments/runs/fig/$scene-$mod.tgz" runs/fig
   timeout -s INT "$2" python experiments/fig_modalities.py --scenarios "$scene" --modalities "$mod" --merge \
     --resume --out "$res" --work runs/fig ${FIG_ARGS:-} > "$out/fig_$scene-$mod.log" 2>&1
   echo "$1: exit $?"
   tail -6 "$out/fig_$scene-$mod.log"
 }
-if [[ -n ${PARALLEL:-} ]]; then
-  # Side by side on the one GPU, each with a share of its memory: for runs that leave the card idle most of the
-  # time (the offices' 1 M budget preset: 16 envs per seed, latency-bound). Not for the big-batch MiniWorld
-  # runs, which keep the card busy (two 100 M office runs side by side made 0.78x the env steps/s of one alone: NOTES).
-  export XLA_PYTHON_CLIENT_MEM_FRACTION=$(python -c "print(round(0.9 / $#, 2))")
-  for pr in "$@"; do fig_pair "$pr" "${FIG_TIMEOUT:-540}" & done
-  wait
-else
-  deadline=$((SECONDS + ${FIG_TIMEOUT:-540}))
-  for pr in "$@"; do
-    left=$((deadline - SECONDS))
-    (( left > 30 )) || { echo "$pr: no time left in FIG_TIMEOUT; not started"; continue; }
-    fig_pair "$pr" "$left"
-  done
-fi
+# PARALLEL=1 is meant for runs that leave the card idle most of the time (the offices' 1 M budget preset: 16 envs
+# per seed, latency-bound), not for the big-batch MiniWorld runs, which keep it busy (two 100 M office runs side
+# by side made 0.78x the env steps/s of one alone: NOTES).
+run_pairs "${FIG_TIMEOUT:-540}" fig_pair "$@"
 tar czf "$out/fig.tgz" --exclude=tb -C "$out" res $(cd "$out" && ls fig_*.log) -C "$PWD" runs/fig && rm -rf "$res"
 ls -la "$out"
 exit 0

@@ -6,3 +6,33 @@ res=$out/res
 mkdir -p "$res"
 export PYTHONUNBUFFERED=1
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
+
+# run_pairs SECONDS FUNCTION PAIR...: `FUNCTION PAIR SECONDS_LEFT` for each pair, one after the other within SECONDS
+# for them all (each given what is left, so that the call's limit holds); with PARALLEL=1 `FUNCTION PAIR SECONDS N`
+# for all N side by side on the one GPU, each with a share of its memory.
+run_pairs() {
+  local seconds=$1 fn=$2 pr left deadline
+  shift 2
+  if [[ -n ${PARALLEL:-} ]]; then
+    export XLA_PYTHON_CLIENT_MEM_FRACTION=$(python -c "print(round(0.9 / $#, 2))")
+    for pr in "$@"; do "$fn" "$pr" "$seconds" $# & done
+    wait
+  else
+    deadline=$((SECONDS + seconds))
+    for pr in "$@"; do
+      left=$((deadline - SECONDS))
+      (( left > 30 )) || { echo "$pr: no time left of the $seconds s; not started"; continue; }
+      "$fn" "$pr" "$left"
+    done
+  fi
+}
+
+# unpack_archived ARCHIVE DIR: a run that an earlier session archived in git (experiments/archive_run.sh) is put
+# back into DIR to go on from its checkpoint, unless DIR already holds that run (a warm machine).
+unpack_archived() {
+  local name
+  name=$(basename "$1" .tgz)
+  if [[ ! -d $2/$name && -f $1 ]]; then
+    mkdir -p "$2" && tar xzf "$1" -C "$2" && echo "resuming $1"
+  fi
+}

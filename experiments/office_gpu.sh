@@ -51,29 +51,13 @@ elif [[ $part == train ]]; then
   }
   pairs=(); for sc in $scenes; do for m in $mods; do pairs+=("$sc:$m"); done; done
   [[ -n ${PAIRS:-} ]] && read -ra pairs <<< "$PAIRS"
-  # A run archived in git by an earlier session (experiments/archive_run.sh) goes on from its checkpoint.
-  for pr in "${pairs[@]}"; do
-    arc=experiments/runs/${pr/:/-}$tag.tgz
-    if [[ ! -d runs/office/${pr/:/-}$tag && -f $arc ]]; then
-      mkdir -p runs/office && tar xzf "$arc" -C runs/office && echo "resuming $arc"
-    fi
-  done
-  if [[ -n ${PARALLEL:-} ]]; then
-    # Every (scene, modality) its own process, side by side on the one GPU, each with a share of its memory.
-    # Their env steps/s are shared, not each's own; for the 100 M physics runs it does not pay (session 11,
-    # H100: two office_open runs 228 k env steps/s together, one alone 293 k).
-    export XLA_PYTHON_CLIENT_MEM_FRACTION=$(python -c "print(round(0.9 / ${#pairs[@]}, 2))")
-    for pr in "${pairs[@]}"; do train_runs "${pr%%:*}" "${pr#*:}" "train${tag}_${pr/:/-}.log" ${#pairs[@]} & done
-    wait
-  else
-    # One after the other within one TRAIN_TIMEOUT for them all (the call's limit), each given what is left.
-    deadline=$((SECONDS + ${TRAIN_TIMEOUT:-560}))
-    for pr in "${pairs[@]}"; do
-      left=$((deadline - SECONDS))
-      (( left > 30 )) || { echo "$pr: no time left in TRAIN_TIMEOUT; not started"; continue; }
-      TRAIN_TIMEOUT=$left train_runs "${pr%%:*}" "${pr#*:}" "train${tag}_${pr/:/-}.log"
-    done
-  fi
+  for pr in "${pairs[@]}"; do unpack_archived "experiments/runs/${pr/:/-}$tag.tgz" runs/office; done
+  train_pair() {  # scene:modality seconds [processes side by side]
+    TRAIN_TIMEOUT=$2 train_runs "${1%%:*}" "${1#*:}" "train${tag}_${1/:/-}.log" "${3:-1}"
+  }
+  # PARALLEL=1 does not pay for the 100 M physics runs (session 11, H100: two office_open runs 228 k env steps/s
+  # together, one alone 293 k): their env steps/s are shared, not each's own.
+  run_pairs "${TRAIN_TIMEOUT:-560}" train_pair "${pairs[@]}"
   # What comes back from a GPU call is a few files: the results, the log and the run folders (without
   # TensorBoard; a cut run resumes from its folder: put it back under runs/office and run the part again).
   runs=(); for pr in "${pairs[@]}"; do [[ -d runs/office/${pr/:/-}$tag ]] && runs+=("runs/office/${pr/:/-}$tag"); done
