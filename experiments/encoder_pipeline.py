@@ -11,7 +11,7 @@
 3. ``python -m eden_jax.train --encoder online`` (seeds side by side in one
    program), evaluated reading its own prediction over 1,000 episodes, and analyzed.
 
-Writes experiments/results/encoder_<scene>_<device>.json (every headline number,
+Writes experiments/results/encoder_<scene>[<tag>]_<device>.json (every headline number,
 parameter counts) and the figures beside it. ``--smoke`` runs every step at a
 CPU size in a few minutes (nothing written to results/).
 """
@@ -60,6 +60,8 @@ def main(argv=None) -> int:
   p.add_argument("--skip", nargs="*", default=[], choices=("gt", "collect", "train", "dropin", "online"),
                  help="stages not run (their outputs in --work, if any, are reused)")
   p.add_argument("--results", type=Path, default=RESULTS, help="where the JSON and figures go")
+  p.add_argument("--tag", default="", help="suffix after the scene in the result names, e.g. _100M for a drop-in "
+                 "under a 100 M-step policy (a record of another policy is not overwritten)")
   p.add_argument("--online-args", nargs=argparse.REMAINDER, default=[],
                  help="extra options for the online training run (put last)")
   args = p.parse_args(argv)
@@ -125,7 +127,7 @@ def main(argv=None) -> int:
   if args.smoke:
     print(f"smoke run: results left in {work}")
     return 0
-  tag = f"encoder_{Path(scene).stem}_{device_tag()}"
+  tag = f"encoder_{Path(scene).stem}{args.tag}_{device_tag()}"
   results = args.results
   results.mkdir(parents=True, exist_ok=True)
   path = results / f"{tag}.json"

@@ -17,6 +17,7 @@
 #                                                  # each scene, collect with that ground-truth policy (e.g. a 1 M
 #                                                  # CPU run, carried) and a random agent, train the encoder
 #                                                  # (MINUTES each), evaluate the drop-in over 1,000 episodes, analyze
+#                                                  # (ENCODER_TAG=_100M: results encoder_<scene>_100M_<card>.*)
 #
 # Runs live in runs/office (kept on a warm machine between commands; running the same part again resumes a run
 # cut by the time limit; a run archived as experiments/runs/<run>.tgz is unpacked there and resumed). Results
@@ -67,13 +68,13 @@ elif [[ $part == encoder ]]; then
   for spec in ${GT_RUNS:?GT_RUNS="scene=run_dir ..."}; do
     scene=${spec%%=*}; run=${spec#*=}
     timeout "${ENCODER_TIMEOUT:-280}" python experiments/encoder_pipeline.py --scene "$scene" --gt-run "$run" \
-      --skip online --work runs/office_ep --encoder-minutes "${MINUTES:-2}" --collect-args "${COLLECT_ARGS:---length 400}" \
+      --skip online --work "runs/office_ep${ENCODER_TAG:-}" --tag "${ENCODER_TAG:-}" --encoder-minutes "${MINUTES:-2}" --collect-args "${COLLECT_ARGS:---length 400}" \
       --results "$res" > "$out/encoder_$scene.log" 2>&1
     echo "$scene: pipeline exit $?"
     tail -4 "$out/encoder_$scene.log"
   done
   # The results, logs and encoder folders (not the datasets), as one file.
-  tar czf "$out/encoder.tgz" --exclude=data.npz -C "$out" res $(cd "$out" && ls encoder_*.log) -C "$PWD" runs/office_ep \
+  tar czf "$out/encoder.tgz" --exclude=data.npz -C "$out" res $(cd "$out" && ls encoder_*.log) -C "$PWD" "runs/office_ep${ENCODER_TAG:-}" \
     && rm -rf "$res"
 fi
 ls -la "$out"

@@ -196,7 +196,8 @@ def section_encoder(results: Path) -> list[str]:
                                   if rec.get("encoder_trained_on") else "")
     out += [f"From `{path.name}` ({where}):", "",
             "| measure | ours | paper |", "| --- | --- | --- |",
-            f"| drop-in encoder, {rec['scene']}: test success | {_dropin_text(d, rates)} | > 94 % |",
+            f"| drop-in encoder, {rec['scene']}, policy of {d['env_steps_per_seed']:,} env steps: test success | "
+            f"{_dropin_text(d, rates)} | > 94 % |",
             f"| code MSE on fresh episodes | {a['code_mse']:.4f} | smooth convergence (loss figure) |",
             f"| median position decoding error at step {a['last_step_in_episode']} | "
             f"{a['median_position_error_m_at_last_step']:.3f} m | not measured |",
