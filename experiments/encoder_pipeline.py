@@ -56,6 +56,8 @@ def main(argv=None) -> int:
   p.add_argument("--arch", default="", help="encoder architecture: miniworld | gazebo (default: the scene tier's, "
                  "gazebo in the offices, miniworld elsewhere)")
   p.add_argument("--collect-args", default="", help="extra options for `encoder collect`, e.g. '--length 400'")
+  p.add_argument("--train-args", default="",
+                 help="extra options for `encoder train`, e.g. '--steps 4000 --batch 64' (the CPU's defaults are small)")
   p.add_argument("--encoder-minutes", type=float, default=4.0, help="training-time cap of the supervised encoder")
   p.add_argument("--skip", nargs="*", default=[], choices=("gt", "collect", "train", "dropin", "online"),
                  help="stages not run (their outputs in --work, if any, are reused)")
@@ -111,7 +113,8 @@ def main(argv=None) -> int:
   stage("collect", lambda: _check(encoder_cli.main(["collect", "--scene", scene, "--out", str(data), "--policy",
                                                     str(gt), *collect_opts, *args.collect_args.split()]), "collect"))
   stage("train", lambda: _check(encoder_cli.main(["train", "--scene", scene, "--dataset", str(data), "--out",
-                                                  str(enc), "--arch", arch, *train_opts]), "encoder training"))
+                                                  str(enc), "--arch", arch, *train_opts, *args.train_args.split()]),
+                                  "encoder training"))
   stage("dropin", lambda: (_check(encoder_cli.main(["evaluate", "--run", str(gt), "--encoder", str(enc),
                                                     *eval_opts]), "drop-in evaluation"),
                            _check(encoder_cli.main(["analyze", "--encoder", str(enc), *analyze_opts]),
