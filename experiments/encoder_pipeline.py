@@ -179,6 +179,10 @@ def collate(scene: str, gt: Path, enc: Path, online: Path, timing: dict, smoke: 
     _, state = checkpoint.restore(checkpoint.manager(gt), trainer.init_seeds([cfg.seed]))
     record["parameters_policy"] = count_params(jax.tree.map(lambda x: x[0], state.params))
     record["ground_truth_policy"] = _eval_part(_json(gt / "eval.json"))
+    # A policy trained elsewhere (--gt-run, e.g. on a GPU) names its cards: every segment of its devices.jsonl.
+    devices = gt / "devices.jsonl"
+    if devices.is_file():
+      record["policy_trained_on"] = sorted({json.loads(l)["device"] for l in devices.read_text().splitlines() if l})
   if (enc / "encoder.json").is_file():
     _, params, rec = load_encoder(enc)
     record["parameters_encoder"] = count_params(params)

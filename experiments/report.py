@@ -194,6 +194,9 @@ def section_encoder(results: Path) -> list[str]:
     rates = d["success_rate"] if isinstance(d["success_rate"], list) else [d["success_rate"]]
     where = _device(rec, path) + (f"; the encoder trained on {rec['encoder_trained_on']}"
                                   if rec.get("encoder_trained_on") else "")
+    policy_cards = [c for c in rec.get("policy_trained_on") or [] if c != rec.get("device")]
+    if policy_cards:
+      where += f"; the policy trained on {' + '.join(policy_cards)}"
     out += [f"From `{path.name}` ({where}):", "",
             "| measure | ours | paper |", "| --- | --- | --- |",
             f"| drop-in encoder, {rec['scene']}, policy of {d['env_steps_per_seed']:,} env steps: test success | "

@@ -115,3 +115,18 @@ def test_merge_keeps_earlier_pairs_replaces_rerun_ones_and_refuses_other_setting
   with pytest.raises(SystemExit, match="made with seeds 3; this call has seeds 5"):
     fig._earlier_runs(tmp_path / "m.json", record)
   assert fig._earlier_runs(tmp_path / "m.json", dict(record, seeds=3)) == earlier
+
+
+def test_report_names_the_policy_budget_and_card_of_a_dropin(tmp_path):
+  # A drop-in evaluated on the CPU under a policy trained on a GPU says both, and the policy's env steps.
+  report = _script("report")
+  rec = {"scene": "office_open", "device": "cpu", "policy_trained_on": ["NVIDIA H100 80GB HBM3"],
+         "dropin": {"success_rate": [0.993], "success_rate_ci95": [[0.986, 0.997]], "env_steps_per_seed": 100007936,
+                    "ground_truth_same_starts": [{"success_rate": 1.0}]},
+         "dropin_analysis": {"code_mse": 0.0167, "last_step_in_episode": 400, "median_position_error_m_at_last_step": 0.43,
+                             "gridness_fraction_within_0.2": 0.847, "heatmap_correlation_mean": 0.958}}
+  (tmp_path / "encoder_office_open_100M_cpu-2core.json").write_text(json.dumps(rec))
+  text = "\n".join(report.section_encoder(tmp_path))
+  assert "(cpu-2core; the policy trained on NVIDIA H100 80GB HBM3)" in text
+  assert "| drop-in encoder, office_open, policy of 100,007,936 env steps: test success | 99.3 % [98.6 %, 99.7 %] " \
+         "(the policy reading the ground truth, same starts: 100.0 %) |" in text
