@@ -36,3 +36,17 @@ unpack_archived() {
     mkdir -p "$2" && tar xzf "$1" -C "$2" && echo "resuming $1"
   fi
 }
+
+# setup_egl: unpack the GL loader packages carried in .gl/ (experiments/fetch_gl_debs.sh) and point them at the
+# NVIDIA driver's EGL and Vulkan files, so that mujoco.Renderer runs headless with MUJOCO_GL=egl.
+setup_egl() {
+  local f
+  ls .gl/*.deb > /dev/null 2>&1 || { echo "no .gl/*.deb carried (experiments/fetch_gl_debs.sh, carry .gl)"; return 1; }
+  for f in .gl/*.deb; do dpkg -x "$f" /; done
+  ldconfig
+  export MUJOCO_GL=egl
+  local egl=/usr/local/nvidia/share/glvnd/egl_vendor.d/10_nvidia.json vk=/usr/local/nvidia/share/vulkan/icd.d/nvidia_icd.json
+  [[ -f $egl ]] && export __EGL_VENDOR_LIBRARY_FILENAMES=$egl
+  [[ -f $vk ]] && export VK_DRIVER_FILES=$vk
+  return 0
+}
