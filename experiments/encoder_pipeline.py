@@ -180,9 +180,7 @@ def collate(scene: str, gt: Path, enc: Path, online: Path, timing: dict, smoke: 
     record["parameters_policy"] = count_params(jax.tree.map(lambda x: x[0], state.params))
     record["ground_truth_policy"] = _eval_part(_json(gt / "eval.json"))
     # A policy trained elsewhere (--gt-run, e.g. on a GPU) names its cards: every segment of its devices.jsonl.
-    devices = gt / "devices.jsonl"
-    if devices.is_file():
-      record["policy_trained_on"] = sorted({json.loads(l)["device"] for l in devices.read_text().splitlines() if l})
+    record["policy_trained_on"] = sorted({d["device"] for d in train.training_devices(gt)}) or None
   if (enc / "encoder.json").is_file():
     _, params, rec = load_encoder(enc)
     record["parameters_encoder"] = count_params(params)

@@ -21,7 +21,7 @@
 source "$(dirname "$0")/gpu_common.sh" fig "$1"
 shift 1
 (( $# )) || { echo "usage: experiments/fig_gpu.sh OUT SCENARIO:MODALITY ..." >&2; exit 2; }
-card=$(python -c "import sys; sys.path.insert(0, 'experiments'); from common import device_tag; print(device_tag())")
+card=$(card_tag)
 cp experiments/results/modalities_"$card".json "$res"/ 2>/dev/null && cp -r experiments/results/modalities_runs "$res"/ \
   && echo "merging into the committed modalities_$card.json"
 mkdir -p runs/fig

@@ -7,6 +7,11 @@ mkdir -p "$res"
 export PYTHONUNBUFFERED=1
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
 
+# card_tag: this machine's part of a results file name (experiments/common.py device_tag), e.g. NVIDIA_H100_80GB_HBM3.
+card_tag() {
+  python -c "import sys; sys.path.insert(0, 'experiments'); from common import device_tag; print(device_tag())"
+}
+
 # run_pairs SECONDS FUNCTION PAIR...: `FUNCTION PAIR SECONDS_LEFT` for each pair, one after the other within SECONDS
 # for them all (each given what is left, so that the call's limit holds); with PARALLEL=1 `FUNCTION PAIR SECONDS N`
 # for all N side by side on the one GPU, each with a share of its memory.
