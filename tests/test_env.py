@@ -245,3 +245,31 @@ def test_bad_options():
     make_env("open_room", max_step=10)
   with pytest.raises(ValueError, match="unknown sensor 'sonar'"):
     make_env("open_room", extra_sensors=("sonar",))
+
+
+def test_the_traced_program_does_not_depend_on_the_python_hash_seed():
+  """Two processes with different PYTHONHASHSEED lower reset and step of the same env to the same program text
+  (an order taken from a set would differ between them: each process would compile its own program, and the
+  persistent compilation cache that the GPU scripts keep between calls would never hit)."""
+  import os
+  import subprocess
+  import sys
+
+  code = (
+      "import hashlib, jax, jax.numpy as jnp\n"
+      "from eden_jax.envs import make_env\n"
+      "env = make_env('open_room', 'grid', lidar=True, extra_sensors=('position', 'detector', 'landmarks'))\n"
+      "s = env.reset(jax.random.PRNGKey(0))\n"
+      "texts = [jax.jit(env.reset).lower(jax.random.PRNGKey(0)).as_text(debug_info=False),\n"
+      "         jax.jit(env.step).lower(s, jnp.zeros(2)).as_text(debug_info=False)]\n"
+      "print(hashlib.sha256(''.join(texts).encode()).hexdigest())\n"
+  )
+  digests = set()
+  for seed in ("1", "2", "3"):
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300,
+                         env={**os.environ, "PYTHONHASHSEED": seed, "JAX_PLATFORMS": "cpu"})
+    assert run.returncode == 0, run.stderr[-2000:]
+    digest = run.stdout.strip().splitlines()[-1]
+    assert len(digest) == 64, run.stdout[-500:]
+    digests.add(digest)
+  assert len(digests) == 1, digests

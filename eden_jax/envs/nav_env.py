@@ -201,13 +201,13 @@ class NavEnv(Env):
   def observe(self, state: State) -> State:
     """Fills `obs` and info['sensors'] for the state's pose, reading each sensor once."""
     info = state.info
-    readings = self._read(set(self.obs_sensors) | set(self.config.extra_sensors), info)
+    readings = self._read((*self.obs_sensors, *self.config.extra_sensors), info)
     obs = self._compose(readings)
     return state.replace(obs=obs, info={**info, "sensors": {n: readings[n] for n in self.config.extra_sensors}})
 
   def observation(self, state: State) -> jax.Array:
     """The observation at the state's pose (what `observe` puts in `obs`), without the extras."""
-    readings = self._read(set(self.obs_sensors), state.info)
+    readings = self._read(self.obs_sensors, state.info)
     return self._compose(readings)
 
   def transition(self, state: State, action: jax.Array) -> State:
@@ -292,8 +292,11 @@ class NavEnv(Env):
   come from the rng; the velocity sensor reads `velocity_reading`)."""
 
   def _read(self, names, info) -> dict:
+    """Each sensor of `names` read once, in the order given: a set here would trace the sensors in an order that
+    changes with PYTHONHASHSEED, so each process would compile a different program (same numbers, but no hit in
+    the persistent compilation cache)."""
     key = jax.random.fold_in(info["rng"], 1)  # sensor noise; the same key for a state's every reading
-    return {n: self.sensors.read(n, info["pose"], self.velocity_reading(info, key), key) for n in names}
+    return {n: self.sensors.read(n, info["pose"], self.velocity_reading(info, key), key) for n in dict.fromkeys(names)}
 
   def velocity_reading(self, info: dict, key: jax.Array) -> jax.Array:
     """What the velocity sensor reads: the normalized (v, w) of the motion that happened (module docstring)."""
