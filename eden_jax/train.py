@@ -28,6 +28,7 @@ import jax
 import numpy as np
 
 from eden_jax import config_cli
+from eden_jax.interrupt import GracefulStop
 from eden_jax.ppo.distribute import DistributeError
 from eden_jax.ppo.config import (ConfigError, TrainConfig, check_resume, load_run_config, preset,
                                  validate)
@@ -222,45 +223,47 @@ def train(cfg: TrainConfig, resuming: bool) -> int:
   calls = 0
   last_saved = start_step if resuming else None
   eval_key = evaluate.eval_key(cfg.seed)
+  stop = GracefulStop("training")
   try:
-    while it < total_iters:
-      k = min(cfg.iterations_per_call, total_iters - it)
-      compile_s = trainer.compile(state, k)
-      t0 = time.perf_counter()
-      new_state, metrics = trainer.run(state, k)
-      metrics = jax.device_get(metrics)
-      elapsed = time.perf_counter() - t0
-      loss = np.asarray(metrics["loss/total"])
-      if not np.all(np.isfinite(loss)):
-        bad_it, bad_seed = np.argwhere(~np.isfinite(loss))[0]
-        bar.close()
-        kept = f"the last good checkpoint (step {last_saved:,}) is kept" if last_saved is not None else \
-            "no checkpoint had been written yet"
-        print(f"error: non-finite loss at iteration {it + int(bad_it) + 1} (seed {seeds[int(bad_seed)]}); "
-              f"stopping, {kept} in {run_dir / 'checkpoints'}", file=sys.stderr)
-        return 3
-      state = new_state
-      it += k
-      calls += 1
-      step = it * batch
-      row = _chunk_summary(metrics, cfg.num_seeds)
-      row.update({"iteration": it, "perf/sps": k * batch * cfg.num_seeds / elapsed,
-                  "perf/sps_per_seed": k * batch / elapsed})
-      if compile_s:
-        row["perf/compile_s"] = compile_s
-      if cfg.eval_every and calls % cfg.eval_every == 0 and it < total_iters:
-        summaries, _ = evaluate.evaluate_seeds(trainer, state, eval_key, cfg.eval_episodes)
-        row["eval/success_rate"] = float(np.mean([s["success_rate"] for s in summaries]))
-        row["eval/mean_reward"] = float(np.mean([s["mean_reward"]["mean"] for s in summaries]))
-        row["eval/spl"] = float(np.mean([s["spl"]["mean"] for s in summaries]))
-      log.write(step, row)
-      bar.update(k * batch)
-      if row["train/success_rate"] is not None:
-        bar.set_postfix(sps=f"{row['perf/sps']:.3g}", ret=f"{row['train/episode_return']:+.2f}",
-                        success=f"{row['train/success_rate']:.2f}")
-      if calls % cfg.checkpoint_every == 0 or it >= total_iters:
-        checkpoint.save(mngr, step, state, cfg)
-        last_saved = step
+    with stop:  # a signal ends the loop after the call in flight (eden_jax.interrupt)
+      while it < total_iters and not stop.requested:
+        k = min(cfg.iterations_per_call, total_iters - it)
+        compile_s = trainer.compile(state, k)
+        t0 = time.perf_counter()
+        new_state, metrics = trainer.run(state, k)
+        metrics = jax.device_get(metrics)
+        elapsed = time.perf_counter() - t0
+        loss = np.asarray(metrics["loss/total"])
+        if not np.all(np.isfinite(loss)):
+          bad_it, bad_seed = np.argwhere(~np.isfinite(loss))[0]
+          bar.close()
+          kept = f"the last good checkpoint (step {last_saved:,}) is kept" if last_saved is not None else \
+              "no checkpoint had been written yet"
+          print(f"error: non-finite loss at iteration {it + int(bad_it) + 1} (seed {seeds[int(bad_seed)]}); "
+                f"stopping, {kept} in {run_dir / 'checkpoints'}", file=sys.stderr)
+          return 3
+        state = new_state
+        it += k
+        calls += 1
+        step = it * batch
+        row = _chunk_summary(metrics, cfg.num_seeds)
+        row.update({"iteration": it, "perf/sps": k * batch * cfg.num_seeds / elapsed,
+                    "perf/sps_per_seed": k * batch / elapsed})
+        if compile_s:
+          row["perf/compile_s"] = compile_s
+        if cfg.eval_every and calls % cfg.eval_every == 0 and it < total_iters:
+          summaries, _ = evaluate.evaluate_seeds(trainer, state, eval_key, cfg.eval_episodes)
+          row["eval/success_rate"] = float(np.mean([s["success_rate"] for s in summaries]))
+          row["eval/mean_reward"] = float(np.mean([s["mean_reward"]["mean"] for s in summaries]))
+          row["eval/spl"] = float(np.mean([s["spl"]["mean"] for s in summaries]))
+        log.write(step, row)
+        bar.update(k * batch)
+        if row["train/success_rate"] is not None:
+          bar.set_postfix(sps=f"{row['perf/sps']:.3g}", ret=f"{row['train/episode_return']:+.2f}",
+                          success=f"{row['train/success_rate']:.2f}")
+        if calls % cfg.checkpoint_every == 0 or it >= total_iters:
+          checkpoint.save(mngr, step, state, cfg)
+          last_saved = step
   except KeyboardInterrupt:
     bar.close()
     where = f"step {last_saved:,}" if last_saved is not None else "nothing saved yet"
@@ -270,6 +273,11 @@ def train(cfg: TrainConfig, resuming: bool) -> int:
   bar.close()
   if last_saved != it * batch:
     checkpoint.save(mngr, it * batch, state, cfg)
+  if stop.requested:
+    done = "training is complete; the resume only evaluates" if it >= total_iters else f"of {total_iters * batch:,}"
+    print(f"stopped by {stop.signal_name} at step {it * batch:,} ({done}), checkpointed. "
+          f"Continue with: python -m eden_jax.train --resume {run_dir}", file=sys.stderr)
+    return 130
   if trainer.online is not None:
     save_online_encoder(trainer, state, run_dir / "encoder", it * batch)
 

@@ -28,7 +28,7 @@ mkdir -p runs/fig
 fig_pair() {  # scenario:modality seconds
   local scene=${1%%:*} mod=${1#*:}
   unpack_archived "experiments/runs/fig/$scene-$mod.tgz" runs/fig
-  timeout -s INT "$2" python experiments/fig_modalities.py --scenarios "$scene" --modalities "$mod" --merge \
+  timeout -s INT -k 30 "$2" python experiments/fig_modalities.py --scenarios "$scene" --modalities "$mod" --merge \
     --resume --out "$res" --work runs/fig ${FIG_ARGS:-} > "$out/fig_$scene-$mod.log" 2>&1
   echo "$1: exit $?"
   tail -6 "$out/fig_$scene-$mod.log"

@@ -256,7 +256,9 @@ def main(argv=None) -> int:
           *sizes, *args.train_args]
       rc = train.main(opts)
       if rc != 0:
-        print(f"{scene}/{modality}: training failed with exit code {rc}", file=sys.stderr)
+        why = "stopped by a signal: run it again with --resume to go on from its checkpoint" if rc == 130 else \
+            f"training failed with exit code {rc}"
+        print(f"{scene}/{modality}: {why}", file=sys.stderr)
         return rc
       ev = json.loads((run_dir / "eval.json").read_text())
       cfg = json.loads((run_dir / "config.json").read_text())

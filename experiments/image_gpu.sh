@@ -30,7 +30,7 @@ elif [[ $part == train ]]; then
   scene=${3:-complex_room}
   seeds=${4:-1}
   steps=$([[ $scene == open_room ]] && echo 20e6 || echo 120e6)
-  timeout -s INT "${TRAIN_TIMEOUT:-540}" python experiments/ppo_ground_truth.py --scenes "$scene" --modalities image \
+  timeout -s INT -k 30 "${TRAIN_TIMEOUT:-540}" python experiments/ppo_ground_truth.py --scenes "$scene" --modalities image \
     --num-seeds "$seeds" --steps "$scene=$steps" --out "$res" --work runs/img --resume --train-args ${CNN_ARGS:-} \
     > "$out/train_$scene.log" 2>&1
   echo "experiment exit $?"

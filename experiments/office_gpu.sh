@@ -44,7 +44,7 @@ elif [[ $part == train ]]; then
   small=$(python -c "print('--preset budget' if float('$budget') <= 1e7 else '')")
   scenes=${SCENES:-office_open office_complex}
   train_runs() {  # scenes modalities log [processes side by side]
-    timeout -s INT "${TRAIN_TIMEOUT:-560}" python experiments/ppo_ground_truth.py --scenes $1 --side-by-side "${4:-1}" \
+    timeout -s INT -k 30 "${TRAIN_TIMEOUT:-560}" python experiments/ppo_ground_truth.py --scenes $1 --side-by-side "${4:-1}" \
       --modalities $2 --num-seeds "${SEEDS:-3}" --steps "office_open=$budget" "office_complex=$budget" --tag "$tag" \
       --out "$res" --work runs/office --resume --train-args ${TRAIN_ARGS:-$small} > "$out/$3" 2>&1
     echo "$1 / $2: experiment exit $?"

@@ -117,7 +117,9 @@ def main(argv=None) -> int:
                          "--total-steps", str(steps), "--run-dir", str(run_dir), *extra, *args.train_args])
       wall = time.perf_counter() - t0
       if rc != 0:
-        print(f"{scene}/{modality}: training failed with exit code {rc}", file=sys.stderr)
+        why = "stopped by a signal: run it again with --resume to go on from its checkpoint" if rc == 130 else \
+            f"training failed with exit code {rc}"
+        print(f"{scene}/{modality}: {why}", file=sys.stderr)
         return rc
       record = json.loads((run_dir / "eval.json").read_text())
       cfg = json.loads((run_dir / "config.json").read_text())

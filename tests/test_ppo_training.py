@@ -108,6 +108,42 @@ def test_resume_equals_a_straight_run(tmp_path, tiny_trainer, capsys):
   assert train.training_devices(tmp_path / "nowhere") == []
 
 
+def test_ctrl_c_checkpoints_the_call_in_flight_and_the_resume_equals_a_straight_run(tmp_path, tiny_trainer):
+  """SIGINT (Ctrl-C, `timeout -s INT`) in the middle of training: the CLI finishes the call in flight, checkpoints
+  it (here no periodic checkpoint would have come: every 1,000 calls) and exits 130; the resume from that
+  checkpoint ends where a straight run ends."""
+  import os
+  import signal
+  import time
+
+  batch = 8 * 8
+  run = tmp_path / "interrupted"
+  proc = subprocess.Popen([sys.executable, "-m", "eden_jax.train", "--run-dir", str(run), "--total-steps",
+                           str(10_000 * 2 * batch), *TINY, "--checkpoint-every", "1000"],
+                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                          env={**os.environ, "JAX_PLATFORMS": "cpu"})
+  metrics, deadline = run / "metrics.jsonl", time.monotonic() + 240
+  while not (metrics.exists() and len(metrics.read_text().splitlines()) >= 3) and time.monotonic() < deadline:
+    assert proc.poll() is None, proc.communicate()[1][-2000:]
+    time.sleep(0.2)
+  proc.send_signal(signal.SIGINT)
+  out, err = proc.communicate(timeout=240)
+  assert proc.returncode == 130, err[-2000:]
+  logged = max(json.loads(l)["step"] for l in metrics.read_text().splitlines() if l)
+  assert f"stopped by SIGINT at step {logged:,}" in err and f"--resume {run}" in err
+  mngr = checkpoint.manager(run)
+  assert list(mngr.all_steps()) == [logged] and logged % (2 * batch) == 0 and logged >= 3 * 2 * batch
+  assert int(np.asarray(_final_params(run, tiny_trainer.init_seeds([0]))[1].iteration)[0]) * batch == logged
+  total = logged + 2 * 2 * batch
+  assert train.main(["--resume", str(run), "--total-steps", str(total)]) == 0
+  straight = tmp_path / "straight"
+  assert train.main(["--run-dir", str(straight), "--total-steps", str(total), *TINY]) == 0
+  like = tiny_trainer.init_seeds([0])
+  (s1, a), (s2, b) = _final_params(straight, like), _final_params(run, like)
+  assert s1 == s2 == total
+  assert _leaves_equal(a.params, b.params) and _leaves_equal(a.opt_state, b.opt_state)
+
+
 def test_resume_with_an_incompatible_config_fails_cleanly(tmp_path, capsys):
   run = tmp_path / "run"
   assert train.main(["--run-dir", str(run), "--total-steps", "128", *TINY]) == 0
