@@ -38,7 +38,7 @@ class GracefulStop:
 
   def _restore(self) -> None:
     for sig, handler in self._previous.items():
-      signal.signal(sig, handler)
+      signal.signal(sig, signal.SIG_DFL if handler is None else handler)  # None: one set outside Python
     self._previous = {}
 
   def _handle(self, signum, frame) -> None:
