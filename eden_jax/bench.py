@@ -303,6 +303,36 @@ def bench_scale(preset_name: str, scene: str, modality: str, device_counts: list
           "scaling": scaling, "rows": rows, **_device_record()}
 
 
+def bench_cache(train_args: list[str], processes: int) -> dict:
+  """Wall time of the same `python -m eden_jax.train` run in `processes` fresh processes, each with its own
+  PYTHONHASHSEED, sharing one persistent compilation cache that starts empty: the first compiles, the later ones
+  should load every program (as a warm GPU machine's next call does with experiments/gpu_common.sh's cache)."""
+  import os
+  import subprocess
+  import tempfile
+
+  rows = []
+  with tempfile.TemporaryDirectory(prefix="eden_jax_bench_cache_") as tmp:
+    cache = Path(tmp) / "xla_cache"
+    for i in range(processes):
+      run = Path(tmp) / f"run{i}"
+      env = {**os.environ, "JAX_COMPILATION_CACHE_DIR": str(cache), "PYTHONHASHSEED": str(i + 1)}
+      t0 = time.perf_counter()
+      done = subprocess.run([sys.executable, "-m", "eden_jax.train", *train_args, "--run-dir", str(run)], env=env,
+                            capture_output=True, text=True)
+      wall = time.perf_counter() - t0
+      if done.returncode != 0:
+        raise RuntimeError(f"python -m eden_jax.train {' '.join(train_args)} exited {done.returncode}:\n"
+                           f"{done.stderr[-2000:]}")
+      ev = json.loads((run / "eval.json").read_text())
+      rows.append({"process": i, "python_hash_seed": i + 1, "wall_s": wall,
+                   "cache_entries_after": sum(1 for _ in cache.iterdir()),
+                   "success_rate": ev["success_rate_mean_over_seeds"]})
+  later = min(r["wall_s"] for r in rows[1:]) if len(rows) > 1 else None
+  return {"bench": "compilation_cache", "train_args": train_args, "rows": rows,
+          "first_over_fastest_later": rows[0]["wall_s"] / later if later else None, **_device_record()}
+
+
 def main(argv: list[str] | None = None) -> None:
   p = argparse.ArgumentParser(prog="python -m eden_jax.bench", description=__doc__,
                               formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -366,7 +396,29 @@ def main(argv: list[str] | None = None) -> None:
                       "envs; EXPLORE: encoder-explore-envs, default 0)")
   o.add_argument("--encoder-rl-grad", action="store_true")
   o.add_argument("--out", type=Path, default=None)
+  c = sub.add_parser("cache", help="the same training run in fresh processes sharing one empty compilation cache: "
+                                   "wall time of the first (compiles) against the later ones (load)")
+  c.add_argument("--train-args", default="--scene office_open --physics --lidar --num-envs 16 --rollout-length 16 --minibatch-size 64 "
+                                         "--total-steps 1024 --eval-episodes 4",
+                 help="options of python -m eden_jax.train for each process (one string; --run-dir is added)")
+  c.add_argument("--processes", type=int, default=2)
+  c.add_argument("--out", type=Path, default=None)
   args = p.parse_args(argv)
+
+  if args.what == "cache":
+    if args.processes < 1:
+      p.error(f"--processes must be >= 1, got {args.processes}")
+    import shlex
+
+    try:
+      rec = bench_cache(shlex.split(args.train_args), args.processes)
+    except RuntimeError as e:
+      p.error(str(e))
+    for r in rec["rows"]:
+      print(f"{rec['device']}: process {r['process']} (PYTHONHASHSEED {r['python_hash_seed']}): {r['wall_s']:.1f} s, "
+            f"{r['cache_entries_after']} cache entries after it")
+    _write(args.out, f"bench_cache_{_device_tag(rec)}", rec)
+    return
 
   if args.what == "render":
     records = []

@@ -44,3 +44,11 @@ def prepare_run(run_dir: Path, resume: bool) -> bool:
     return True
   shutil.rmtree(run_dir, ignore_errors=True)
   return False
+
+
+def training_failure(scene: str, modality: str, rc: int) -> str:
+  """What an experiment script says when `eden_jax.train.main` returned `rc` != 0 (130: stopped by a signal, its
+  checkpoint kept)."""
+  why = "stopped by a signal: run it again with --resume to go on from its checkpoint" if rc == 130 else \
+      f"training failed with exit code {rc}"
+  return f"{scene}/{modality}: {why}"

@@ -37,7 +37,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import device_tag, paper_finding, prepare_run  # noqa: E402
+from common import device_tag, paper_finding, prepare_run, training_failure  # noqa: E402
 
 from eden_jax import train  # noqa: E402
 
@@ -256,9 +256,7 @@ def main(argv=None) -> int:
           *sizes, *args.train_args]
       rc = train.main(opts)
       if rc != 0:
-        why = "stopped by a signal: run it again with --resume to go on from its checkpoint" if rc == 130 else \
-            f"training failed with exit code {rc}"
-        print(f"{scene}/{modality}: {why}", file=sys.stderr)
+        print(training_failure(scene, modality, rc), file=sys.stderr)
         return rc
       ev = json.loads((run_dir / "eval.json").read_text())
       cfg = json.loads((run_dir / "config.json").read_text())

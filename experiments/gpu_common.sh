@@ -6,9 +6,10 @@ res=$out/res
 mkdir -p "$res"
 export PYTHONUNBUFFERED=1
 # One XLA compilation cache per machine, in the ignored runs/ that a warm machine keeps between calls: a run that
-# the next call resumes loads its programs instead of compiling them again (on the 2-core CPU a small open_room
-# train + evaluate took 15.2 s cold and 7.2 s from the cache). Short calls then cost little, and a call lost to a
-# machine taken back mid-run (session 14: 464 s gone, nothing came back) loses less.
+# the next call resumes loads its programs instead of compiling them again (`python -m eden_jax.bench cache`:
+# experiments/results/bench_cache_cpu-2core.json, a small office_open physics run 36.2 s cold, 16.4 s from the
+# cache in the next process). Short calls then cost little, and a call lost to a machine taken back mid-run
+# (session 14: ~460 s gone, nothing came back) loses less.
 export JAX_COMPILATION_CACHE_DIR=${JAX_COMPILATION_CACHE_DIR:-$PWD/runs/xla_cache}
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
 

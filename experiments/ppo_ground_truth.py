@@ -29,7 +29,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import device_tag, prepare_run  # noqa: E402
+from common import device_tag, prepare_run, training_failure  # noqa: E402
 
 from eden_jax import train  # noqa: E402
 
@@ -117,9 +117,7 @@ def main(argv=None) -> int:
                          "--total-steps", str(steps), "--run-dir", str(run_dir), *extra, *args.train_args])
       wall = time.perf_counter() - t0
       if rc != 0:
-        why = "stopped by a signal: run it again with --resume to go on from its checkpoint" if rc == 130 else \
-            f"training failed with exit code {rc}"
-        print(f"{scene}/{modality}: {why}", file=sys.stderr)
+        print(training_failure(scene, modality, rc), file=sys.stderr)
         return rc
       record = json.loads((run_dir / "eval.json").read_text())
       cfg = json.loads((run_dir / "config.json").read_text())

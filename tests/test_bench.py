@@ -22,9 +22,22 @@ def test_bench_online_times_settings_against_one_baseline(tmp_path, capsys):
         gt["env_steps_per_s"] / row["online"]["env_steps_per_s"])
 
 
+def test_bench_cache_later_processes_load_every_program_the_first_compiled(tmp_path):
+  # Deterministic, not timed: the second process (another PYTHONHASHSEED) adds no cache entry, so it compiled
+  # nothing new, and it trains to the same result.
+  out = tmp_path / "cache.json"
+  bench.main(["cache", "--train-args", "--scene open_room --num-envs 8 --rollout-length 8 --minibatch-size 32 "
+              "--total-steps 128 --eval-episodes 4", "--out", str(out)])
+  rows = json.loads(out.read_text())["rows"]
+  assert [r["python_hash_seed"] for r in rows] == [1, 2]
+  assert rows[0]["cache_entries_after"] > 0 and rows[1]["cache_entries_after"] == rows[0]["cache_entries_after"]
+  assert rows[1]["success_rate"] == rows[0]["success_rate"]
+
+
 @pytest.mark.parametrize("args, message", [
     (["online", "--settings", "1024-1-1"], "ENVS:EPOCHS:MINIBATCHES"),
     (["render", "--num-envs", "0"], "--num-envs"),
+    (["cache", "--processes", "0"], "--processes"),
 ])
 def test_bench_bad_input_exits_2(args, message, capsys):
   with pytest.raises(SystemExit) as e:
