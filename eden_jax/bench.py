@@ -361,6 +361,8 @@ def main(argv: list[str] | None = None) -> None:
                  help="image modality (default: the preset's)")
   t.add_argument("--cnn-space-to-depth", action=argparse.BooleanOptionalAction, default=None,
                  help="image modality (default: the preset's)")
+  t.add_argument("--cnn-kernel-grad", default=None, choices=("auto", "xla", "patches"),
+                 help="image modality: how the CNN's kernel gradients are computed (default: the preset's, auto)")
   t.add_argument("--epochs", type=int, default=None, help="PPO epochs per iteration (default: the preset's)")
   t.add_argument("--out", type=Path, default=None)
   r = sub.add_parser("render", help="camera frames/s (vmapped ray-cast renders)")
@@ -498,6 +500,8 @@ def main(argv: list[str] | None = None) -> None:
       over["cnn_dtype"] = args.cnn_dtype
     if args.cnn_space_to_depth is not None:
       over["cnn_space_to_depth"] = args.cnn_space_to_depth
+    if args.cnn_kernel_grad is not None:
+      over["cnn_kernel_grad"] = args.cnn_kernel_grad
     if args.epochs is not None:
       over["epochs"] = args.epochs
     try:

@@ -150,10 +150,57 @@ def test_cnn_variants_compute_the_same_function(size):
     np.testing.assert_allclose(np.asarray(out[name][1]), value, atol=0.05 * np.abs(value).max() + 1e-3)
 
 
+@pytest.mark.parametrize("stride, kernel", [(4, 8), (2, 4), (1, 3)])
+def test_the_patch_kernel_gradient_is_the_hand_summed_one(stride, kernel):
+  # dL/dk[i, j, c, f] = sum over n, h, w of x[n, s h + i, s w + j, c] dy[n, h, w, f], summed by numpy loops.
+  from eden_jax.networks.cnn import conv_with_patch_kernel_grad
+
+  rng = np.random.default_rng(stride)
+  x = rng.normal(size=(2, 13, 11, 3)).astype(np.float32)
+  k = rng.normal(size=(kernel, kernel, 3, 5)).astype(np.float32)
+  y, vjp = jax.vjp(lambda x_, k_: conv_with_patch_kernel_grad(x_, k_, stride), jnp.asarray(x), jnp.asarray(k))
+  dy = rng.normal(size=y.shape).astype(np.float32)
+  dx, dk = vjp(jnp.asarray(dy))
+  ref = np.zeros_like(k)
+  for i in range(kernel):
+    for j in range(kernel):
+      patch = x[:, i:i + stride * (y.shape[1] - 1) + 1:stride, j:j + stride * (y.shape[2] - 1) + 1:stride]
+      ref[i, j] = np.einsum("nhwc,nhwf->cf", patch, dy)
+  np.testing.assert_allclose(np.asarray(dk), ref, rtol=1e-4, atol=1e-4)
+  # The input gradient is XLA's own (unchanged).
+  ref_dx = jax.vjp(lambda x_: jax.lax.conv_general_dilated(x_, jnp.asarray(k), (stride, stride), "VALID",
+                                                            dimension_numbers=("NHWC", "HWIO", "NHWC")),
+                   jnp.asarray(x))[1](jnp.asarray(dy))[0]
+  np.testing.assert_allclose(np.asarray(dx), np.asarray(ref_dx), rtol=1e-5, atol=1e-5)
+
+
+@pytest.mark.parametrize("s2d", [False, True])
+def test_patch_kernel_gradients_equal_xlas_inside_a_loop(s2d):
+  # What the patches are for: PPO's minibatch loop. Same parameters, same minibatches, two kernel gradients.
+  rng = np.random.default_rng(3)
+  obs = {"image": jnp.asarray(rng.integers(0, 255, (2, 4, 41, 41, 3)), jnp.uint8),
+         "vector": jnp.asarray(rng.normal(size=(2, 4, 2)), jnp.float32)}
+  nets = {g: ImageActorCritic(2, space_to_depth=s2d, kernel_grad=g) for g in ("xla", "patches")}
+  params = nets["xla"].init(jax.random.PRNGKey(0), jax.tree.map(lambda v: v[0], obs))
+
+  def grads(net):
+    loss = lambda p, mb: jnp.sum(net.apply(p, mb)[0] ** 2) + jnp.sum(net.apply(p, mb)[1])
+    return jax.jit(lambda p: jax.lax.scan(lambda c, mb: (c, jax.grad(loss)(p, mb)), 0, obs)[1])(params)
+
+  a, b = grads(nets["xla"]), grads(nets["patches"])
+  for (path, u), v in zip(jax.tree_util.tree_leaves_with_path(a), jax.tree.leaves(b)):
+    np.testing.assert_allclose(np.asarray(v), np.asarray(u), rtol=1e-4, atol=1e-5 * float(np.abs(u).max()),
+                               err_msg=jax.tree_util.keystr(path))
+  with pytest.raises(ValueError, match="kernel_grad"):
+    ImageActorCritic(2, kernel_grad="fft").init(jax.random.PRNGKey(0), jax.tree.map(lambda v: v[0], obs))
+
+
 @pytest.mark.parametrize("args, message", [
     (["--modality", "image", "--image-size", "20"], "at least 36 x 36"),
     (["--modality", "grid", "--image-size", "64"], "image modality only"),
     (["--modality", "grid", "--cnn-space-to-depth"], "image modality only"),
+    (["--modality", "grid", "--cnn-kernel-grad", "patches"], "image modality only"),
+    (["--modality", "image", "--image-size", "36", "--cnn-kernel-grad", "fft"], "cnn-kernel-grad"),
     (["--modality", "image", "--image-size", "36", "--cnn-dtype", "float16"], "cnn-dtype"),
     (["--modality", "position", "--detector-noise", "0.1"], "detector modality only"),
     (["--modality", "detector", "--detector-miss-rate", "1.5"], "detector-miss-rate"),

@@ -22,9 +22,22 @@ shapes, count, initial values):
   the same sums in another order, so the same function to float tolerance, but
   well-shaped for the GPU (the 3-channel, stride-4 first layer becomes a
   48-channel, stride-1 one, and its backward pass needs no dilated convolution).
+
+And one way to train it in reasonable time on a CPU: XLA:CPU (jax 0.10) computes
+a convolution's kernel gradient far slower inside a loop body than outside one,
+and PPO's epochs and minibatches are loops. So on the CPU (`kernel_grad="auto"`)
+the kernel gradient is taken as one matrix product of the input's patches with
+the output's gradient (`conv_with_patch_kernel_grad`): the same sum, and no
+convolution in the backward pass but the input gradient's, which loops do not
+slow. The forward pass is XLA's convolution either way. On the 2-core CPU,
+`python -m eden_jax.bench train --preset budget --scene office_open --modality
+image --epochs 1` trains 29 env steps/s with `--cnn-kernel-grad xla` and 196
+with the patches (`experiments/results/bench_train_budget_office_open_image_*`).
 """
 
 from __future__ import annotations
+
+import functools
 
 import flax.linen as nn
 import jax
@@ -65,6 +78,36 @@ def _kernel_to_depth(kernel: jnp.ndarray, s: int) -> jnp.ndarray:
   return kernel.reshape(m, m, s * s * c, f)
 
 
+DIMENSIONS = ("NHWC", "HWIO", "NHWC")
+
+
+def _conv(x: jnp.ndarray, kernel: jnp.ndarray, stride: int) -> jnp.ndarray:
+  return jax.lax.conv_general_dilated(x, kernel, (stride, stride), "VALID", dimension_numbers=DIMENSIONS)
+
+
+@functools.partial(jax.custom_vjp, nondiff_argnums=(2,))
+def conv_with_patch_kernel_grad(x: jnp.ndarray, kernel: jnp.ndarray, stride: int) -> jnp.ndarray:
+  """`_conv`, whose kernel gradient is patches(x)^T @ dy instead of XLA's backward-filter convolution."""
+  return _conv(x, kernel, stride)
+
+
+def _patch_grad_fwd(x, kernel, stride):
+  return _conv(x, kernel, stride), (x, kernel)
+
+
+def _patch_grad_bwd(stride, res, dy):
+  x, kernel = res
+  k, _, c, f = kernel.shape
+  dx = jax.vjp(lambda x_: _conv(x_, kernel, stride), x)[1](dy)[0]
+  # [N, H', W', C*k*k], features ordered channel first, then kernel row and column.
+  patches = jax.lax.conv_general_dilated_patches(x, (k, k), (stride, stride), "VALID", dimension_numbers=DIMENSIONS)
+  dk = jnp.einsum("nhwp,nhwf->pf", patches, dy, preferred_element_type=jnp.float32)
+  return dx, dk.reshape(c, k, k, f).transpose(1, 2, 0, 3).astype(kernel.dtype)
+
+
+conv_with_patch_kernel_grad.defvjp(_patch_grad_fwd, _patch_grad_bwd)
+
+
 class Conv(nn.Module):
   """VALID convolution with bias, parameters as flax's nn.Conv names them (kernel [k, k, C, F], bias [F])."""
 
@@ -73,9 +116,14 @@ class Conv(nn.Module):
   stride: int
   space_to_depth: bool = False
   dtype: jnp.dtype = jnp.float32
+  kernel_grad: str = "auto"
+  """"xla": XLA's backward-filter convolution; "patches": `conv_with_patch_kernel_grad`; "auto": patches on a
+  CPU, XLA's elsewhere (module docstring)."""
 
   @nn.compact
   def __call__(self, x):
+    if self.kernel_grad not in ("auto", "xla", "patches"):
+      raise ValueError(f"unknown kernel_grad {self.kernel_grad!r}; choose auto, xla or patches")
     k, s = self.kernel, self.stride
     kernel = self.param("kernel", nn.initializers.orthogonal(np.sqrt(2)), (k, k, x.shape[-1], self.features))
     bias = self.param("bias", nn.initializers.zeros, (self.features,))
@@ -85,7 +133,8 @@ class Conv(nn.Module):
       # The rows the output reads: (out - 1) s + k, a multiple of s; the rest is never read.
       x = _space_to_depth(x[:, :(out_h - 1) * s + k, :(out_w - 1) * s + k], s)
       kernel, s = _kernel_to_depth(kernel, s), 1
-    y = jax.lax.conv_general_dilated(x, kernel, (s, s), "VALID", dimension_numbers=("NHWC", "HWIO", "NHWC"))
+    patches = self.kernel_grad == "patches" or (self.kernel_grad == "auto" and jax.default_backend() == "cpu")
+    y = conv_with_patch_kernel_grad(x, kernel, s) if patches else _conv(x, kernel, s)
     return y + bias.astype(self.dtype)
 
 
@@ -97,6 +146,8 @@ class ImageActorCritic(nn.Module):
   """Compute dtype of the convolutions and the projection."""
   space_to_depth: bool = False
   """Strided convolutions as stride-1 ones on space-to-depth blocks (module docstring)."""
+  kernel_grad: str = "auto"
+  """How the convolutions' kernel gradients are computed (`Conv.kernel_grad`)."""
 
   @nn.compact
   def __call__(self, obs: dict) -> tuple[jnp.ndarray, jnp.ndarray]:
@@ -104,7 +155,7 @@ class ImageActorCritic(nn.Module):
     batch = img.shape[:-3]
     x = img.reshape((-1,) + img.shape[-3:]).astype(self.dtype) / 255.0
     for i, (feat, k, s) in enumerate(CONVS):
-      x = nn.relu(Conv(feat, k, s, self.space_to_depth, self.dtype, name=f"conv_{i}")(x))
+      x = nn.relu(Conv(feat, k, s, self.space_to_depth, self.dtype, self.kernel_grad, name=f"conv_{i}")(x))
     x = x.reshape(x.shape[0], -1)
     x = nn.relu(nn.Dense(PROJECTION, kernel_init=nn.initializers.orthogonal(np.sqrt(2)), dtype=self.dtype,
                          name="projection")(x))

@@ -34,6 +34,10 @@ class TrainConfig:
   cnn_space_to_depth: bool = False
   """Run the CNN's strided convolutions as stride-1 ones on space-to-depth blocks (image modality; the same
   function, other GPU kernels)."""
+  cnn_kernel_grad: str = "auto"
+  """How the CNN's kernel gradients are computed (image modality): xla (its backward-filter convolution),
+  patches (one matrix product of input patches and output gradient), or auto: patches on a CPU, where XLA's
+  is 20-80x slower inside PPO's minibatch loop, xla elsewhere (eden_jax/networks/cnn.py)."""
   detector_miss_rate: float = 0.0
   """Probability that the goal detector misses a visible goal (detector modality)."""
   detector_noise: float = 0.0
@@ -309,8 +313,11 @@ def validate(cfg: TrainConfig) -> None:
                       f"{cfg.odometry_noise}")
   if cfg.cnn_dtype not in ("float32", "bfloat16"):
     raise ConfigError(f"unknown cnn-dtype {cfg.cnn_dtype!r}; choose float32 or bfloat16")
-  if cfg.modality != "image" and (cfg.cnn_dtype != "float32" or cfg.cnn_space_to_depth):
-    raise ConfigError(f"cnn-dtype and cnn-space-to-depth apply to the image modality only, not to {cfg.modality!r}")
+  if cfg.cnn_kernel_grad not in ("auto", "xla", "patches"):
+    raise ConfigError(f"unknown cnn-kernel-grad {cfg.cnn_kernel_grad!r}; choose auto, xla or patches")
+  if cfg.modality != "image" and (cfg.cnn_dtype != "float32" or cfg.cnn_space_to_depth or cfg.cnn_kernel_grad != "auto"):
+    raise ConfigError(f"cnn-dtype, cnn-space-to-depth and cnn-kernel-grad apply to the image modality only, not to "
+                      f"{cfg.modality!r}")
   if cfg.modality != "detector" and (cfg.detector_miss_rate or cfg.detector_noise):
     raise ConfigError(f"detector-miss-rate and detector-noise apply to the detector modality only, "
                       f"not to {cfg.modality!r}")

@@ -83,7 +83,7 @@ class Trainer:
       dist = NormalTanhDistribution(event_size=self.env.action_size)
     elif images:
       net = ImageActorCritic(self.env.action_size, dtype=jnp.dtype(self.cfg.cnn_dtype),
-                             space_to_depth=self.cfg.cnn_space_to_depth)
+                             space_to_depth=self.cfg.cnn_space_to_depth, kernel_grad=self.cfg.cnn_kernel_grad)
       dist = NormalTanhDistribution(event_size=self.env.action_size)
     else:
       net, dist = make_actor_critic(self.env.action_size, self.cfg.hidden)
