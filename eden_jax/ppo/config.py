@@ -37,7 +37,7 @@ class TrainConfig:
   cnn_kernel_grad: str = "auto"
   """How the CNN's kernel gradients are computed (image modality): xla (its backward-filter convolution),
   patches (one matrix product of input patches and output gradient), or auto: patches on a CPU, where XLA's
-  is 20-80x slower inside PPO's minibatch loop, xla elsewhere (eden_jax/networks/cnn.py)."""
+  is many times slower inside PPO's minibatch loop, xla elsewhere (eden_jax/networks/cnn.py)."""
   detector_miss_rate: float = 0.0
   """Probability that the goal detector misses a visible goal (detector modality)."""
   detector_noise: float = 0.0
