@@ -18,6 +18,7 @@ import jax
 import jax.numpy as jnp
 
 import eden_jax
+from eden_jax.networks.cnn import KERNEL_GRADS
 from eden_jax.ppo.config import PRESETS
 from eden_jax.envs import SENSOR_NAMES, make_env
 
@@ -361,7 +362,7 @@ def main(argv: list[str] | None = None) -> None:
                  help="image modality (default: the preset's)")
   t.add_argument("--cnn-space-to-depth", action=argparse.BooleanOptionalAction, default=None,
                  help="image modality (default: the preset's)")
-  t.add_argument("--cnn-kernel-grad", default=None, choices=("auto", "xla", "patches"),
+  t.add_argument("--cnn-kernel-grad", default=None, choices=KERNEL_GRADS,
                  help="image modality: how the CNN's kernel gradients are computed (default: the preset's, auto)")
   t.add_argument("--epochs", type=int, default=None, help="PPO epochs per iteration (default: the preset's)")
   t.add_argument("--out", type=Path, default=None)

@@ -79,6 +79,7 @@ def _kernel_to_depth(kernel: jnp.ndarray, s: int) -> jnp.ndarray:
 
 
 DIMENSIONS = ("NHWC", "HWIO", "NHWC")
+KERNEL_GRADS = ("auto", "xla", "patches")  # `Conv.kernel_grad`
 
 
 def _conv(x: jnp.ndarray, kernel: jnp.ndarray, stride: int) -> jnp.ndarray:
@@ -122,8 +123,8 @@ class Conv(nn.Module):
 
   @nn.compact
   def __call__(self, x):
-    if self.kernel_grad not in ("auto", "xla", "patches"):
-      raise ValueError(f"unknown kernel_grad {self.kernel_grad!r}; choose auto, xla or patches")
+    if self.kernel_grad not in KERNEL_GRADS:
+      raise ValueError(f"unknown kernel_grad {self.kernel_grad!r}; choose {', '.join(KERNEL_GRADS)}")
     k, s = self.kernel, self.stride
     kernel = self.param("kernel", nn.initializers.orthogonal(np.sqrt(2)), (k, k, x.shape[-1], self.features))
     bias = self.param("bias", nn.initializers.zeros, (self.features,))

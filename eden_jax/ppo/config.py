@@ -313,8 +313,10 @@ def validate(cfg: TrainConfig) -> None:
                       f"{cfg.odometry_noise}")
   if cfg.cnn_dtype not in ("float32", "bfloat16"):
     raise ConfigError(f"unknown cnn-dtype {cfg.cnn_dtype!r}; choose float32 or bfloat16")
-  if cfg.cnn_kernel_grad not in ("auto", "xla", "patches"):
-    raise ConfigError(f"unknown cnn-kernel-grad {cfg.cnn_kernel_grad!r}; choose auto, xla or patches")
+  from eden_jax.networks.cnn import KERNEL_GRADS
+
+  if cfg.cnn_kernel_grad not in KERNEL_GRADS:
+    raise ConfigError(f"unknown cnn-kernel-grad {cfg.cnn_kernel_grad!r}; choose {', '.join(KERNEL_GRADS)}")
   if cfg.modality != "image" and (cfg.cnn_dtype != "float32" or cfg.cnn_space_to_depth or cfg.cnn_kernel_grad != "auto"):
     raise ConfigError(f"cnn-dtype, cnn-space-to-depth and cnn-kernel-grad apply to the image modality only, not to "
                       f"{cfg.modality!r}")
