@@ -1,0 +1,37 @@
+#!/usr/bin/env bash
+# The image modality in an office at the paper's 1 M env steps on the 2-core CPU (issue 6), in pieces that each
+# fit a session, for when no GPU comes:
+#
+#   experiments/office_image_cpu.sh SCENE [SECONDS]     # SCENE: office_open or office_complex; SECONDS: 9000
+#
+# It trains (or resumes) runs/office_cpu/SCENE-image_1M with the budget preset (16 envs x 256 steps, 10 epochs:
+# ~36 env steps/s here, so 1 M steps is ~8 h of training plus the 1,000-episode evaluation), stops it after
+# SECONDS with SIGINT (the call in flight, 2 iterations = 8,192 steps, finishes and is checkpointed: nothing is
+# lost), and archives the run as experiments/runs/cpu/SCENE-image_1M.tgz: commit that file, and the next
+# session's run of this script unpacks it and goes on. When the run is complete the results land in
+# runs/office_cpu/res as ppo_SCENE_image_1M_cpu-2core.* (copy them to experiments/results/).
+#
+# A GPU does the same in minutes (`PAIRS=SCENE:image bash experiments/office_gpu.sh train OUT 1e6`); this is the
+# CPU route, kept apart (its own folder and archive) so that the two never resume each other's run.
+set -uo pipefail
+cd "$(dirname "$0")/.."
+scene=${1:?usage: experiments/office_image_cpu.sh SCENE [SECONDS]}
+secs=${2:-9000}
+case $scene in office_open|office_complex) ;; *) echo "error: SCENE is office_open or office_complex, not $scene" >&2; exit 2;; esac
+work=runs/office_cpu
+run=$work/$scene-image_1M
+archive=experiments/runs/cpu/$scene-image_1M.tgz
+mkdir -p "$work"
+if [[ ! -d $run && -f $archive ]]; then
+  tar xzf "$archive" -C "$work" && echo "unpacked $archive"
+fi
+# -k: after the SIGINT the call in flight (~4 min here) and its checkpoint still have 15 min before a KILL.
+timeout -s INT -k 900 "$secs" "${PYTHON:-python}" experiments/ppo_ground_truth.py --scenes "$scene" \
+  --modalities image --num-seeds 1 --steps "$scene=1e6" --tag _1M --out "$work/res" --work "$work" --resume \
+  --train-args --preset budget --iterations-per-call 2 --checkpoint-every 1 >> "$work/$scene-image_1M.log" 2>&1
+rc=$?
+echo "training exit $rc (0: done and evaluated; 124: stopped by the time limit, checkpointed)"
+tail -3 "$work/$scene-image_1M.log"
+[[ -f $run/metrics.jsonl ]] && echo "at step $(tail -1 "$run/metrics.jsonl" | python -c 'import json,sys; print(json.load(sys.stdin)["step"])')"
+bash experiments/archive_run.sh "$run" cpu || exit
+[[ $rc == 0 || $rc == 124 ]] || { echo "error: training failed (exit $rc): see $work/$scene-image_1M.log" >&2; exit "$rc"; }
