@@ -32,6 +32,6 @@ timeout -s INT -k 900 "$secs" "${PYTHON:-python}" experiments/ppo_ground_truth.p
 rc=$?
 echo "training exit $rc (0: done and evaluated; 124: stopped by the time limit, checkpointed)"
 tail -3 "$work/$scene-image_1M.log"
-[[ -f $run/metrics.jsonl ]] && echo "at step $(tail -1 "$run/metrics.jsonl" | python -c 'import json,sys; print(json.load(sys.stdin)["step"])')"
+[[ -f $run/metrics.jsonl ]] && echo "at step $(tail -1 "$run/metrics.jsonl" | "${PYTHON:-python}" -c 'import json,sys; print(json.load(sys.stdin)["step"])')"
 bash experiments/archive_run.sh "$run" cpu || exit
 [[ $rc == 0 || $rc == 124 ]] || { echo "error: training failed (exit $rc): see $work/$scene-image_1M.log" >&2; exit "$rc"; }
