@@ -38,15 +38,7 @@ run_pairs() {
   fi
 }
 
-# unpack_archived ARCHIVE DIR: a run that an earlier session archived in git (experiments/archive_run.sh) is put
-# back into DIR to go on from its checkpoint, unless DIR already holds that run (a warm machine).
-unpack_archived() {
-  local name
-  name=$(basename "$1" .tgz)
-  if [[ ! -d $2/$name && -f $1 ]]; then
-    mkdir -p "$2" && tar xzf "$1" -C "$2" && echo "resuming $1"
-  fi
-}
+source "$(dirname "${BASH_SOURCE[0]}")/unpack_archived.sh"
 
 # setup_egl: unpack the GL loader packages carried in .gl/ (experiments/fetch_gl_debs.sh) and point them at the
 # NVIDIA driver's EGL and Vulkan files, so that mujoco.Renderer runs headless with MUJOCO_GL=egl.

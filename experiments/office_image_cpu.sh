@@ -21,10 +21,8 @@ case $scene in office_open|office_complex) ;; *) echo "error: SCENE is office_op
 work=runs/office_cpu
 run=$work/$scene-image_1M
 archive=experiments/runs/cpu/$scene-image_1M.tgz
-mkdir -p "$work"
-if [[ ! -d $run && -f $archive ]]; then
-  tar xzf "$archive" -C "$work" && echo "unpacked $archive"
-fi
+source experiments/unpack_archived.sh
+unpack_archived "$archive" "$work"
 # -k: after the SIGINT the call in flight (~4 min here) and its checkpoint still have 15 min before a KILL.
 timeout -s INT -k 900 "$secs" "${PYTHON:-python}" experiments/ppo_ground_truth.py --scenes "$scene" \
   --modalities image --num-seeds 1 --steps "$scene=1e6" --tag _1M --out "$work/res" --work "$work" --resume \
@@ -32,6 +30,5 @@ timeout -s INT -k 900 "$secs" "${PYTHON:-python}" experiments/ppo_ground_truth.p
 rc=$?
 echo "training exit $rc (0: done and evaluated; 124: stopped by the time limit, checkpointed)"
 tail -3 "$work/$scene-image_1M.log"
-[[ -f $run/metrics.jsonl ]] && echo "at step $(tail -1 "$run/metrics.jsonl" | "${PYTHON:-python}" -c 'import json,sys; print(json.load(sys.stdin)["step"])')"
 bash experiments/archive_run.sh "$run" cpu || exit
 [[ $rc == 0 || $rc == 124 ]] || { echo "error: training failed (exit $rc): see $work/$scene-image_1M.log" >&2; exit "$rc"; }
