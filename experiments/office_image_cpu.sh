@@ -23,6 +23,7 @@ run=$work/$scene-image_1M
 archive=experiments/runs/cpu/$scene-image_1M.tgz
 source experiments/unpack_archived.sh
 unpack_archived "$archive" "$work"
+mkdir -p "$work"  # the log goes there, also for a first piece with no archive to unpack
 # -k: after the SIGINT the call in flight (~4 min here) and its checkpoint still have 15 min before a KILL.
 timeout -s INT -k 900 "$secs" "${PYTHON:-python}" experiments/ppo_ground_truth.py --scenes "$scene" \
   --modalities image --num-seeds 1 --steps "$scene=1e6" --tag _1M --out "$work/res" --work "$work" --resume \
