@@ -20,8 +20,9 @@ if [[ -d .whl ]]; then
   done
 fi
 limit=$((64 * 1024 * 1024))
-tree=$( { git ls-files -z; git ls-files -z --others --exclude-standard; } | xargs -0 -r stat -c %s 2>/dev/null |
-  awk '{s += $1} END {print s + 0}')
+# (a tracked file deleted here is not sent: stat skips it, and its failure must not end the script)
+tree=$( { git ls-files -z; git ls-files -z --others --exclude-standard; } |
+  { xargs -0 -r stat -c %s 2>/dev/null || true; } | awk '{s += $1} END {print s + 0}')
 carried=0
 for c in "$@"; do
   [[ -e $c ]] || { echo "error: carry path $c does not exist here" >&2; exit 2; }
@@ -32,6 +33,6 @@ mib() { awk -v b="$1" 'BEGIN {printf "%.1f MiB", b / 1048576}'; }
 echo "tree $(mib "$tree") + carried ($*) $(mib "$carried") = $(mib "$total") of the 64 MiB limit"
 if ((total > limit)); then
   echo "error: over the limit; the largest tracked files:" >&2
-  git ls-files -z | xargs -0 stat -c '%s %n' | sort -n | tail -5 >&2
+  git ls-files -z | { xargs -0 -r stat -c '%s %n' 2>/dev/null || true; } | sort -n | tail -5 >&2
   exit 1
 fi
