@@ -8,7 +8,8 @@
 # ~36 env steps/s here, so 1 M steps is ~8 h of training plus the 1,000-episode evaluation), stops it after
 # SECONDS with SIGINT (the call in flight, 2 iterations = 8,192 steps, finishes and is checkpointed: nothing is
 # lost), and archives the run as experiments/runs/cpu/SCENE-image_1M.tgz: commit that file, and the next
-# session's run of this script unpacks it and goes on. When the run is complete the results land in
+# session's run of this script unpacks it and goes on (also after a `git rm` of it, which keeps the GPU call's
+# payload small: unpack_archived reads it from git history). When the run is complete the results land in
 # runs/office_cpu/res as ppo_SCENE_image_1M_cpu-2core.* (copy them to experiments/results/).
 #
 # A GPU does the same in minutes (`PAIRS=SCENE:image bash experiments/office_gpu.sh train OUT 1e6`); this is the

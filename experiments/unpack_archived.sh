@@ -2,10 +2,20 @@
 # unpack_archived ARCHIVE DIR: a run that an earlier session archived in git (experiments/archive_run.sh) is put
 # back into DIR to go on from its checkpoint, unless DIR already holds that run (a warm machine, or a piece of
 # the CPU route whose folder is still there).
+#
+# An archive that was committed and later `git rm`-ed (to keep the GPU call's payload, the tracked tree, under the
+# device tool's 64 MiB) is read from git history: the version in the parent of the commit that removed it. That
+# needs the repository's .git, so it works here, not on the GPU machine (which gets the working tree only).
 unpack_archived() {
-  local name
+  local name src=$1 commit
   name=$(basename "$1" .tgz)
-  if [[ ! -d $2/$name && -f $1 ]]; then
-    mkdir -p "$2" && tar xzf "$1" -C "$2" && echo "resuming $1"
+  [[ -d $2/$name ]] && return 0
+  if [[ ! -f $1 ]]; then
+    commit=$(git rev-list -n 1 HEAD -- "$1" 2>/dev/null) || return 0
+    [[ -n $commit ]] && git cat-file -e "$commit^:$1" 2>/dev/null || return 0
+    src=$(mktemp) && git show "$commit^:$1" > "$src" || return
+    echo "(from git history: $1 as it was before ${commit:0:7} removed it)"
   fi
+  mkdir -p "$2" && tar xzf "$src" -C "$2" && echo "resuming $1"
+  [[ $src == "$1" ]] || rm -f "$src"
 }
