@@ -30,7 +30,7 @@ def _pct(x) -> str:
 
 def _card(name: str) -> str:
   m = re.search(r"_(cpu-\d+core|NVIDIA_[A-Za-z0-9_]+?)"
-                r"(?:_(?:curve|trajectories|dropin|online|first_pass|eval).*)?\.json$", name)
+                r"(?:_(?:curve|trajectories|dropin|online|first_pass|eval|stochastic).*)?\.json$", name)
   return m.group(1).replace("_", " ") if m else "?"
 
 
@@ -103,6 +103,8 @@ def section_ppo(results: Path) -> list[str]:
       method += f" ({cfg['preset']} preset)"
     if cfg.get("policy") == "recurrent":
       method += ", recurrent"
+    if rec.get("deterministic") is False:  # a run's evaluation again with sampled actions (eden_jax.evaluate)
+      method += ", stochastic policy"
     for field, label in (("gamma", "gamma"), ("entropy_coef", "entropy")):
       if field in cfg and cfg[field] != _preset_value(cfg.get("preset"), field, cfg.get("scene")):
         method += f", {label} {cfg[field]}"

@@ -64,6 +64,9 @@ def test_report_reads_every_committed_result(tmp_path):
   text = out.read_text()
   assert "an online-encoder record of an unknown layout" not in text
   assert "| complex_room | image (3 PPO epochs) |" in text and "online encoder cost" in text
+  # A run evaluated again with sampled actions is labelled so, beside its deterministic test, and keeps its card.
+  assert re.search(r"\| office_open \| image \(10 PPO epochs\) \(budget preset\), stochastic policy \| 1,003,520 x 1 \| .* \| cpu-2core \|",
+                   text)
   # A drop-in's success comes with its interval and the same policy's on the ground truth from the same starts.
   assert "| drop-in encoder, complex_room, policy of 60,030,976 env steps: test success | 98.9 % [98.0 %, 99.4 %] (the policy reading the ground " \
          "truth, same starts: 100.0 %) |" in text
