@@ -2,7 +2,8 @@
 
 1,000 episodes (by default) run side by side, one per env, each from a fresh
 random start, with the deterministic policy (the tanh of the Gaussian's mean)
-unless `--stochastic`. Per seed, `eval.json` holds
+unless `--stochastic` (`--name eval_stochastic` keeps such a record beside the
+deterministic one). Per seed, `eval.json` holds
 
 * success_rate (Wilson 95 % interval), mean_reward (episode return), mean_steps
   (all episodes) and mean_steps_success;
@@ -275,6 +276,9 @@ def main(argv: list[str] | None = None) -> int:
   p.add_argument("run_dir", type=Path)
   p.add_argument("--episodes", type=int, default=None, help="test episodes (default: the run's eval-episodes)")
   p.add_argument("--stochastic", action="store_true", help="sample actions instead of the mean")
+  p.add_argument("--name", default="eval",
+                 help="writes NAME.json and NAME_trajectories.png into RUN_DIR (default eval, the end of training's "
+                      "own; e.g. eval_stochastic keeps it beside a second evaluation)")
   p.add_argument("--seed", type=int, default=None,
                  help="seed of the evaluation starts (default: the run's own, which recomputes the eval.json "
                       "that the end of training wrote)")
@@ -282,6 +286,8 @@ def main(argv: list[str] | None = None) -> int:
   try:
     if args.episodes is not None and args.episodes <= 0:
       raise ConfigError(f"--episodes must be positive, got {args.episodes}")
+    if not args.name or Path(args.name).name != args.name or args.name in (".", ".."):
+      raise ConfigError(f"--name is a file name without a folder, got {args.name!r}")
     cfg = load_run_config(args.run_dir)
   except ConfigError as e:
     print(f"error: {e}", file=sys.stderr)
@@ -295,9 +301,9 @@ def main(argv: list[str] | None = None) -> int:
   key = eval_key(cfg.seed) if args.seed is None else jax.random.PRNGKey(args.seed)
   episodes = cfg.eval_episodes if args.episodes is None else args.episodes
   summaries, raws = evaluate_seeds(trainer, state, key, episodes, deterministic=not args.stochastic)
-  record = write_eval(args.run_dir, cfg, summaries, raws, step, not args.stochastic)
+  record = write_eval(args.run_dir, cfg, summaries, raws, step, not args.stochastic, name=args.name)
   print(format_summary(record))
-  print(f"wrote {args.run_dir / 'eval.json'} and {args.run_dir / 'eval_trajectories.png'}")
+  print(f"wrote {args.run_dir / (args.name + '.json')} and {args.run_dir / (args.name + '_trajectories.png')}")
   return 0
 
 

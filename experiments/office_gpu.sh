@@ -11,7 +11,9 @@
 #                                                  # PAIRS="office_open:grid office_complex:image": just
 #                                                  # those (scene, modality) pairs, one after the other;
 #                                                  # PARALLEL=1: side by side instead (it does not pay for
-#                                                  # the 100 M runs: NOTES)
+#                                                  # the 100 M runs: NOTES); each run is tested twice, the
+#                                                  # deterministic policy and sampled actions from the same
+#                                                  # starts (..._stochastic.json; STOCHASTIC_TOO=0: only the first)
 #   GT_RUNS="office_open=RUN office_complex=RUN" experiments/office_gpu.sh encoder OUT
 #                                                  # the grid modality read through the Gazebo-tier encoder: for
 #                                                  # each scene, collect with that ground-truth policy (e.g. a 1 M
@@ -46,7 +48,8 @@ elif [[ $part == train ]]; then
   train_runs() {  # scenes modalities log [processes side by side]
     timeout -s INT -k 30 "${TRAIN_TIMEOUT:-560}" python experiments/ppo_ground_truth.py --scenes $1 --side-by-side "${4:-1}" \
       --modalities $2 --num-seeds "${SEEDS:-3}" --steps "office_open=$budget" "office_complex=$budget" --tag "$tag" \
-      --out "$res" --work runs/office --resume --train-args ${TRAIN_ARGS:-$small} > "$out/$3" 2>&1
+      --out "$res" --work runs/office --resume $([[ ${STOCHASTIC_TOO:-1} == 1 ]] && echo --also-stochastic) \
+      --train-args ${TRAIN_ARGS:-$small} > "$out/$3" 2>&1
     echo "$1 / $2: experiment exit $?"
     tail -12 "$out/$3"
   }

@@ -8,7 +8,11 @@ over 1,000 episodes, and writes into ``--out``:
   env steps, wall-clock seconds and config of the run;
 * ``ppo_<scene>_<modality>_<device>_curve.png``: training success rate and
   episode return against env steps, one line per seed;
-* ``ppo_<scene>_<modality>_<device>_trajectories.png``: evaluation episodes.
+* ``ppo_<scene>_<modality>_<device>_trajectories.png``: evaluation episodes;
+* with ``--also-stochastic``, ``ppo_<scene>_<modality>_<device>_stochastic.json``
+  and ``..._stochastic_trajectories.png``: the same checkpoint and test starts with
+  sampled actions (a deterministic test can fall far below the training success
+  when the mean action stalls: office_open image at 1 M, 57.8 % against 98.8 %).
 
 ``--smoke`` runs a few iterations on the CPU to check the script end to end.
 """
@@ -31,7 +35,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import device_tag, prepare_run, training_failure  # noqa: E402
 
-from eden_jax import train  # noqa: E402
+from eden_jax import evaluate, train  # noqa: E402
 
 
 def _floats(xs):
@@ -93,6 +97,8 @@ def main(argv=None) -> int:
   p.add_argument("--side-by-side", type=int, default=1,
                  help="training processes sharing the device with this one, itself included (recorded: the wall "
                  "time and env steps/s of such a run are a share of the card's)")
+  p.add_argument("--also-stochastic", action="store_true",
+                 help="evaluate each run a second time with sampled actions (same starts), into ..._stochastic.json")
   p.add_argument("--train-args", nargs=argparse.REMAINDER, default=[],
                  help="extra options for every training run, e.g. --cnn-dtype bfloat16 (put last)")
   args = p.parse_args(argv)
@@ -139,6 +145,17 @@ def main(argv=None) -> int:
       shutil.copy(run_dir / "eval_trajectories.png", args.out / f"{stem}_trajectories.png")
       print(f"{stem}: success per seed {[round(s['success_rate'], 4) for s in record['per_seed']]}, "
             f"{record['env_steps_per_seed']:,} steps/seed, {wall:.0f} s", flush=True)
+      if args.also_stochastic:
+        rc = evaluate.main([str(run_dir), "--stochastic", "--name", "eval_stochastic"])
+        if rc != 0:
+          print(f"error: the stochastic evaluation of {run_dir} failed (exit {rc})", file=sys.stderr)
+          return rc
+        sampled = json.loads((run_dir / "eval_stochastic.json").read_text())
+        drop = ("resumed", "wall_s_incl_compile_and_eval")  # of the training call, not of this evaluation
+        record = {**{k: v for k, v in record.items() if k not in drop}, **sampled,
+                  "evaluation": f"sampled actions; the checkpoint and test starts of {stem}.json"}
+        (args.out / f"{stem}_stochastic.json").write_text(json.dumps(record, indent=1) + "\n")
+        shutil.copy(run_dir / "eval_stochastic_trajectories.png", args.out / f"{stem}_stochastic_trajectories.png")
   return 0
 
 

@@ -24,7 +24,8 @@ def smoke_results(tmp_path_factory):
   # --merge with no earlier record: the path fig_gpu.sh takes (merged under a lock), drawn from this run alone.
   assert _script("fig_modalities").main(["--smoke", "--merge", "--out", str(out), "--work", str(work / "fig")]) == 0
   assert _script("ppo_ground_truth").main(["--smoke", "--scenes", "open_room", "--modalities", "grid",
-                                           "--num-seeds", "1", "--out", str(out), "--work", str(work / "ppo")]) == 0
+                                           "--num-seeds", "1", "--out", str(out), "--work", str(work / "ppo"),
+                                           "--also-stochastic"]) == 0
   assert _script("encoder_pipeline").main(["--smoke", "--work", str(work / "enc"), "--results", str(out)]) == 0
   return out
 
@@ -55,6 +56,22 @@ def test_report_leaves_smoke_lines_out_and_says_what_was_not_run(smoke_results, 
   # Its eval.json has success_by_shortest_path: the report's band table lists the run, seed 0.
   assert "| scenario | method | seed | success by shortest path | file |" in text
   assert re.search(r"\| open_room \| grid \| 0 \| [0-9]+(-[0-9]+ m|\+ m): [0-9.]+ % of \d+", text)
+
+
+def test_a_second_evaluation_with_sampled_actions_uses_the_same_starts(smoke_results, tmp_path):
+  # --also-stochastic: the same checkpoint evaluated again with sampled actions, beside the deterministic record.
+  sto_path = next(smoke_results.glob("ppo_open_room_grid_*_stochastic.json"))
+  sto = json.loads(sto_path.read_text())
+  det = json.loads(sto_path.with_name(sto_path.name.replace("_stochastic", "")).read_text())
+  assert det["deterministic"] is True and sto["deterministic"] is False
+  assert sto["env_steps_per_seed"] == det["env_steps_per_seed"] and sto["config"] == det["config"]
+  # The same starts: every band of shortest-path length holds as many episodes in both.
+  bands = lambda r: [b["episodes"] for b in r["per_seed"][0]["success_by_shortest_path"]]
+  assert bands(sto) == bands(det) and sum(bands(det)) == det["per_seed"][0]["episodes"]
+  assert (smoke_results / sto_path.name.replace(".json", "_trajectories.png")).stat().st_size > 1000
+  out = tmp_path / "REPORT.md"
+  assert _script("report").main(["--smoke", "--results", str(smoke_results), "--out", str(out)]) == 0
+  assert "| open_room | grid, stochastic policy |" in out.read_text()
 
 
 def test_report_reads_every_committed_result(tmp_path):

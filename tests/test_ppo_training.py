@@ -99,6 +99,13 @@ def test_resume_equals_a_straight_run(tmp_path, tiny_trainer, capsys):
   assert evaluate.main([str(split)]) == 0
   again = json.loads((split / "eval.json").read_text())
   assert again["per_seed"] == ev["per_seed"] and again["env_steps_per_seed"] == 8 * batch
+  # --name keeps a second evaluation (here with sampled actions) beside the first; a path is no name.
+  assert evaluate.main([str(split), "--stochastic", "--name", "eval_stochastic"]) == 0
+  assert json.loads((split / "eval.json").read_text())["per_seed"] == ev["per_seed"]
+  sampled = json.loads((split / "eval_stochastic.json").read_text())
+  assert sampled["deterministic"] is False and sampled["per_seed"][0]["episodes"] == 8
+  assert (split / "eval_stochastic_trajectories.png").stat().st_size > 1000
+  assert evaluate.main([str(split), "--name", "../eval"]) == 2 and not (split.parent / "eval.json").exists()
   assert "by shortest path:" in capsys.readouterr().out
   # Each training segment says where it ran; a resume of a finished run (its evaluation only) trains nothing.
   assert train.main(["--resume", str(split)]) == 0
