@@ -10,7 +10,8 @@
 # lost), and archives the run as experiments/runs/cpu/SCENE-image_1M.tgz: commit that file, and the next
 # session's run of this script unpacks it and goes on (also after a `git rm` of it, which keeps the GPU call's
 # payload small: unpack_archived reads it from git history). When the run is complete the results land in
-# runs/office_cpu/res as ppo_SCENE_image_1M_cpu-2core.* (copy them to experiments/results/).
+# runs/office_cpu/res as ppo_SCENE_image_1M_cpu-2core.* and ..._stochastic.* (the same starts with sampled actions;
+# each 1,000-episode evaluation takes ~40 min here; copy them to experiments/results/).
 #
 # A GPU does the same in minutes (`PAIRS=SCENE:image bash experiments/office_gpu.sh train OUT 1e6`); this is the
 # CPU route, kept apart (its own folder and archive) so that the two never resume each other's run.
@@ -28,7 +29,7 @@ mkdir -p "$work"  # the log goes there, also for a first piece with no archive t
 # -k: after the SIGINT the call in flight (~4 min here) and its checkpoint still have 15 min before a KILL.
 timeout -s INT -k 900 "$secs" "${PYTHON:-python}" experiments/ppo_ground_truth.py --scenes "$scene" \
   --modalities image --num-seeds 1 --steps "$scene=1e6" --tag _1M --out "$work/res" --work "$work" --resume \
-  --train-args --preset budget --iterations-per-call 2 --checkpoint-every 1 >> "$work/$scene-image_1M.log" 2>&1
+  --also-stochastic --train-args --preset budget --iterations-per-call 2 --checkpoint-every 1 >> "$work/$scene-image_1M.log" 2>&1
 rc=$?
 echo "training exit $rc (0: done and evaluated; 124: stopped by the time limit, checkpointed)"
 tail -3 "$work/$scene-image_1M.log"
