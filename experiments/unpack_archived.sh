@@ -12,8 +12,8 @@ unpack_archived() {
   [[ -d $2/$name ]] && return 0
   if [[ ! -f $1 ]]; then
     commit=$(git rev-list -n 1 HEAD -- "$1" 2>/dev/null) || return 0
-    [[ -n $commit ]] && git cat-file -e "$commit^:$1" 2>/dev/null || return 0
-    src=$(mktemp) && git show "$commit^:$1" > "$src" || return
+    [[ -n $commit ]] && git cat-file -e "$commit^:./$1" 2>/dev/null || return 0
+    src=$(mktemp) && git show "$commit^:./$1" > "$src" || return
     echo "(from git history: $1 as it was before ${commit:0:7} removed it)"
   fi
   mkdir -p "$2" && tar xzf "$src" -C "$2" && echo "resuming $1"
