@@ -4,17 +4,25 @@
 # the CPU route whose folder is still there).
 #
 # An archive that was committed and later `git rm`-ed (to keep the GPU call's payload, the tracked tree, under the
-# device tool's 64 MiB) is read from git history: the version in the parent of the commit that removed it. That
-# needs the repository's .git, so it works here, not on the GPU machine (which gets the working tree only).
+# device tool's 64 MiB) is read from git history: the version in the parent of the commit that removed it, or
+# HEAD's if only the working tree lacks it. That needs the repository's .git, so it works here, not on the GPU
+# machine (which gets the working tree only).
 unpack_archived() {
-  local name src=$1 commit
+  local name src=$1 commit rev why
   name=$(basename "$1" .tgz)
   [[ -d $2/$name ]] && return 0
   if [[ ! -f $1 ]]; then
-    commit=$(git rev-list -n 1 HEAD -- "$1" 2>/dev/null) || return 0
-    [[ -n $commit ]] && git cat-file -e "$commit^:./$1" 2>/dev/null || return 0
-    src=$(mktemp) && git show "$commit^:./$1" > "$src" || return
-    echo "(from git history: $1 as it was before ${commit:0:7} removed it)"
+    # Still in HEAD (deleted from the working tree only): HEAD's version. Else the last commit that touched it
+    # removed it: its parent's. (The parent of the last commit alone would be an older piece here.)
+    if git cat-file -e "HEAD:./$1" 2>/dev/null; then
+      rev=HEAD why="as committed in HEAD (the working tree lacks it)"
+    else
+      commit=$(git rev-list -n 1 HEAD -- "$1" 2>/dev/null) || return 0
+      rev=$commit^ why="as it was before ${commit:0:7} removed it"
+      [[ -n $commit ]] && git cat-file -e "$rev:./$1" 2>/dev/null || return 0
+    fi
+    src=$(mktemp) && git show "$rev:./$1" > "$src" || return
+    echo "(from git history: $1 $why)"
   fi
   mkdir -p "$2" && tar xzf "$src" -C "$2" && echo "resuming $1"
   [[ $src == "$1" ]] || rm -f "$src"
