@@ -18,7 +18,7 @@ fi
 last=$(ls "$run/checkpoints" | grep -E '^[0-9]+$' | sort -n | tail -1)
 [[ -n $last ]] || { echo "error: $run/checkpoints holds no checkpoint" >&2; exit 2; }
 files=()
-for f in config.json devices.jsonl metrics.jsonl eval.json eval_trajectories.png; do
+for f in config.json devices.jsonl metrics.jsonl eval.json eval_trajectories.png eval_stochastic.json eval_stochastic_trajectories.png; do
   [[ -f $run/$f ]] && files+=("$name/$f")
 done
 dest="$(dirname "$0")/runs${2:+/$2}"
