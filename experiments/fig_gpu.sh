@@ -14,7 +14,8 @@
 # A pair cut by the time limit resumes when it is given again: its folder stays in runs/fig on a warm machine;
 # for a later session archive it (experiments/archive_run.sh runs/fig/<scenario>-<modality> fig, commit
 # experiments/runs/fig/...), and this script unpacks experiments/runs/fig/<scenario>-<modality>.tgz before it
-# resumes. Everything comes back packed in OUT/fig.tgz (results, logs, run folders without TensorBoard).
+# resumes. Everything comes back packed: OUT/fig_res.tgz (the record, figures, logs) and OUT/fig.tgz (the same and
+# the run folders without TensorBoard, and without the checkpoints of finished pairs).
 # PARALLEL=1: the pairs side by side instead (their records merge under a lock).
 # FIG_ARGS: more fig_modalities options, e.g. "--steps open_room=16384 --seeds 2 --episodes 20" for a CPU check
 # (the record is merged only with one of the same seeds and episodes).
@@ -37,6 +38,16 @@ fig_pair() {  # scenario:modality seconds
 # per seed, latency-bound), not for the big-batch MiniWorld runs, which keep it busy (two 100 M office runs side
 # by side made 0.78x the env steps/s of one alone: NOTES).
 run_pairs "${FIG_TIMEOUT:-540}" fig_pair "$@"
-tar czf "$out/fig.tgz" --exclude=tb -C "$out" res $(cd "$out" && ls fig_*.log) -C "$PWD" runs/fig && rm -rf "$res"
+# The device tool brings back files of at most 16 MiB each (session 22 lost a 61 MB fig.tgz that way). So the record
+# and figures come back on their own in fig_res.tgz, and fig.tgz leaves out the checkpoints of finished pairs (what
+# the record needs is their eval.json, metrics and trajectories: `fig_modalities.py --from-runs` rebuilds the record
+# from those); a pair cut by the time limit keeps its checkpoint, to be archived and resumed in a later session.
+tar czf "$out/fig_res.tgz" -C "$out" res $(cd "$out" && ls fig_*.log)
+skip=()
+for d in runs/fig/*/; do [[ -f $d/eval.json ]] && skip+=(--exclude="${d%/}/checkpoints"); done
+tar czf "$out/fig.tgz" --exclude=tb "${skip[@]}" -C "$out" res $(cd "$out" && ls fig_*.log) -C "$PWD" runs/fig && rm -rf "$res"
+for f in "$out"/fig_res.tgz "$out"/fig.tgz; do
+  (( $(stat -c %s "$f") <= 16 * 1024 * 1024 )) || echo "warning: $f is over the 16 MiB a device call brings back" >&2
+done
 ls -la "$out"
 exit 0

@@ -209,6 +209,44 @@ def _write_figures(record: dict, out: Path, dev: str) -> None:
   print(f"wrote {', '.join(str(f) for f in files)} and {out / f'modalities_{dev}.json'}")
 
 
+def _run_record(run_dir: Path, scene: str, modality: str, dev: str, args, wall_s, resume) -> dict:
+  """One (scenario, modality)'s entry of the record, from its finished run folder."""
+  ev = json.loads((run_dir / "eval.json").read_text())
+  cfg = json.loads((run_dir / "config.json").read_text())
+  per = ev["per_seed"]
+  if len(per) != args.seeds or per[0]["episodes"] != args.episodes:
+    raise SystemExit(f"{run_dir}: {len(per)} seeds x {per[0]['episodes']} test episodes, not the {args.seeds} x "
+                     f"{args.episodes} asked for (--seeds, --episodes)")
+  return {
+      "scene": scene, "modality": modality, "device": dev, "env_steps_per_seed": ev["env_steps_per_seed"],
+      "physics": cfg["physics"], "lidar": cfg["lidar"], "policy": cfg["policy"],
+      "wall_s": wall_s, "resumed": resume,
+      "test": {"success_rate": mean_ci([s["success_rate"] for s in per], (0.0, 1.0)),
+               "normalized_steps": mean_ci([s["normalized_steps"]["mean"] for s in per]),
+               "spl": mean_ci([s["spl"]["mean"] for s in per], (0.0, 1.0)),
+               "per_seed_success": [s["success_rate"] for s in per]},
+      "curves": curves(run_dir, args.seeds),
+      "trajectories_png": _keep_trajectories(run_dir, args.out, scene, modality, dev),
+  }
+
+
+def _trained_on(work: Path, scenarios, modalities) -> str:
+  """The one card (device_tag) that trained every finished run folder asked for (--from-runs), else SystemExit."""
+  tags = {}
+  for scene in scenarios:
+    for modality in modalities:
+      run_dir = work / f"{scene}-{modality}"
+      if not (run_dir / "eval.json").is_file() or not (run_dir / "devices.jsonl").is_file():
+        raise SystemExit(f"--from-runs: {run_dir} is not a finished run (no eval.json or devices.jsonl there)")
+      rows = [json.loads(l) for l in (run_dir / "devices.jsonl").read_text().splitlines() if l.strip()]
+      tags[run_dir.name] = {device_tag(r) for r in rows}
+  cards = set().union(*tags.values())
+  if len(cards) != 1:
+    raise SystemExit("--from-runs: the runs trained on more than one card, which one record cannot name: " +
+                     "; ".join(f"{k}: {', '.join(sorted(v))}" for k, v in tags.items()))
+  return cards.pop()
+
+
 def main(argv=None) -> int:
   p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
   p.add_argument("--scenarios", nargs="+", default=list(SCENARIOS), choices=SCENARIOS)
@@ -224,6 +262,9 @@ def main(argv=None) -> int:
                  help="add these runs to the record of this card already in --out (modalities_<card>.json): the "
                       "pairs run now replace theirs, the others stay, and the figures show them all (the full "
                       "figure takes several GPU calls)")
+  p.add_argument("--from-runs", action="store_true",
+                 help="train nothing: build the record from the finished run folders in --work (e.g. brought back "
+                      "from a GPU without their checkpoints); the card is the one their devices.jsonl names")
   p.add_argument("--train-args", nargs=argparse.REMAINDER, default=[], help="more training options (put last)")
   args = p.parse_args(argv)
   budget = dict(BUDGET)
@@ -239,7 +280,7 @@ def main(argv=None) -> int:
     args.scenarios, args.modalities, args.seeds, args.episodes = ["open_room"], ["grid", "detector"], 2, 50
     budget = {s: 16_384 for s in SCENARIOS}
     extra = ["--num-envs", "16", "--rollout-length", "16", "--minibatch-size", "128", "--iterations-per-call", "16"]
-  dev = device_tag()
+  dev = _trained_on(args.work, args.scenarios, args.modalities) if args.from_runs else device_tag()
   args.out.mkdir(parents=True, exist_ok=True)
   record = {"device": dev, "seeds": args.seeds, "episodes": args.episodes, "smoke": args.smoke, "runs": []}
   if args.merge:  # refuse a record of other settings now, not after the training
@@ -247,6 +288,9 @@ def main(argv=None) -> int:
   for scene in args.scenarios:
     for modality in args.modalities:
       run_dir = args.work / f"{scene}-{modality}"
+      if args.from_runs:
+        record["runs"].append(_run_record(run_dir, scene, modality, dev, args, wall_s=None, resume=None))
+        continue
       resume = prepare_run(run_dir, args.resume)
       t0 = time.perf_counter()
       sizes = [] if args.smoke or budget[scene] > SMALL_BUDGET else ["--preset", "budget"]  # --train-args win
@@ -258,20 +302,7 @@ def main(argv=None) -> int:
       if rc != 0:
         print(training_failure(scene, modality, rc), file=sys.stderr)
         return rc
-      ev = json.loads((run_dir / "eval.json").read_text())
-      cfg = json.loads((run_dir / "config.json").read_text())
-      per = ev["per_seed"]
-      record["runs"].append({
-          "scene": scene, "modality": modality, "device": dev, "env_steps_per_seed": ev["env_steps_per_seed"],
-          "physics": cfg["physics"], "lidar": cfg["lidar"], "policy": cfg["policy"],
-          "wall_s": time.perf_counter() - t0, "resumed": resume,
-          "test": {"success_rate": mean_ci([s["success_rate"] for s in per], (0.0, 1.0)),
-                   "normalized_steps": mean_ci([s["normalized_steps"]["mean"] for s in per]),
-                   "spl": mean_ci([s["spl"]["mean"] for s in per], (0.0, 1.0)),
-                   "per_seed_success": [s["success_rate"] for s in per]},
-          "curves": curves(run_dir, args.seeds),
-          "trajectories_png": _keep_trajectories(run_dir, args.out, scene, modality, dev),
-      })
+      record["runs"].append(_run_record(run_dir, scene, modality, dev, args, time.perf_counter() - t0, resume))
   path = args.out / f"modalities_{dev}.json"
   if not args.merge:
     _write_figures(record, args.out, dev)

@@ -17,10 +17,13 @@ def _script(name):
   return mod
 
 
+_WORK = {}  # the smoke fixture's run folders, for the tests that read them again
+
+
 @pytest.fixture(scope="module")
 def smoke_results(tmp_path_factory):
   out = tmp_path_factory.mktemp("results")
-  work = tmp_path_factory.mktemp("work")
+  work = _WORK["root"] = tmp_path_factory.mktemp("work")
   # --merge with no earlier record: the path fig_gpu.sh takes (merged under a lock), drawn from this run alone.
   assert _script("fig_modalities").main(["--smoke", "--merge", "--out", str(out), "--work", str(work / "fig")]) == 0
   assert _script("ppo_ground_truth").main(["--smoke", "--scenes", "open_room", "--modalities", "grid",
@@ -44,6 +47,35 @@ def test_figure_script_writes_its_figures_and_report_lines(smoke_results):
     lo, hi = run["test"]["success_rate"]["ci95"]
     assert 0.0 <= lo <= run["test"]["success_rate"]["mean"] <= hi <= 1.0
     assert len(run["curves"]["success"][0]) == 2  # per seed, 2 seeds in one program
+
+
+def test_the_figure_record_is_rebuilt_from_finished_run_folders_without_training(smoke_results, tmp_path):
+  # What fig_gpu.sh's fig.tgz brings back (run folders without checkpoints) gives the same record as the training.
+  import shutil
+
+  fig = _script("fig_modalities")
+  work = tmp_path / "fig"
+  shutil.copytree(_WORK["root"] / "fig", work, ignore=shutil.ignore_patterns("checkpoints", "tb"))
+  out = tmp_path / "again"
+  assert fig.main(["--smoke", "--from-runs", "--out", str(out), "--work", str(work)]) == 0
+  trained = json.loads(next(smoke_results.glob("modalities_*.json")).read_text())
+  rebuilt = json.loads(next(out.glob("modalities_*.json")).read_text())
+  assert rebuilt["device"] == trained["device"] and len(rebuilt["runs"]) == 2
+  key = lambda r: (r["scene"], r["modality"], r["env_steps_per_seed"], r["test"], r["curves"])
+  assert [key(r) for r in rebuilt["runs"]] == [key(r) for r in trained["runs"]]
+  assert all(r["wall_s"] is None for r in rebuilt["runs"])  # not measured: nothing trained
+  assert (out / "modalities_runs").is_dir() and any(out.glob("modalities_bars_*.png"))
+  # Another seed count than the runs have, a run of another card, an unfinished run: refused, naming why.
+  with pytest.raises(SystemExit, match="2 seeds x 50 test episodes, not the 3 x 50"):
+    fig.main(["--from-runs", "--scenarios", "open_room", "--modalities", "grid", "--seeds", "3", "--episodes", "50",
+              "--out", str(out), "--work", str(work)])
+  with (work / "open_room-grid" / "devices.jsonl").open("a") as f:
+    f.write(json.dumps({"from_step": 8, "device": "NVIDIA H100 80GB HBM3", "platform": "gpu", "devices": 1}) + "\n")
+  with pytest.raises(SystemExit, match="more than one card.*open_room-grid: NVIDIA_H100_80GB_HBM3, cpu-"):
+    fig.main(["--smoke", "--from-runs", "--out", str(out), "--work", str(work)])
+  (work / "open_room-detector" / "eval.json").unlink()
+  with pytest.raises(SystemExit, match="open_room-detector is not a finished run"):
+    fig.main(["--smoke", "--from-runs", "--out", str(out), "--work", str(work)])
 
 
 def test_report_leaves_smoke_lines_out_and_says_what_was_not_run(smoke_results, tmp_path):
