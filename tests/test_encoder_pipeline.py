@@ -132,6 +132,21 @@ def test_the_pipeline_commands_end_to_end(tmp_path, capsys):
   assert "does not exist" in capsys.readouterr().err
 
 
+def test_collect_without_a_length_records_windows_of_max_steps(tmp_path, capsys):
+  # --length 0 (the default) is "one window per episode of --max-steps"; it was refused as non-positive before,
+  # so the documented default command failed in the office pipeline.
+  data = tmp_path / "d.npz"
+  assert cli.main(["collect", "--scene", "open_room", "--out", str(data), "--windows", "4", "--batch", "4",
+                   "--max-steps", "12"]) == 0
+  with np.load(data) as f:
+    assert json.loads(str(f["meta"]))["length"] == 12 and f["inputs"].shape[:2] == (4, 12)
+  capsys.readouterr()
+  assert cli.main(["collect", "--scene", "open_room", "--out", str(data), "--length", "-1"]) == 2
+  assert "--length must be positive" in capsys.readouterr().err
+  assert cli.main(["analyze", "--encoder", str(tmp_path / "enc"), "--length", "0"]) == 2  # no default there
+  assert "--length must be positive" in capsys.readouterr().err
+
+
 def test_darkness_zeroes_landmarks_from_a_step_on_and_keeps_velocity():
   n, t = 4, 30
   data = {"inputs": jnp.ones((n, t, 5)), "targets": jnp.zeros((n, t, 3)),

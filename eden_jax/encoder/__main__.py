@@ -356,8 +356,10 @@ def main(argv: list[str] | None = None) -> int:
   args = parser().parse_args(argv)
   cmd = {"collect": cmd_collect, "train": cmd_train, "evaluate": cmd_evaluate, "analyze": cmd_analyze}
   try:
+    # 0 means "the default" for these, except where no default exists (collect's --length 0 is max-steps)
+    must_be_positive = ("episodes",) if args.command == "collect" else ("episodes", "length")
     for name in ("windows", "episodes", "length", "steps", "batch"):
-      if getattr(args, name, 0) < 0 or (name in ("episodes", "length") and getattr(args, name, 1) == 0):
+      if getattr(args, name, 0) < 0 or (name in must_be_positive and getattr(args, name, 1) == 0):
         raise UsageError(f"--{name} must be positive, got {getattr(args, name)}")
     return cmd[args.command](args)
   except (UsageError, DatasetError, EncoderCheckpointError, ConfigError, SceneError) as e:
