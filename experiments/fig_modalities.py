@@ -275,6 +275,8 @@ def main(argv=None) -> int:
     budget[name] = float(n)
   if args.seeds < 1 or args.episodes < 1:
     p.error("--seeds and --episodes must be positive")
+  if args.from_runs and (args.resume or args.train_args or args.steps):
+    p.error("--from-runs trains nothing: --resume, --steps and --train-args do not apply to it")
   extra: list[str] = []
   if args.smoke:
     args.scenarios, args.modalities, args.seeds, args.episodes = ["open_room"], ["grid", "detector"], 2, 50

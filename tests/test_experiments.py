@@ -49,7 +49,7 @@ def test_figure_script_writes_its_figures_and_report_lines(smoke_results):
     assert len(run["curves"]["success"][0]) == 2  # per seed, 2 seeds in one program
 
 
-def test_the_figure_record_is_rebuilt_from_finished_run_folders_without_training(smoke_results, tmp_path):
+def test_the_figure_record_is_rebuilt_from_finished_run_folders_without_training(smoke_results, tmp_path, capsys):
   # What fig_gpu.sh's fig.tgz brings back (run folders without checkpoints) gives the same record as the training.
   import shutil
 
@@ -76,6 +76,9 @@ def test_the_figure_record_is_rebuilt_from_finished_run_folders_without_training
   (work / "open_room-detector" / "eval.json").unlink()
   with pytest.raises(SystemExit, match="open_room-detector is not a finished run"):
     fig.main(["--smoke", "--from-runs", "--out", str(out), "--work", str(work)])
+  with pytest.raises(SystemExit) as e:  # an option of the training with it: argparse's error, exit 2
+    fig.main(["--smoke", "--from-runs", "--resume", "--out", str(out), "--work", str(work)])
+  assert e.value.code == 2 and "--from-runs trains nothing" in capsys.readouterr().err
 
 
 def test_report_leaves_smoke_lines_out_and_says_what_was_not_run(smoke_results, tmp_path):
