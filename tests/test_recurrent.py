@@ -50,12 +50,19 @@ def test_a_tiny_recurrent_run_raises_the_return():
   validate(cfg)
   tr = Trainer(make_env("open_room"), cfg)
   ts = tr.init_seeds([0])
-  returns = []
-  for _ in range(5):  # 5 x 10 iterations x 4,096 steps = 205k steps (return -2.9 -> -0.1 here)
+  # Up to 8 x 10 iterations x 4,096 steps = 328k steps, stopping once the return has risen by 2 and 80 % of
+  # episodes succeed. The step at which it learns depends on the CPU model (XLA:CPU's float rounding differs by
+  # instruction set): an Intel Xeon got there after 50 iterations (-2.9 -> -0.17, success 99.7 %), CI's CPU had
+  # only -2.4 -> -1.2 by then.
+  returns, success = [], 0.0
+  for _ in range(8):
     ts, m = tr.run(ts, 10)
     returns.append(float(np.mean(np.asarray(m["train/episode_return"]))))
+    success = float(np.asarray(m["train/success_rate"]).mean())
+    if returns[-1] > returns[0] + 2.0 and success > 0.8:
+      break
   assert returns[-1] > returns[0] + 2.0, returns
-  assert float(np.asarray(m["train/success_rate"]).mean()) > 0.8
+  assert success > 0.8, (success, returns)
   assert ts.policy_carry[0][1].shape == (1, 64, 128)  # per seed, per env: the actor's h
 
 
