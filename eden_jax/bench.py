@@ -19,7 +19,7 @@ import jax.numpy as jnp
 
 import eden_jax
 from eden_jax.networks.cnn import KERNEL_GRADS
-from eden_jax.ppo.config import PRESETS
+from eden_jax.ppo.config import PRESETS, SEED_LOOPS
 from eden_jax.envs import SENSOR_NAMES, make_env
 
 
@@ -365,6 +365,8 @@ def main(argv: list[str] | None = None) -> None:
   t.add_argument("--cnn-kernel-grad", default=None, choices=KERNEL_GRADS,
                  help="image modality: how the CNN's kernel gradients are computed (default: the preset's, auto)")
   t.add_argument("--epochs", type=int, default=None, help="PPO epochs per iteration (default: the preset's)")
+  t.add_argument("--seed-loop", default=None, choices=SEED_LOOPS,
+                 help="how the program computes --num-seeds seeds: vmap (batched, the default) or map (in turn)")
   t.add_argument("--out", type=Path, default=None)
   r = sub.add_parser("render", help="camera frames/s (vmapped ray-cast renders)")
   r.add_argument("--scene", default="complex_room")
@@ -505,6 +507,8 @@ def main(argv: list[str] | None = None) -> None:
       over["cnn_kernel_grad"] = args.cnn_kernel_grad
     if args.epochs is not None:
       over["epochs"] = args.epochs
+    if args.seed_loop is not None:
+      over["seed_loop"] = args.seed_loop
     try:
       rec = bench_train(args.preset, args.scene, args.modality, args.num_seeds, args.iterations, args.repeats, over)
     except ValueError as e:
@@ -513,7 +517,8 @@ def main(argv: list[str] | None = None) -> None:
     print(f"{rec['device']}: train {args.preset} {args.scene} {args.modality}{variant} x{args.num_seeds} seeds: "
           f"{rec['env_steps_per_s']:,.0f} env steps/s (compile {rec['compile_s']:.1f} s), "
           f"networks {rec['network_tflops_achieved']:.2f} TFLOP/s; rollouts {rec['rollout_fraction']:.0%} of it")
-    _write(args.out, f"bench_train_{args.preset}_{args.scene}_{args.modality}_{_device_tag(rec)}", rec)
+    loop = f"_x{args.num_seeds}_{args.seed_loop}" if args.seed_loop else ""
+    _write(args.out, f"bench_train_{args.preset}_{args.scene}_{args.modality}{loop}_{_device_tag(rec)}", rec)
     return
 
   if args.what == "env":

@@ -16,6 +16,11 @@
 # experiments/runs/fig/...), and this script unpacks experiments/runs/fig/<scenario>-<modality>.tgz before it
 # resumes. Everything comes back packed: OUT/fig_res.tgz (the record, figures, logs) and OUT/fig.tgz (the same and
 # the run folders without TensorBoard, and without the checkpoints of finished pairs).
+# FIG_GRACE (30 s): how long a pair may finish its call in flight and checkpoint after FIG_TIMEOUT's SIGINT before
+# it is killed. 5 image seeds take ~100 s a call (H200, session 36): give them FIG_GRACE=120, and the device
+# command FIG_TIMEOUT + FIG_GRACE + ~40 s. Their checkpoint (params and Adam moments of 5 CNNs) is ~65 MB: it
+# neither comes back in one call nor travels to a later machine (the 64 MiB payload), so an image pair must end
+# on the machine it started on.
 # PARALLEL=1: the pairs side by side instead (their records merge under a lock).
 # FIG_ARGS: more fig_modalities options, e.g. "--steps open_room=16384 --seeds 2 --episodes 20" for a CPU check
 # (the record is merged only with one of the same seeds and episodes).
@@ -29,7 +34,7 @@ mkdir -p runs/fig
 fig_pair() {  # scenario:modality seconds
   local scene=${1%%:*} mod=${1#*:}
   unpack_archived "experiments/runs/fig/$scene-$mod.tgz" runs/fig
-  timeout -s INT -k 30 "$2" python experiments/fig_modalities.py --scenarios "$scene" --modalities "$mod" --merge \
+  timeout -s INT -k "${FIG_GRACE:-30}" "$2" python experiments/fig_modalities.py --scenarios "$scene" --modalities "$mod" --merge \
     --resume --out "$res" --work runs/fig ${FIG_ARGS:-} > "$out/fig_$scene-$mod.log" 2>&1
   echo "$1: exit $?"
   tail -6 "$out/fig_$scene-$mod.log"

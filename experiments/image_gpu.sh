@@ -4,6 +4,8 @@
 #   experiments/image_gpu.sh bench OUT   # bench train --modality image for the CNN variants, same card
 #   experiments/image_gpu.sh epochs OUT  # bf16 + space-to-depth at 4, 3 and 2 PPO epochs (EPOCHS: which), and the
 #                                        # rollout's share
+#   experiments/image_gpu.sh seeds OUT   # open_room image at 1 seed and at 5 seeds, vmapped and lax.mapped
+#                                        # (--seed-loop; the modality figure trains 5 seeds in one program)
 #   CNN_ARGS="--cnn-dtype bfloat16" experiments/image_gpu.sh train OUT [SCENE] [SEEDS]
 #                                        # the image modality at the grid modality's budget
 #                                        # (open_room 20 M, complex_room 120 M env steps per seed)
@@ -25,6 +27,14 @@ elif [[ $part == epochs ]]; then
   for e in ${EPOCHS:-4 3 2}; do
     timeout 120 python -m eden_jax.bench train --modality image --iterations 3 --repeats 3 --epochs $e \
       --cnn-dtype bfloat16 --cnn-space-to-depth --out "$res/bench_train_image_bf16_s2d_epochs$e.json" 2>&1 | grep -v "^wrote"
+  done
+elif [[ $part == seeds ]]; then
+  # Session 36 (H200): 5 seeds vmapped in one program trained at 127 k env steps/s, where one seed alone had
+  # made ~300 k on the H100: vmap turns the CNN's convolutions into convolutions grouped over the seeds.
+  for case in "1 vmap" "5 vmap" "5 map"; do
+    set -- $case
+    timeout 200 python -m eden_jax.bench train --scene open_room --modality image --num-seeds "$1" --seed-loop "$2" \
+      --iterations 3 --repeats 3 --out "$res/bench_train_open_room_image_x$1_$2.json" 2>&1 | grep -v "^wrote"
   done
 elif [[ $part == train ]]; then
   scene=${3:-complex_room}

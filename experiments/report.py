@@ -257,8 +257,10 @@ def section_speed(results: Path) -> list[str]:
         extra += " s2d" if c.get("cnn_space_to_depth") else ""
         extra += ", physics" if c.get("physics") else ""
         extra += f", {c['epochs']} epochs" if c.get("epochs", 4) != 4 else ""
+        seeds = r.get("num_seeds", 1)
+        loop = "" if seeds == 1 else " in turn" if c.get("seed_loop") == "map" else " vmapped"
         out.append(f"| train | {r.get('scene')} / {r.get('modality')}{extra}, {c.get('num_envs')} envs x "
-                   f"{r.get('num_seeds', 1)} seeds | {r['env_steps_per_s']:,.0f} env steps/s | {dev(r)} |")
+                   f"{seeds} seeds{loop} | {r['env_steps_per_s']:,.0f} env steps/s | {dev(r)} |")
       elif r.get("bench") == "env":
         out.append(f"| env | {r.get('scene')}, {r.get('tier', 'kinematic')}, sensors: {r.get('sensors')}, "
                    f"{r.get('num_envs')} envs | {r['steps_per_s_median']:,.0f} env steps/s | {dev(r)} |")

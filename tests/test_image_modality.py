@@ -1,5 +1,7 @@
 """The image and detector baselines: the CNN policy, image observations in the trainer, the size table."""
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -58,6 +60,20 @@ def test_image_observations_stay_uint8_in_the_rollout_and_train(image_trainer):
   fresh = tr.init_seeds([0])
   k0 = lambda s: np.asarray(s.params["params"]["conv_0"]["kernel"])
   assert not np.allclose(k0(ts), k0(fresh))
+
+
+def test_image_seeds_in_turn_equal_the_seeds_vmapped(image_trainer):
+  # The CPU preset runs the image modality's seeds in turn (lax.map); vmapped, the same two seeds give the
+  # same parameters (there the convolutions are grouped over the seeds).
+  assert image_trainer.cfg.seed_loop == "map"
+  vmapped = Trainer(image_trainer.env, dataclasses.replace(image_trainer.cfg, seed_loop="vmap"))
+  a, m_a = image_trainer.run(image_trainer.init_seeds([0, 1]), 1)
+  b, m_b = vmapped.run(vmapped.init_seeds([0, 1]), 1)
+  for x, y in zip(jax.tree.leaves(a.params), jax.tree.leaves(b.params)):
+    np.testing.assert_allclose(np.asarray(x), np.asarray(y), atol=1e-5, rtol=0)
+  np.testing.assert_allclose(np.asarray(m_a["loss/total"]), np.asarray(m_b["loss/total"]), rtol=1e-4, atol=1e-6)
+  k0 = np.asarray(a.params["params"]["conv_0"]["kernel"])
+  assert not np.allclose(k0[0], k0[1])  # two seeds, not one twice
 
 
 def test_truncated_steps_bootstrap_from_their_terminal_image():
@@ -238,3 +254,7 @@ def test_fast_preset_image_defaults_give_way_to_explicit_options():
   mine = preset("fast", "gpu", modality="image", epochs=4, cnn_dtype="float32", cnn_space_to_depth=False)
   assert (mine.epochs, mine.cnn_dtype, mine.cnn_space_to_depth) == (4, "float32", False)
   assert preset("fast", "gpu", modality="grid").epochs == 4  # the vector modalities keep 4
+  # On the CPU the image modality's seeds run in turn (lax.map); elsewhere, and for vectors, vmapped.
+  assert [preset(n, "cpu", modality="image").seed_loop for n in ("fast", "paper", "budget")] == ["map"] * 3
+  assert (gpu.seed_loop, preset("fast", "cpu").seed_loop) == ("vmap", "vmap")
+  assert preset("fast", "cpu", modality="image", seed_loop="vmap").seed_loop == "vmap"

@@ -1,5 +1,6 @@
 """The jitted PPO loop: learning, determinism, resume, seeds, the CLI and its errors."""
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -62,6 +63,20 @@ def test_two_seeds_in_one_program_equal_two_single_seed_runs(tiny_trainer):
     assert _leaves_equal(mine, one.params, atol=1e-5), f"seed {s}"
     np.testing.assert_allclose(np.asarray(m_both["loss/total"])[:, i], np.asarray(m_one["loss/total"])[:, 0],
                                rtol=1e-4, atol=1e-6)
+
+
+def test_seed_loop_map_computes_the_same_seeds_as_vmap(tiny_trainer):
+  # The same two seeds through lax.map (one after the other) and through vmap (the tiny trainer's default):
+  # the same parameters and the same metrics, laid out [iterations, seeds] both ways.
+  cfg = dataclasses.replace(tiny_trainer.cfg, seed_loop="map")
+  mapped = Trainer(make_env("open_room", max_steps=50), cfg)
+  a, m_a = mapped.run(mapped.init_seeds([3, 4]), 3)
+  b, m_b = tiny_trainer.run(tiny_trainer.init_seeds([3, 4]), 3)
+  assert _leaves_equal(a.params, b.params, atol=1e-5)
+  assert np.asarray(m_a["loss/total"]).shape == (3, 2)
+  for k in ("loss/total", "train/episode_return"):
+    np.testing.assert_allclose(np.asarray(m_a[k]), np.asarray(m_b[k]), rtol=1e-4, atol=1e-6, err_msg=k)
+  assert not _leaves_equal(a.params, jax.tree.map(lambda x: x[::-1], a.params))  # the seeds differ
 
 
 def _final_params(run_dir, like):
@@ -170,6 +185,9 @@ def test_resume_with_an_incompatible_config_fails_cleanly(tmp_path, capsys):
     (["--scene", "attic"], "unknown scene 'attic'"),
     (["--modality", "sonar"], "unknown modality 'sonar'"),
     (["--preset", "huge"], "unknown preset 'huge'"),
+    (["--seed-loop", "pmap"], "unknown seed-loop 'pmap'; choose vmap or map"),
+    (["--seed-loop", "map", "--shard", "seeds", "--devices", "2", "--num-seeds", "2"],
+     "seed-loop map computes the seeds one after the other"),
 ])
 def test_bad_options_fail_before_compiling(args, message, capsys, tmp_path):
   assert train.main(["--run-dir", str(tmp_path / "r"), *args]) == 2

@@ -58,7 +58,13 @@ class TrainConfig:
   seed: int = 0
   """Seed of the first run; seed i of --num-seeds uses seed + i."""
   num_seeds: int = 1
-  """Independent seeds trained side by side in one program (vmap)."""
+  """Independent seeds trained in one program (how: --seed-loop)."""
+  seed_loop: str = "vmap"
+  """How one program computes its seeds: vmap (batched: every step computes all seeds at once; the image
+  modality's convolutions become convolutions grouped over the seeds) or map (lax.map: the seeds one after the
+  other inside the same compiled program, each at one seed's shapes). The same numbers either way, up to
+  float rounding; which is faster depends on the device and the modality (python -m eden_jax.bench train
+  --seed-loop). map runs whole seeds in turn, so it does not go with --shard seeds over several devices."""
   num_envs: int = 64
   """Parallel envs per seed."""
   rollout_length: int = 64
@@ -180,7 +186,7 @@ class ConfigError(ValueError):
 # Fields that may change when a run is resumed: they change how long or how
 # often, never what is computed.
 RESUMABLE_CHANGES = ("total_steps", "iterations_per_call", "checkpoint_every", "eval_every", "eval_episodes",
-                     "devices", "shard")  # the device layout changes where, not what
+                     "devices", "shard", "seed_loop")  # the device layout changes where, not what
 
 
 # The high-fidelity tier's defaults, for scenes whose table says "tier": "gazebo" (the office scenes): the
@@ -196,6 +202,7 @@ GAZEBO_FAST = dict(gamma=0.998)
 
 
 PRESETS = ("fast", "paper", "budget")
+SEED_LOOPS = ("vmap", "map")
 
 
 def scene_tier(scene: str) -> str | None:
@@ -254,6 +261,11 @@ def preset(name: str, platform: str = "cpu", **overrides) -> TrainConfig:
                 total_steps=1_000_000, gamma=0.995)
   else:
     raise ConfigError(f"unknown preset {name!r}; choose {' or '.join(PRESETS)}")
+  if overrides.get("modality") == "image" and platform == "cpu":
+    # Seeds of the image modality in turn: on the 2-core CPU 2 seeds x 64 envs trained at 245 env steps/s
+    # against 102 vmapped (whose convolutions are grouped over the seeds; the update 6x slower), the same
+    # numbers: experiments/results/bench_train_fast_open_room_image_x2_*_cpu-2core.json. Unmeasured on a GPU.
+    base.update(seed_loop="map")
   base.update(overrides)
   return TrainConfig(preset=name, **base)
 
@@ -275,6 +287,11 @@ def validate(cfg: TrainConfig) -> None:
     check_layout(cfg.num_envs, cfg.num_seeds, cfg.devices or 1, cfg.shard)
   except DistributeError as e:
     raise ConfigError(str(e)) from None
+  if cfg.seed_loop not in SEED_LOOPS:
+    raise ConfigError(f"unknown seed-loop {cfg.seed_loop!r}; choose {' or '.join(SEED_LOOPS)}")
+  if cfg.seed_loop == "map" and cfg.shard == "seeds" and cfg.devices != 1:
+    raise ConfigError("seed-loop map computes the seeds one after the other, so shard seeds would leave all "
+                      "devices but one idle at each turn: use seed-loop vmap with shard seeds, or shard envs")
   if cfg.eval_every < 0 or cfg.max_steps < 0:
     raise ConfigError(f"eval-every and max-steps must be >= 0, got {cfg.eval_every}, {cfg.max_steps}")
   if any(h <= 0 for h in cfg.hidden):

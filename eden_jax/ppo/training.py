@@ -10,7 +10,8 @@ One iteration (pure, one seed):
    optax (grad-norm clip + Adam).
 
 `Trainer.run` scans `iterations_per_call` iterations inside one jitted call
-and vmaps over seeds: the leading axis of every `TrainState` leaf is the seed.
+and vmaps over seeds (or, with ``seed_loop="map"``, `lax.map`s them in turn):
+the leading axis of every `TrainState` leaf is the seed.
 
 With ``encoder="online"`` the rollout also steps the grid-cell encoder and the
 policy reads its prediction, and the encoder learns beside PPO
@@ -506,7 +507,13 @@ class Trainer:
 
       rep = NamedSharding(self._placement["mesh"], PartitionSpec())
       shard = dict(in_shardings=(self._placement["sharding"],), out_shardings=(self._placement["sharding"], rep))
-    jitted = jax.jit(jax.vmap(many, out_axes=(0, 1)), donate_argnums=0, **shard)
+    if self.cfg.seed_loop == "map":  # the seeds in turn; metrics [seeds, iterations] -> [iterations, seeds]
+      def seeds(ts):
+        ts, metrics = jax.lax.map(many, ts)
+        return ts, jax.tree.map(lambda m: jnp.swapaxes(m, 0, 1), metrics)
+    else:
+      seeds = jax.vmap(many, out_axes=(0, 1))
+    jitted = jax.jit(seeds, donate_argnums=0, **shard)
     self._compiled[key] = jitted.lower(ts).compile()
     return time.perf_counter() - t0
 
