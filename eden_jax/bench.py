@@ -366,7 +366,8 @@ def main(argv: list[str] | None = None) -> None:
                  help="image modality: how the CNN's kernel gradients are computed (default: the preset's, auto)")
   t.add_argument("--epochs", type=int, default=None, help="PPO epochs per iteration (default: the preset's)")
   t.add_argument("--seed-loop", default=None, choices=SEED_LOOPS,
-                 help="how the program computes --num-seeds seeds: vmap (batched, the default) or map (in turn)")
+                 help="how the program computes --num-seeds seeds: vmap (batched) or map (in turn); "
+                      "default: the preset's")
   t.add_argument("--out", type=Path, default=None)
   r = sub.add_parser("render", help="camera frames/s (vmapped ray-cast renders)")
   r.add_argument("--scene", default="complex_room")

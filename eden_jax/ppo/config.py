@@ -186,7 +186,7 @@ class ConfigError(ValueError):
 # Fields that may change when a run is resumed: they change how long or how
 # often, never what is computed.
 RESUMABLE_CHANGES = ("total_steps", "iterations_per_call", "checkpoint_every", "eval_every", "eval_episodes",
-                     "devices", "shard", "seed_loop")  # the device layout changes where, not what
+                     "devices", "shard", "seed_loop")  # the layout and seed loop change where and how, not what
 
 
 # The high-fidelity tier's defaults, for scenes whose table says "tier": "gazebo" (the office scenes): the
