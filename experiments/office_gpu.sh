@@ -24,7 +24,8 @@
 # Runs live in runs/office (kept on a warm machine between commands; running the same part again resumes a run
 # cut by the time limit; a run archived as experiments/runs/<run>.tgz is unpacked there and resumed). Results
 # go to OUT/res as ppo_<scene>_<modality>_<budget>_<card>.json + figures, and the train and encoder parts
-# pack OUT/res, their logs and run folders into OUT/<part>[_<budget>].tgz.
+# pack OUT/res, their logs and run folders into OUT/<part>[_<budget>].tgz (train: each run's last checkpoint
+# only, and OUT/train_<budget>_res.tgz, the results and logs alone, in case the first is over 16 MiB).
 source "$(dirname "$0")/gpu_common.sh"
 
 if [[ $part == bench ]]; then
@@ -62,11 +63,22 @@ elif [[ $part == train ]]; then
   # PARALLEL=1 does not pay for the 100 M physics runs (session 11, H100: two office_open runs 228 k env steps/s
   # together, one alone 293 k): their env steps/s are shared, not each's own.
   run_pairs "${TRAIN_TIMEOUT:-560}" train_pair "${pairs[@]}"
-  # What comes back from a GPU call is a few files: the results, the log and the run folders (without
-  # TensorBoard; a cut run resumes from its folder: put it back under runs/office and run the part again).
+  # What comes back from a GPU call is a few files of at most 16 MiB each: the results and logs on their own
+  # (train<tag>_res.tgz), and the same with the run folders (train<tag>.tgz: without TensorBoard and with only each
+  # run's last checkpoint; session 36's office_open image run with all of its came to 28 MB and did not come
+  # back). A cut run resumes from its folder: put it back under runs/office and run the part again.
   runs=(); for pr in "${pairs[@]}"; do [[ -d runs/office/${pr/:/-}$tag ]] && runs+=("runs/office/${pr/:/-}$tag"); done
-  tar czf "$out/train$tag.tgz" --exclude=tb -C "$out" res $(cd "$out" && ls train"$tag"*.log) -C "$PWD" "${runs[@]}" \
-    && rm -rf "$res"
+  logs=$(cd "$out" && ls train"$tag"*.log)
+  tar czf "$out/train${tag}_res.tgz" -C "$out" res $logs
+  older=()
+  for r in "${runs[@]}"; do
+    steps=$(ls "$r/checkpoints" 2>/dev/null | grep -E '^[0-9]+$' | sort -n)
+    for c in $(echo "$steps" | head -n -1); do older+=(--exclude="$r/checkpoints/$c"); done
+  done
+  tar czf "$out/train$tag.tgz" --exclude=tb "${older[@]}" -C "$out" res $logs -C "$PWD" "${runs[@]}" && rm -rf "$res"
+  for f in "$out/train${tag}_res.tgz" "$out/train$tag.tgz"; do
+    (( $(stat -c %s "$f") <= 16 * 1024 * 1024 )) || echo "warning: $f is over the 16 MiB a device call brings back" >&2
+  done
 elif [[ $part == encoder ]]; then
   for spec in ${GT_RUNS:?GT_RUNS="scene=run_dir ..."}; do
     scene=${spec%%=*}; run=${spec#*=}
