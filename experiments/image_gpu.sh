@@ -33,9 +33,10 @@ elif [[ $part == seeds ]]; then
   # made ~300 k on the H100: vmap turns the CNN's convolutions into convolutions grouped over the seeds.
   # Each case ~70-150 s with compile; the three within 500 s (give the device command 560).
   for case in "1 vmap 100" "5 vmap 200" "5 map 200"; do
-    set -- $case
-    timeout "$3" python -m eden_jax.bench train --scene open_room --modality image --num-seeds "$1" --seed-loop "$2" \
-      --iterations 2 --repeats 3 --out "$res/bench_train_open_room_image_x$1_$2.json" 2>&1 | grep -v "^wrote"
+    read -r n loop secs <<< "$case"
+    timeout "$secs" python -m eden_jax.bench train --scene open_room --modality image --num-seeds "$n" \
+      --seed-loop "$loop" --iterations 2 --repeats 3 --out "$res/bench_train_open_room_image_x${n}_$loop.json" 2>&1 |
+      grep -v "^wrote"
   done
 elif [[ $part == train ]]; then
   scene=${3:-complex_room}

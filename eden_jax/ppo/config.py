@@ -62,9 +62,10 @@ class TrainConfig:
   seed_loop: str = "vmap"
   """How one program computes its seeds: vmap (batched: every step computes all seeds at once; the image
   modality's convolutions become convolutions grouped over the seeds) or map (lax.map: the seeds one after the
-  other inside the same compiled program, each at one seed's shapes). The same numbers either way, up to
-  float rounding; which is faster depends on the device and the modality (python -m eden_jax.bench train
-  --seed-loop). map runs whole seeds in turn, so it does not go with --shard seeds over several devices."""
+  other inside the same compiled program, each at one seed's shapes; one seed is vmapped either way). The same
+  numbers either way, up to float rounding; which is faster depends on the device and the modality (python -m
+  eden_jax.bench train --seed-loop). map runs whole seeds in turn, so it does not go with --shard seeds over
+  several devices."""
   num_envs: int = 64
   """Parallel envs per seed."""
   rollout_length: int = 64

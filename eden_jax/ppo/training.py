@@ -507,7 +507,8 @@ class Trainer:
 
       rep = NamedSharding(self._placement["mesh"], PartitionSpec())
       shard = dict(in_shardings=(self._placement["sharding"],), out_shardings=(self._placement["sharding"], rep))
-    if self.cfg.seed_loop == "map":  # the seeds in turn; metrics [seeds, iterations] -> [iterations, seeds]
+    num_seeds = key[1]
+    if self.cfg.seed_loop == "map" and num_seeds > 1:  # in turn; metrics [seeds, iters] -> [iters, seeds]
       def seeds(ts):
         ts, metrics = jax.lax.map(many, ts)
         return ts, jax.tree.map(lambda m: jnp.swapaxes(m, 0, 1), metrics)
