@@ -33,6 +33,7 @@ cp experiments/results/modalities_"$card".json "$res"/ 2>/dev/null && cp -r expe
 mkdir -p runs/fig
 fig_pair() {  # scenario:modality seconds
   local scene=${1%%:*} mod=${1#*:}
+  unpack_uploaded "runs/upload/$scene-$mod.tgz" runs/fig || { echo "$1: not started"; return 1; }
   unpack_archived "experiments/runs/fig/$scene-$mod.tgz" runs/fig
   timeout -s INT -k "${FIG_GRACE:-30}" "$2" python experiments/fig_modalities.py --scenarios "$scene" --modalities "$mod" --merge \
     --resume --out "$res" --work runs/fig ${FIG_ARGS:-} > "$out/fig_$scene-$mod.log" 2>&1
@@ -51,8 +52,15 @@ tar czf "$out/fig_res.tgz" -C "$out" res $(cd "$out" && ls fig_*.log)
 skip=()
 for d in runs/fig/*/; do [[ -f $d/eval.json ]] && skip+=(--exclude="${d%/}/checkpoints"); done
 tar czf "$out/fig.tgz" --exclude=tb "${skip[@]}" -C "$out" res $(cd "$out" && ls fig_*.log) -C "$PWD" runs/fig && rm -rf "$res"
-for f in "$out"/fig_res.tgz "$out"/fig.tgz; do
-  (( $(stat -c %s "$f") <= 16 * 1024 * 1024 )) || echo "warning: $f is over the 16 MiB a device call brings back" >&2
-done
+(( $(stat -c %s "$out/fig_res.tgz") <= 16 * 1024 * 1024 )) || echo "warning: fig_res.tgz is over the 16 MiB a device call brings back" >&2
+# A cut image pair's checkpoint makes fig.tgz larger than one file that comes back (16 MiB): it comes back in 15 MiB
+# parts, the first three now and the rest by a next call on this warm machine (the device brings back 64 MiB a
+# call); here, `experiments/parts.sh join DIR/fig.tgz fig.tgz` with all parts and fig.tgz.sha256 in DIR.
+if (( $(stat -c %s "$out/fig.tgz") > 16 * 1024 * 1024 )); then
+  bash experiments/parts.sh split "$out/fig.tgz" runs/parts 15 > /dev/null && rm "$out/fig.tgz"
+  cp runs/parts/fig.tgz.sha256 runs/parts/fig.tgz.part_0[0-2] "$out"/
+  rest=$(cd runs/parts && ls fig.tgz.part_* | tail -n +4 | tr '\n' ' ')
+  [[ -n $rest ]] && echo "fig.tgz is in parts; bring back the rest with a next call: cd runs/parts && cp $rest\$OUT/"
+fi
 ls -la "$out"
 exit 0

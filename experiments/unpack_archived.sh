@@ -27,3 +27,15 @@ unpack_archived() {
   mkdir -p "$2" && tar xzf "$src" -C "$2" && echo "resuming $1"
   [[ $src == "$1" ]] || rm -f "$src"
 }
+
+# unpack_uploaded ARCHIVE DIR: a run carried to this machine in parts (experiments/parts.sh split ARCHIVE runs/upload
+# 30, one part a call) is joined, checked and put into DIR, unless DIR already holds it or no parts came. Returns 1
+# if the parts do not make the file they were cut from, so that a run is not started afresh by mistake.
+unpack_uploaded() {
+  local name
+  name=$(basename "$1" .tgz)
+  [[ -d $2/$name ]] && return 0
+  ls "$1".part_* > /dev/null 2>&1 || return 0
+  bash "$(dirname "${BASH_SOURCE[0]}")/parts.sh" join "$1" "$1" || return 1
+  mkdir -p "$2" && tar xzf "$1" -C "$2" && echo "resuming $1 (uploaded in parts)"
+}
