@@ -19,8 +19,9 @@
 # FIG_GRACE (30 s): how long a pair may finish its call in flight and checkpoint after FIG_TIMEOUT's SIGINT before
 # it is killed. 5 image seeds take ~100 s a call (H200, session 36): give them FIG_GRACE=120, and the device
 # command FIG_TIMEOUT + FIG_GRACE + ~40 s. Their checkpoint (params and Adam moments of 5 CNNs) is ~65 MB: it
-# neither comes back in one call nor travels to a later machine (the 64 MiB payload), so an image pair must end
-# on the machine it started on.
+# neither comes back in one call nor travels to a later machine whole (the device's 16 MiB a file back, 64 MiB
+# out), so it moves in parts (experiments/parts.sh): fig.tgz comes back in 15 MiB parts, and a later session
+# carries the run's archive in 30 MiB parts to runs/upload/, one a call, which fig_pair joins and resumes.
 # PARALLEL=1: the pairs side by side instead (their records merge under a lock).
 # FIG_ARGS: more fig_modalities options, e.g. "--steps open_room=16384 --seeds 2 --episodes 20" for a CPU check
 # (the record is merged only with one of the same seeds and episodes).
