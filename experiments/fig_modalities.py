@@ -265,7 +265,8 @@ def main(argv=None) -> int:
   p.add_argument("--from-runs", action="store_true",
                  help="train nothing: build the record from the finished run folders in --work (e.g. brought back "
                       "from a GPU without their checkpoints); the card is the one their devices.jsonl names")
-  p.add_argument("--train-args", nargs=argparse.REMAINDER, default=[], help="more training options (put last)")
+  p.add_argument("--train-args", nargs=argparse.REMAINDER, default=[], help="more training options (put last); a resumed run takes those a run may change "
+                 "(e.g. --seed-loop), and refuses the others with a message")
   args = p.parse_args(argv)
   budget = dict(BUDGET)
   for item in args.steps:
@@ -296,7 +297,7 @@ def main(argv=None) -> int:
       resume = prepare_run(run_dir, args.resume)
       t0 = time.perf_counter()
       sizes = [] if args.smoke or budget[scene] > SMALL_BUDGET else ["--preset", "budget"]  # --train-args win
-      opts = ["--resume", str(run_dir)] if resume else [
+      opts = ["--resume", str(run_dir), *args.train_args] if resume else [
           "--scene", scene, "--modality", modality, "--num-seeds", str(args.seeds), "--total-steps",
           str(int(budget[scene])), "--eval-episodes", str(args.episodes), "--run-dir", str(run_dir), *extra,
           *sizes, *args.train_args]
