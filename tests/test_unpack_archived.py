@@ -1,9 +1,11 @@
-"""experiments/unpack_archived.sh: which version of a run archive it restores from a git repository."""
+"""experiments/unpack_archived.sh: which version of a run archive it restores from a git repository, and a run
+carried in parts (experiments/parts.sh) joined only when the parts make the file they were cut from."""
 
 import pathlib
 import subprocess
 import tarfile
 
+import numpy as np
 import pytest
 
 SCRIPT = pathlib.Path(__file__).resolve().parents[1] / "experiments" / "unpack_archived.sh"
@@ -59,3 +61,54 @@ def test_restores_the_newest_piece_from_history(repo):
     _git(repo, "commit", "-qm", "out of the tree")
     assert _unpack(repo) == 2
     assert _unpack(repo, cwd="experiments") == 2
+
+
+PARTS = SCRIPT.parent / "parts.sh"
+
+
+def _uploaded(tmp_path, mib_parts):
+    """r.tgz (a run folder r/ with ~2.5 MiB of random bytes) split by parts.sh into runs/upload/ at 1 MiB a part."""
+    (tmp_path / "src" / "r").mkdir(parents=True)
+    payload = np.random.default_rng(0).bytes(int(2.5 * 2**20))  # incompressible, so the archive has 3 parts
+    (tmp_path / "src" / "r" / "state.bin").write_bytes(payload)
+    archive = tmp_path / "r.tgz"
+    with tarfile.open(archive, "w:gz") as tar:
+        tar.add(tmp_path / "src" / "r", arcname="r")
+    subprocess.run(["bash", str(PARTS), "split", str(archive), str(tmp_path / "runs" / "upload"), str(mib_parts)],
+                   check=True, capture_output=True)
+    return payload
+
+
+def _unpack_uploaded(tmp_path):
+    return subprocess.run(["bash", "-c", f'source "{SCRIPT}"; unpack_uploaded runs/upload/r.tgz runs/fig'],
+                          cwd=tmp_path, capture_output=True, text=True)
+
+
+def test_parts_join_into_the_run_they_were_cut_from(tmp_path):
+    payload = _uploaded(tmp_path, 1)
+    parts = sorted((tmp_path / "runs" / "upload").glob("r.tgz.part_*"))
+    assert [p.name for p in parts] == ["r.tgz.part_00", "r.tgz.part_01", "r.tgz.part_02"]
+    assert all(p.stat().st_size == 2**20 for p in parts[:2])
+    out = _unpack_uploaded(tmp_path)
+    assert out.returncode == 0, out.stderr
+    assert (tmp_path / "runs" / "fig" / "r" / "state.bin").read_bytes() == payload
+
+
+@pytest.mark.parametrize("damage", ["drop", "cut"])
+def test_parts_that_do_not_make_the_file_start_nothing(tmp_path, damage):
+    _uploaded(tmp_path, 1)
+    last = tmp_path / "runs" / "upload" / "r.tgz.part_02"
+    if damage == "drop":
+        last.unlink()
+    else:
+        last.write_bytes(last.read_bytes()[:-1])
+    out = _unpack_uploaded(tmp_path)
+    assert out.returncode == 1
+    assert "sha256" in out.stderr
+    assert not (tmp_path / "runs" / "fig" / "r").exists()
+    assert not (tmp_path / "runs" / "upload" / "r.tgz").exists()  # no half-joined file left to be mistaken
+
+
+def test_no_parts_is_nothing_to_do(tmp_path):
+    out = _unpack_uploaded(tmp_path)
+    assert out.returncode == 0 and not (tmp_path / "runs" / "fig").exists()
