@@ -21,7 +21,7 @@
 # command FIG_TIMEOUT + FIG_GRACE + ~40 s. Their checkpoint (params and Adam moments of 5 CNNs) is ~65 MB: it
 # neither comes back in one call nor travels to a later machine whole (the device's 16 MiB a file back, 64 MiB
 # out), so it moves in parts (experiments/parts.sh): fig.tgz comes back in 15 MiB parts, and a later session
-# carries the run's archive in 30 MiB parts to runs/upload/, one a call, which fig_pair joins and resumes.
+# carries the run's archive in parts to runs/upload/ (NOTES: sizes that fit a call), which fig_pair joins and resumes.
 # PARALLEL=1: the pairs side by side instead (their records merge under a lock).
 # FIG_ARGS: more fig_modalities options, e.g. "--steps open_room=16384 --seeds 2 --episodes 20" for a CPU check
 # (the record is merged only with one of the same seeds and episodes).
@@ -53,10 +53,11 @@ tar czf "$out/fig_res.tgz" -C "$out" res $(cd "$out" && ls fig_*.log)
 skip=()
 for d in runs/fig/*/; do [[ -f $d/eval.json ]] && skip+=(--exclude="${d%/}/checkpoints"); done
 tar czf "$out/fig.tgz" --exclude=tb "${skip[@]}" -C "$out" res $(cd "$out" && ls fig_*.log) -C "$PWD" runs/fig && rm -rf "$res"
-(( $(stat -c %s "$out/fig_res.tgz") <= 16 * 1024 * 1024 )) || echo "warning: fig_res.tgz is over the 16 MiB a device call brings back" >&2
-# A cut image pair's checkpoint makes fig.tgz larger than one file that comes back (16 MiB): it comes back in 15 MiB
-# parts, the first three now and the rest by a next call on this warm machine (the device brings back 64 MiB a
-# call); here, `experiments/parts.sh join DIR/fig.tgz fig.tgz` with all parts and fig.tgz.sha256 in DIR.
+(( $(stat -c %s "$out/fig_res.tgz") <= 16 * 1024 * 1024 )) \
+  || echo "warning: fig_res.tgz is over the 16 MiB a device call brings back" >&2
+# A cut image pair's checkpoint makes fig.tgz larger than one file that comes back (16 MiB): it comes back in
+# 15 MiB parts, the first three now and the rest by a next call on this warm machine (the device brings back
+# 64 MiB a call); here, `experiments/parts.sh join DIR/fig.tgz fig.tgz` with all parts and fig.tgz.sha256 in DIR.
 if (( $(stat -c %s "$out/fig.tgz") > 16 * 1024 * 1024 )); then
   bash experiments/parts.sh split "$out/fig.tgz" runs/parts 15 > /dev/null && rm "$out/fig.tgz"
   cp runs/parts/fig.tgz.sha256 runs/parts/fig.tgz.part_0[0-2] "$out"/

@@ -265,8 +265,9 @@ def main(argv=None) -> int:
   p.add_argument("--from-runs", action="store_true",
                  help="train nothing: build the record from the finished run folders in --work (e.g. brought back "
                       "from a GPU without their checkpoints); the card is the one their devices.jsonl names")
-  p.add_argument("--train-args", nargs=argparse.REMAINDER, default=[], help="more training options (put last); a resumed run takes those a run may change "
-                 "(e.g. --seed-loop), and refuses the others with a message")
+  p.add_argument("--train-args", nargs=argparse.REMAINDER, default=[],
+                 help="more training options (put last); a resumed run takes those a run may change "
+                      "(e.g. --seed-loop) and refuses others with a message")
   args = p.parse_args(argv)
   budget = dict(BUDGET)
   for item in args.steps:
