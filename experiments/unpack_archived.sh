@@ -7,22 +7,31 @@
 # device tool's 64 MiB) is read from git history: the version in the parent of the commit that removed it, or
 # HEAD's if only the working tree lacks it. That needs the repository's .git, so it works here, not on the GPU
 # machine (which gets the working tree only).
+
+# git_version FILE DEST: FILE's last committed version written to DEST, from git history if the working tree lacks
+# it: HEAD's if it is still committed there, else the version in the parent of the commit that removed it (the
+# parent of the last commit alone would be an older piece here). Prints where it came from; returns 1 if FILE was
+# never committed.
+git_version() {
+  local commit rev why
+  if git cat-file -e "HEAD:./$1" 2>/dev/null; then
+    rev=HEAD why="as committed in HEAD (the working tree lacks it)"
+  else
+    commit=$(git rev-list -n 1 HEAD -- "$1" 2>/dev/null) || return 1
+    rev=$commit^ why="as it was before ${commit:0:7} removed it"
+    [[ -n $commit ]] && git cat-file -e "$rev:./$1" 2>/dev/null || return 1
+  fi
+  git show "$rev:./$1" > "$2" || return
+  echo "(from git history: $1 $why)"
+}
+
 unpack_archived() {
-  local name src=$1 commit rev why
+  local name src=$1
   name=$(basename "$1" .tgz)
   [[ -d $2/$name ]] && return 0
   if [[ ! -f $1 ]]; then
-    # Still in HEAD (deleted from the working tree only): HEAD's version. Else the last commit that touched it
-    # removed it: its parent's. (The parent of the last commit alone would be an older piece here.)
-    if git cat-file -e "HEAD:./$1" 2>/dev/null; then
-      rev=HEAD why="as committed in HEAD (the working tree lacks it)"
-    else
-      commit=$(git rev-list -n 1 HEAD -- "$1" 2>/dev/null) || return 0
-      rev=$commit^ why="as it was before ${commit:0:7} removed it"
-      [[ -n $commit ]] && git cat-file -e "$rev:./$1" 2>/dev/null || return 0
-    fi
-    src=$(mktemp) && git show "$rev:./$1" > "$src" || return
-    echo "(from git history: $1 $why)"
+    src=$(mktemp)
+    git_version "$1" "$src" || { rm -f "$src"; return 0; }
   fi
   mkdir -p "$2" && tar xzf "$src" -C "$2" && echo "resuming $1"
   [[ $src == "$1" ]] || rm -f "$src"

@@ -66,15 +66,15 @@ def test_restores_the_newest_piece_from_history(repo):
 PARTS = SCRIPT.parent / "parts.sh"
 
 
-def _uploaded(tmp_path, mib_parts):
-    """r.tgz (a run folder r/ with ~2.5 MiB of random bytes) split by parts.sh into runs/upload/ at 1 MiB a part."""
+def _uploaded(tmp_path, mib_parts, into="runs/upload"):
+    """r.tgz (a run folder r/ with ~2.5 MiB of random bytes) split by parts.sh into `into` at 1 MiB a part."""
     (tmp_path / "src" / "r").mkdir(parents=True)
     payload = np.random.default_rng(0).bytes(int(2.5 * 2**20))  # incompressible, so the archive has 3 parts
     (tmp_path / "src" / "r" / "state.bin").write_bytes(payload)
     archive = tmp_path / "r.tgz"
     with tarfile.open(archive, "w:gz") as tar:
         tar.add(tmp_path / "src" / "r", arcname="r")
-    subprocess.run(["bash", str(PARTS), "split", str(archive), str(tmp_path / "runs" / "upload"), str(mib_parts)],
+    subprocess.run(["bash", str(PARTS), "split", str(archive), str(tmp_path / into), str(mib_parts)],
                    check=True, capture_output=True)
     return payload
 
@@ -112,3 +112,28 @@ def test_parts_that_do_not_make_the_file_start_nothing(tmp_path, damage):
 def test_no_parts_is_nothing_to_do(tmp_path):
     out = _unpack_uploaded(tmp_path)
     assert out.returncode == 0 and not (tmp_path / "runs" / "fig").exists()
+
+
+def test_parts_kept_in_git_history_come_back_and_join(repo):
+    """Parts committed and then removed from the tree (so that a call does not send them) are fetched back."""
+    payload = _uploaded(repo, 1, into="experiments/runs/upload")
+    _git(repo, "add", "experiments/runs/upload")
+    _git(repo, "commit", "-qm", "parts")
+    _git(repo, "rm", "-rq", "experiments/runs/upload")
+    _git(repo, "commit", "-qm", "parts out of the tree")
+    assert not (repo / "experiments" / "runs" / "upload").exists()
+    fetch = subprocess.run(["bash", str(PARTS), "fetch", "experiments/runs/upload/r.tgz", "runs/upload"],
+                           cwd=repo, capture_output=True, text=True)
+    assert fetch.returncode == 0, fetch.stderr
+    assert sorted(p.name for p in (repo / "runs" / "upload").iterdir()) == [
+        "r.tgz.part_00", "r.tgz.part_01", "r.tgz.part_02", "r.tgz.sha256"]
+    out = _unpack_uploaded(repo)
+    assert out.returncode == 0, out.stderr
+    assert (repo / "runs" / "fig" / "r" / "state.bin").read_bytes() == payload
+
+
+def test_fetching_parts_never_committed_fails(repo):
+    out = subprocess.run(["bash", str(PARTS), "fetch", "experiments/runs/upload/r.tgz", "runs/upload"],
+                         cwd=repo, capture_output=True, text=True)
+    assert out.returncode == 1 and "never committed" in out.stderr
+    assert not list((repo / "runs" / "upload").glob("r.tgz*"))
