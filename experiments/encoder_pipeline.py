@@ -13,7 +13,7 @@
 
 Writes experiments/results/encoder_<scene>[<tag>]_<device>.json (every headline number,
 parameter counts) and the figures beside it. ``--smoke`` runs every step at a
-CPU size in a few minutes (nothing written to results/).
+CPU size (~110 s on a 2-core CPU, nearly all of it compiling each stage's programs; nothing written to results/).
 """
 
 from __future__ import annotations
