@@ -1,5 +1,5 @@
-"""What the experiment scripts share: the device tag of result files, run folders that resume, and the
-paper's findings that results are put beside."""
+"""What the experiment scripts share: the device tag of result files, run folders that resume, the modality
+figure's scenarios, modalities and budgets, and the paper's findings that results are put beside."""
 
 from __future__ import annotations
 
@@ -8,6 +8,12 @@ import shutil
 from pathlib import Path
 
 import jax
+
+# The modality figure (paper Fig. 3): every scenario x modality, at the paper's env steps per seed, >= 5 seeds.
+SCENARIOS = ("open_room", "complex_room", "office_open", "office_complex")
+MODALITIES = ("grid", "position", "detector", "image")
+BUDGET = {"open_room": 20e6, "complex_room": 120e6, "office_open": 1e6, "office_complex": 1e6}
+FIGURE_SEEDS = 5
 
 # The paper's findings per (scenario, method); None: every method (its Fig. 3 and text; the bars themselves are
 # not given as numbers).

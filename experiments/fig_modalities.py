@@ -12,7 +12,7 @@ YOLO, image = raw pixels), one training program trains --seeds seeds side by sid
   with a 95 % band (Student t over seeds);
 - modalities_bars_<card>.png: test success rate, distance-normalized steps and SPL, mean and 95 % interval;
 - modalities_trajectories_<card>.png: sample test episodes of every modality in the complex scenes;
-- modalities_<card>.json: every number behind them, and report/modalities.json, the lines of
+- modalities_<card>.json: every number behind them, and report/modalities_<card>.json, the lines of
   experiments/REPORT.md (``python experiments/report.py``) with the paper's findings beside ours.
 
 Runs live in --work (``--resume`` continues runs cut by a time limit). The full budgets take longer than one GPU
@@ -37,13 +37,11 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import device_tag, paper_finding, prepare_run, training_failure  # noqa: E402
+from common import (BUDGET, FIGURE_SEEDS, MODALITIES, SCENARIOS, device_tag, paper_finding,  # noqa: E402
+                    prepare_run, training_failure)
 
 from eden_jax import train  # noqa: E402
 
-SCENARIOS = ("open_room", "complex_room", "office_open", "office_complex")
-MODALITIES = ("grid", "position", "detector", "image")
-BUDGET = {"open_room": 20e6, "complex_room": 120e6, "office_open": 1e6, "office_complex": 1e6}
 SMALL_BUDGET = 1e7  # budgets up to this many env steps (the offices' 1 M) train with --preset budget
 def _t95(n: int) -> float:
   from scipy import stats
@@ -191,7 +189,8 @@ def _earlier_runs(path: Path, record: dict) -> list[dict]:
 
 
 def _write_figures(record: dict, out: Path, dev: str) -> None:
-  """The figures, modalities_<card>.json and the report lines (report/modalities.json) of `record`'s runs."""
+  """The figures, modalities_<card>.json and the report lines (report/modalities_<card>.json: one file a card,
+  so that another card's pairs, merged into a record of their own, leave this card's lines in place)."""
   files = plot(record, out, dev)
   (out / f"modalities_{dev}.json").write_text(json.dumps(record, indent=1) + "\n")
   lines = []
@@ -201,9 +200,11 @@ def _write_figures(record: dict, out: Path, dev: str) -> None:
     lines.append({"figure": "modality comparison (paper Fig. 3)", "scenario": r["scene"], "method": r["modality"],
                   "ours": f"{sr['mean']:.1%} [{sr['ci95'][0]:.1%}, {sr['ci95'][1]:.1%}] test success, "
                           f"{r['env_steps_per_seed']:,} steps x {record['seeds']} seeds",
-                  "paper": paper, "device": dev, "files": [f.name for f in files]})
+                  "paper": paper, "device": dev, "files": [f.name for f in files],
+                  "env_steps_per_seed": r["env_steps_per_seed"], "seeds": record["seeds"]})
   (out / "report").mkdir(exist_ok=True)
-  (out / "report" / "modalities.json").write_text(json.dumps({"smoke": record["smoke"], "lines": lines}, indent=1))
+  (out / "report" / f"modalities_{dev}.json").write_text(json.dumps({"smoke": record["smoke"], "lines": lines},
+                                                                      indent=1))
   for line in lines:
     print(f"{line['scenario']} / {line['method']}: {line['ours']} (paper: {line['paper']})")
   print(f"wrote {', '.join(str(f) for f in files)} and {out / f'modalities_{dev}.json'}")
@@ -251,7 +252,7 @@ def main(argv=None) -> int:
   p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
   p.add_argument("--scenarios", nargs="+", default=list(SCENARIOS), choices=SCENARIOS)
   p.add_argument("--modalities", nargs="+", default=list(MODALITIES), choices=MODALITIES)
-  p.add_argument("--seeds", type=int, default=5, help="seeds per program (the report asks for >= 5)")
+  p.add_argument("--seeds", type=int, default=FIGURE_SEEDS, help="seeds per program (the report asks for >= 5)")
   p.add_argument("--steps", nargs="*", default=[], help="env steps per seed, as scenario=N (default: BUDGET)")
   p.add_argument("--episodes", type=int, default=1000, help="test episodes per seed")
   p.add_argument("--out", type=Path, default=Path("experiments/results"))

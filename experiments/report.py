@@ -22,7 +22,7 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import paper_finding  # noqa: E402
+from common import BUDGET, FIGURE_SEEDS, MODALITIES, SCENARIOS, paper_finding  # noqa: E402
 
 def _pct(x) -> str:
   return "n/a" if x is None else f"{100 * x:.1f} %"
@@ -57,19 +57,49 @@ def _preset_value(name: str | None, field: str, scene: str | None = None):
   return getattr(preset(name, scene=scene or TrainConfig.scene), field)
 
 
-def section_figures(results: Path) -> list[str]:
+MODALITY_FIGURE = "modality comparison (paper Fig. 3)"
+
+
+def _full_budget(line: dict) -> bool:
+  steps, seeds = line.get("env_steps_per_seed"), line.get("seeds")
+  return steps is not None and seeds is not None and steps >= BUDGET[line["scenario"]] and seeds >= FIGURE_SEEDS
+
+
+def _modality_gaps(lines: list[dict]) -> list[str]:
+  """What the modality figure still lacks: pairs with no line at the full budget (paper steps, >= 5 seeds) on
+  any card, and the lines below it."""
+  full = {(l["scenario"], l["method"]) for l in lines if _full_budget(l)}
+  missing = [f"{s} / {m}" for s in SCENARIOS for m in MODALITIES if (s, m) not in full]
+  short = [f"{l['scenario']} / {l['method']} ({l['device']}: "
+           + (f"{l['env_steps_per_seed']:,} steps x {l['seeds']} seeds" if "seeds" in l else "steps not recorded")
+           + ")" for l in lines if not _full_budget(l)]
   out = []
+  if missing:
+    budgets = ", ".join(f"{s} {BUDGET[s]:,.0f}" for s in SCENARIOS)
+    out.append(f"Not yet run at the full budget ({FIGURE_SEEDS} seeds; env steps per seed: {budgets}): "
+               f"{', '.join(missing)}. Single-seed runs of some are under \"Training runs committed so far\".")
+  if short:
+    out.append(f"Below the full budget (in the table, not a result at the paper's budget): {', '.join(short)}.")
+  return out + [""] if out else []
+
+
+def section_figures(results: Path) -> list[str]:
+  """The figure scripts' lines of every card (report/*.json, smoke runs left out), one table a figure."""
+  figures: dict[str, list[dict]] = {}
   for path in sorted((results / "report").glob("*.json")):
     rec = json.loads(path.read_text())
     if rec.get("smoke"):
       continue
-    lines = rec["lines"]
-    if not lines:
-      continue
-    out += [f"### {lines[0]['figure']}", "", f"Files: {', '.join(sorted({f for l in lines for f in l['files']}))}", "",
+    for line in rec["lines"]:
+      figures.setdefault(line["figure"], []).append(line)
+  out = []
+  for figure, lines in figures.items():
+    out += [f"### {figure}", "", f"Files: {', '.join(sorted({f for l in lines for f in l['files']}))}", "",
             "| scenario | method | ours | paper | card |", "| --- | --- | --- | --- | --- |"]
     out += [f"| {l['scenario']} | {l['method']} | {l['ours']} | {l['paper']} | {l['device']} |" for l in lines]
     out.append("")
+    if figure == MODALITY_FIGURE:
+      out += _modality_gaps(lines)
   if not out:
     out = ["The 5-seed modality figure (`experiments/fig_modalities.py`, four scenarios x four modalities at the "
            "full budgets) has not been run on a GPU yet.", ""]

@@ -40,9 +40,12 @@ def test_figure_script_writes_its_figures_and_report_lines(smoke_results):
   # Each run's trajectories are kept beside the figures (a merged figure is drawn without the run folders).
   assert {p.name.split("_trajectories_")[0] for p in (smoke_results / "modalities_runs").iterdir()} == {
       "open_room-grid", "open_room-detector"}
-  rec = json.loads((smoke_results / "report" / "modalities.json").read_text())
-  assert rec["smoke"] and {l["method"] for l in rec["lines"]} == {"grid", "detector"}
   data = json.loads(next(smoke_results.glob("modalities_*.json")).read_text())
+  # The report lines go into a file of the card's own, so that another card's merged pairs leave them in place.
+  rec = json.loads((smoke_results / "report" / f"modalities_{data['device']}.json").read_text())
+  assert rec["smoke"] and {l["method"] for l in rec["lines"]} == {"grid", "detector"}
+  assert {(l["env_steps_per_seed"], l["seeds"]) for l in rec["lines"]} == {
+      (r["env_steps_per_seed"], 2) for r in data["runs"]}
   for run in data["runs"]:
     lo, hi = run["test"]["success_rate"]["ci95"]
     assert 0.0 <= lo <= run["test"]["success_rate"]["mean"] <= hi <= 1.0
@@ -91,6 +94,27 @@ def test_report_leaves_smoke_lines_out_and_says_what_was_not_run(smoke_results, 
   # Its eval.json has success_by_shortest_path: the report's band table lists the run, seed 0.
   assert "| scenario | method | seed | success by shortest path | file |" in text
   assert re.search(r"\| open_room \| grid \| 0 \| [0-9]+(-[0-9]+ m|\+ m): [0-9.]+ % of \d+", text)
+
+
+def test_report_puts_every_cards_figure_lines_in_one_table_and_names_the_pairs_still_missing(tmp_path):
+  report = _script("report")
+  (tmp_path / "report").mkdir()
+  line = lambda scene, method, dev, steps, seeds: {
+      "figure": "modality comparison (paper Fig. 3)", "scenario": scene, "method": method, "ours": f"x {dev}",
+      "paper": "p", "device": dev, "files": [f"modalities_bars_{dev}.png"], "env_steps_per_seed": steps, "seeds": seeds}
+  h100 = [line("open_room", "grid", "H100", 20_054_016, 5), line("complex_room", "grid", "H100", 120_061_952, 5)]
+  h200 = [line("open_room", "image", "H200", 7_864_320, 5), line("office_open", "grid", "H200", 1_003_520, 3)]
+  for dev, lines in (("H100", h100), ("H200", h200)):
+    (tmp_path / "report" / f"modalities_{dev}.json").write_text(json.dumps({"smoke": False, "lines": lines}))
+  text = "\n".join(report.section_figures(tmp_path))
+  assert text.count("### modality comparison") == 1 and "| open_room | grid | x H100 |" in text
+  assert "| open_room | image | x H200 |" in text
+  # 16 pairs, 2 at the paper's budget with 5 seeds: the other 14 named, in the figure's order.
+  missing = re.search(r"Not yet run at the full budget \(5 seeds; [^)]*\): ([^.]*)\.", text).group(1).split(", ")
+  assert missing[:3] == ["open_room / position", "open_room / detector", "open_room / image"] and len(missing) == 14
+  assert "complex_room / grid" not in missing and "office_open / grid" in missing
+  assert "Below the full budget" in text and "open_room / image (H200: 7,864,320 steps x 5 seeds)" in text
+  assert "office_open / grid (H200: 1,003,520 steps x 3 seeds)" in text
 
 
 def test_a_second_evaluation_with_sampled_actions_uses_the_same_starts(smoke_results, tmp_path):
