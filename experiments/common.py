@@ -14,6 +14,7 @@ SCENARIOS = ("open_room", "complex_room", "office_open", "office_complex")
 MODALITIES = ("grid", "position", "detector", "image")
 BUDGET = {"open_room": 20e6, "complex_room": 120e6, "office_open": 1e6, "office_complex": 1e6}
 FIGURE_SEEDS = 5
+MODALITY_FIGURE = "modality comparison (paper Fig. 3)"  # the figure name its report lines carry
 
 # The paper's findings per (scenario, method); None: every method (its Fig. 3 and text; the bars themselves are
 # not given as numbers).

@@ -37,8 +37,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import (BUDGET, FIGURE_SEEDS, MODALITIES, SCENARIOS, device_tag, paper_finding,  # noqa: E402
-                    prepare_run, training_failure)
+from common import (BUDGET, FIGURE_SEEDS, MODALITIES, MODALITY_FIGURE, SCENARIOS, device_tag,  # noqa: E402
+                    paper_finding, prepare_run, training_failure)
 
 from eden_jax import train  # noqa: E402
 
@@ -197,7 +197,7 @@ def _write_figures(record: dict, out: Path, dev: str) -> None:
   for r in record["runs"]:
     sr = r["test"]["success_rate"]
     paper = paper_finding(r["scene"], r["modality"])
-    lines.append({"figure": "modality comparison (paper Fig. 3)", "scenario": r["scene"], "method": r["modality"],
+    lines.append({"figure": MODALITY_FIGURE, "scenario": r["scene"], "method": r["modality"],
                   "ours": f"{sr['mean']:.1%} [{sr['ci95'][0]:.1%}, {sr['ci95'][1]:.1%}] test success, "
                           f"{r['env_steps_per_seed']:,} steps x {record['seeds']} seeds",
                   "paper": paper, "device": dev, "files": [f.name for f in files],

@@ -22,7 +22,7 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import BUDGET, FIGURE_SEEDS, MODALITIES, SCENARIOS, paper_finding  # noqa: E402
+from common import BUDGET, FIGURE_SEEDS, MODALITIES, MODALITY_FIGURE, SCENARIOS, paper_finding  # noqa: E402
 
 def _pct(x) -> str:
   return "n/a" if x is None else f"{100 * x:.1f} %"
@@ -57,12 +57,12 @@ def _preset_value(name: str | None, field: str, scene: str | None = None):
   return getattr(preset(name, scene=scene or TrainConfig.scene), field)
 
 
-MODALITY_FIGURE = "modality comparison (paper Fig. 3)"
+def _recorded(line: dict) -> bool:
+  return line.get("env_steps_per_seed") is not None and line.get("seeds") is not None
 
 
 def _full_budget(line: dict) -> bool:
-  steps, seeds = line.get("env_steps_per_seed"), line.get("seeds")
-  return steps is not None and seeds is not None and steps >= BUDGET[line["scenario"]] and seeds >= FIGURE_SEEDS
+  return _recorded(line) and line["env_steps_per_seed"] >= BUDGET[line["scenario"]] and line["seeds"] >= FIGURE_SEEDS
 
 
 def _modality_gaps(lines: list[dict]) -> list[str]:
@@ -71,7 +71,7 @@ def _modality_gaps(lines: list[dict]) -> list[str]:
   full = {(l["scenario"], l["method"]) for l in lines if _full_budget(l)}
   missing = [f"{s} / {m}" for s in SCENARIOS for m in MODALITIES if (s, m) not in full]
   short = [f"{l['scenario']} / {l['method']} ({l['device']}: "
-           + (f"{l['env_steps_per_seed']:,} steps x {l['seeds']} seeds" if "seeds" in l else "steps not recorded")
+           + (f"{l['env_steps_per_seed']:,} steps x {l['seeds']} seeds" if _recorded(l) else "steps not recorded")
            + ")" for l in lines if not _full_budget(l)]
   out = []
   if missing:
