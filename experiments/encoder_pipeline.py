@@ -13,7 +13,8 @@
 
 Writes experiments/results/encoder_<scene>[<tag>]_<device>.json (every headline number,
 parameter counts) and the figures beside it. ``--smoke`` runs every step at a
-CPU size (~110 s on a 2-core CPU, nearly all of it compiling each stage's programs; nothing written to results/).
+CPU size (110-160 s on a 2-core CPU, nearly all of it compiling each stage's programs; the online stage, 2 seeds
+with their encoder, is ~40 % of it; nothing written to results/). Every run ends by printing each stage's seconds.
 """
 
 from __future__ import annotations
@@ -127,6 +128,7 @@ def main(argv=None) -> int:
 
   record = collate(scene, gt, enc, online, timing, args.smoke)
   print(json.dumps({k: record.get(k) for k in ("parameters_policy", "parameters_encoder", "dropin", "online")}, indent=1))
+  print("stage seconds: " + ", ".join(f"{k} {v:.0f}" for k, v in timing.items()), flush=True)
   if args.smoke:
     print(f"smoke run: results left in {work}")
     return 0
