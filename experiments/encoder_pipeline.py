@@ -13,8 +13,8 @@
 
 Writes experiments/results/encoder_<scene>[<tag>]_<device>.json (every headline number,
 parameter counts) and the figures beside it. ``--smoke`` runs every step at a
-CPU size (110-160 s on a 2-core CPU, nearly all of it compiling each stage's programs; the online stage, 2 seeds
-with their encoder, is ~40 % of it; nothing written to results/). Every run ends by printing each stage's seconds.
+CPU size (about 2 minutes on a 2-core CPU, most of it compiling each stage's programs; the online stage,
+2 seeds with their encoder, is ~40 % of it; nothing written to results/). Every run ends by printing each stage's seconds.
 """
 
 from __future__ import annotations
@@ -83,7 +83,10 @@ def main(argv=None) -> int:
                        f"the pipeline needs a grid run of {scene}")
     args.skip.append("gt")
   if args.smoke:
-    small = ["--num-envs", "16", "--rollout-length", "16", "--minibatch-size", "128", "--eval-episodes", "50"]
+    # 128 iterations in 8 calls of 16: one compiled training program (calls of 10 would leave a last call of 8,
+    # a second program, ~13 s more to compile in each of the two training stages)
+    small = ["--num-envs", "16", "--rollout-length", "16", "--minibatch-size", "128", "--eval-episodes", "50",
+             "--iterations-per-call", "16"]
     gt_opts = ["--total-steps", "32768", *small]
     collect_opts = ["--windows", "64", "--length", "100", "--max-steps", "100"]
     train_opts = ["--steps", "40", "--batch", "8", "--steps-per-call", "20"]
