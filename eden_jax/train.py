@@ -228,9 +228,10 @@ def train(cfg: TrainConfig, resuming: bool) -> int:
     with stop:  # a signal ends the loop after the call in flight (eden_jax.interrupt)
       while it < total_iters and not stop.requested:
         k = min(cfg.iterations_per_call, total_iters - it)
-        compile_s = trainer.compile(state, k)
+        program = min(cfg.iterations_per_call, total_iters)  # a shorter last call runs in the same program
+        compile_s = trainer.compile(state, program)
         t0 = time.perf_counter()
-        new_state, metrics = trainer.run(state, k)
+        new_state, metrics = trainer.run(state, k, program)
         metrics = jax.device_get(metrics)
         elapsed = time.perf_counter() - t0
         loss = np.asarray(metrics["loss/total"])

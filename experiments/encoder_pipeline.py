@@ -83,10 +83,7 @@ def main(argv=None) -> int:
                        f"the pipeline needs a grid run of {scene}")
     args.skip.append("gt")
   if args.smoke:
-    # 128 iterations in 8 calls of 16: one compiled training program (calls of 10 would leave a last call of 8,
-    # a second program, ~13 s more to compile in each of the two training stages)
-    small = ["--num-envs", "16", "--rollout-length", "16", "--minibatch-size", "128", "--eval-episodes", "50",
-             "--iterations-per-call", "16"]
+    small = ["--num-envs", "16", "--rollout-length", "16", "--minibatch-size", "128", "--eval-episodes", "50"]
     gt_opts = ["--total-steps", "32768", *small]
     collect_opts = ["--windows", "64", "--length", "100", "--max-steps", "100"]
     train_opts = ["--steps", "40", "--batch", "8", "--steps-per-call", "20"]

@@ -65,6 +65,26 @@ def test_two_seeds_in_one_program_equal_two_single_seed_runs(tiny_trainer):
                                rtol=1e-4, atol=1e-6)
 
 
+def test_a_shorter_call_in_a_longer_program_equals_the_exact_program(tiny_trainer):
+  # 2 iterations run in the 3-iteration program (the third skipped) against the 2-iteration program, for
+  # both seed loops: the same state (the iteration counter says 2) and the same metrics, 2 rows of them.
+  for loop in ("vmap", "map"):
+    tr = tiny_trainer if loop == "vmap" else Trainer(make_env("open_room", max_steps=50),
+                                                     dataclasses.replace(tiny_trainer.cfg, seed_loop="map"))
+    exact, m_exact = tr.run(tr.init_seeds([5, 6]), 2)
+    short, m_short = tr.run(tr.init_seeds([5, 6]), 2, program=3)
+    assert np.asarray(short.iteration).tolist() == [2, 2], loop
+    assert _leaves_equal(short.params, exact.params, atol=1e-6), loop
+    assert _leaves_equal(short.opt_state, exact.opt_state, atol=1e-6), loop
+    assert set(m_short) == set(m_exact)
+    for k in m_exact:
+      assert np.asarray(m_short[k]).shape == np.asarray(m_exact[k]).shape == (2, 2), (loop, k)
+      np.testing.assert_allclose(np.asarray(m_short[k]), np.asarray(m_exact[k]), rtol=1e-5, atol=1e-6,
+                                 err_msg=f"{loop} {k}")
+  with pytest.raises(ValueError, match="program's length"):
+    tiny_trainer.run(tiny_trainer.init_seeds([5]), 4, program=3)
+
+
 def test_seed_loop_map_computes_the_same_seeds_as_vmap(tiny_trainer):
   # The same two seeds through lax.map (one after the other) and through vmap (the tiny trainer's default):
   # the same parameters and the same metrics, laid out [iterations, seeds] both ways.

@@ -27,6 +27,7 @@ import time
 import flax.struct
 import jax
 import jax.numpy as jnp
+import numpy as np
 import optax
 from brax.training.acme import running_statistics
 from brax.training.distribution import NormalTanhDistribution
@@ -492,13 +493,22 @@ class Trainer:
             None if "mesh" not in p else p["mesh"].devices.size)
 
   def compile(self, ts: TrainState, iterations: int) -> float:
-    """Compiles the `iterations`-iteration program for states shaped like `ts`; returns seconds taken."""
+    """Compiles the program of up to `iterations` iterations for states shaped like `ts`; returns seconds taken.
+
+    The program's scan has `iterations` steps and runs the first `count` of them (`count`, an argument of the
+    program, skips the others through `lax.cond`), so a run whose last call is shorter (total steps not a
+    multiple of iterations-per-call) uses the same compiled program instead of compiling a second one."""
     key = self._key(ts, iterations)
     if key in self._compiled:
       return 0.0
 
-    def many(ts):
-      return jax.lax.scan(lambda s, _: self.iteration(s), ts, None, length=iterations)
+    def skip(s):  # an iteration past `count`: the state as it is, metrics of the right shapes (dropped by `run`)
+      shapes = jax.eval_shape(self.iteration, s)[1]
+      return s, jax.tree.map(lambda a: jnp.zeros(a.shape, a.dtype), shapes)
+
+    def many(ts, count):
+      body = lambda s, i: jax.lax.cond(i < count, self.iteration, skip, s)
+      return jax.lax.scan(body, ts, jnp.arange(iterations))
 
     t0 = time.perf_counter()
     shard = {}
@@ -506,22 +516,30 @@ class Trainer:
       from jax.sharding import NamedSharding, PartitionSpec
 
       rep = NamedSharding(self._placement["mesh"], PartitionSpec())
-      shard = dict(in_shardings=(self._placement["sharding"],), out_shardings=(self._placement["sharding"], rep))
+      shard = dict(in_shardings=(self._placement["sharding"], rep), out_shardings=(self._placement["sharding"], rep))
     num_seeds = key[1]
     if self.cfg.seed_loop == "map" and num_seeds > 1:  # in turn; metrics [seeds, iters] -> [iters, seeds]
-      def seeds(ts):
-        ts, metrics = jax.lax.map(many, ts)
+      def seeds(ts, count):
+        ts, metrics = jax.lax.map(lambda t: many(t, count), ts)
         return ts, jax.tree.map(lambda m: jnp.swapaxes(m, 0, 1), metrics)
     else:
-      seeds = jax.vmap(many, out_axes=(0, 1))
+      seeds = jax.vmap(many, in_axes=(0, None), out_axes=(0, 1))
     jitted = jax.jit(seeds, donate_argnums=0, **shard)
-    self._compiled[key] = jitted.lower(ts).compile()
+    self._compiled[key] = jitted.lower(ts, jnp.int32(iterations)).compile()
     return time.perf_counter() - t0
 
-  def run(self, ts: TrainState, iterations: int):
+  def run(self, ts: TrainState, iterations: int, program: int | None = None):
     """`iterations` iterations of every seed in one compiled call (`ts` is donated).
 
+    `program`: the length of the compiled program to run them in (at least `iterations`; default `iterations`).
+    Calls of different lengths given one `program` share one compilation.
     Returns the new (stacked) TrainState and metrics of shape [iterations, seeds].
     """
-    self.compile(ts, iterations)
-    return self._compiled[self._key(ts, iterations)](ts)
+    program = iterations if program is None else program
+    if not 1 <= iterations <= program:
+      raise ValueError(f"iterations must lie in 1..{program} (the program's length), not {iterations}")
+    self.compile(ts, program)
+    ts, metrics = self._compiled[self._key(ts, program)](ts, np.int32(iterations))
+    if iterations < program:
+      metrics = jax.tree.map(lambda m: m[:iterations], metrics)
+    return ts, metrics
