@@ -65,32 +65,37 @@ def test_two_seeds_in_one_program_equal_two_single_seed_runs(tiny_trainer):
                                rtol=1e-4, atol=1e-6)
 
 
-def test_a_shorter_call_in_a_longer_program_equals_the_exact_program(tiny_trainer):
-  # 2 iterations run in the 3-iteration program (the third skipped) against the 2-iteration program, for
-  # both seed loops: the same state (the iteration counter says 2) and the same metrics, 2 rows of them.
-  for loop in ("vmap", "map"):
-    tr = tiny_trainer if loop == "vmap" else Trainer(make_env("open_room", max_steps=50),
-                                                     dataclasses.replace(tiny_trainer.cfg, seed_loop="map"))
-    exact, m_exact = tr.run(tr.init_seeds([5, 6]), 2)
-    short, m_short = tr.run(tr.init_seeds([5, 6]), 2, program=3)
-    assert np.asarray(short.iteration).tolist() == [2, 2], loop
-    assert _leaves_equal(short.params, exact.params, atol=1e-6), loop
-    assert _leaves_equal(short.opt_state, exact.opt_state, atol=1e-6), loop
-    assert set(m_short) == set(m_exact)
-    for k in m_exact:
-      assert np.asarray(m_short[k]).shape == np.asarray(m_exact[k]).shape == (2, 2), (loop, k)
-      np.testing.assert_allclose(np.asarray(m_short[k]), np.asarray(m_exact[k]), rtol=1e-5, atol=1e-6,
+@pytest.fixture(scope="module")
+def mapped_trainer(tiny_trainer):
+  return Trainer(make_env("open_room", max_steps=50), dataclasses.replace(tiny_trainer.cfg, seed_loop="map"))
+
+
+def test_a_shorter_call_in_a_longer_program_runs_only_its_iterations(tiny_trainer, mapped_trainer):
+  # Seeds [3, 4] in the 3-iteration program (compiled once for the other tests here): 2 iterations, then 1,
+  # both in it, against 3 in one call. The short call's metrics are the first 2 rows and its state counts 2
+  # iterations; had the skipped iteration run, the state after 2 + 1 would be 4 iterations in, not the 3-call's.
+  for tr in (tiny_trainer, mapped_trainer):
+    loop = tr.cfg.seed_loop
+    full, m_full = tr.run(tr.init_seeds([3, 4]), 3)
+    two, m_two = tr.run(tr.init_seeds([3, 4]), 2, program=3)
+    assert np.asarray(two.iteration).tolist() == [2, 2], loop
+    for k in m_full:
+      assert np.asarray(m_two[k]).shape == (2, 2), (loop, k)
+      np.testing.assert_allclose(np.asarray(m_two[k]), np.asarray(m_full[k])[:2], rtol=1e-5, atol=1e-6,
                                  err_msg=f"{loop} {k}")
+    three, m_one = tr.run(two, 1, program=3)
+    np.testing.assert_allclose(np.asarray(m_one["loss/total"]), np.asarray(m_full["loss/total"])[2:], rtol=1e-5,
+                               atol=1e-6, err_msg=loop)
+    assert np.asarray(three.iteration).tolist() == [3, 3], loop
+    assert _leaves_equal(three.params, full.params, atol=1e-6), loop
   with pytest.raises(ValueError, match="program's length"):
-    tiny_trainer.run(tiny_trainer.init_seeds([5]), 4, program=3)
+    tiny_trainer.run(tiny_trainer.init_seeds([3, 4]), 4, program=3)
 
 
-def test_seed_loop_map_computes_the_same_seeds_as_vmap(tiny_trainer):
+def test_seed_loop_map_computes_the_same_seeds_as_vmap(tiny_trainer, mapped_trainer):
   # The same two seeds through lax.map (one after the other) and through vmap (the tiny trainer's default):
   # the same parameters and the same metrics, laid out [iterations, seeds] both ways.
-  cfg = dataclasses.replace(tiny_trainer.cfg, seed_loop="map")
-  mapped = Trainer(make_env("open_room", max_steps=50), cfg)
-  a, m_a = mapped.run(mapped.init_seeds([3, 4]), 3)
+  a, m_a = mapped_trainer.run(mapped_trainer.init_seeds([3, 4]), 3)
   b, m_b = tiny_trainer.run(tiny_trainer.init_seeds([3, 4]), 3)
   assert _leaves_equal(a.params, b.params, atol=1e-5)
   assert np.asarray(m_a["loss/total"]).shape == (3, 2)
