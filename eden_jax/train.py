@@ -224,11 +224,11 @@ def train(cfg: TrainConfig, resuming: bool) -> int:
   last_saved = start_step if resuming else None
   eval_key = evaluate.eval_key(cfg.seed)
   stop = GracefulStop("training")
+  program = min(cfg.iterations_per_call, total_iters)  # one program: a shorter last call runs in it too
   try:
     with stop:  # a signal ends the loop after the call in flight (eden_jax.interrupt)
       while it < total_iters and not stop.requested:
         k = min(cfg.iterations_per_call, total_iters - it)
-        program = min(cfg.iterations_per_call, total_iters)  # a shorter last call runs in the same program
         compile_s = trainer.compile(state, program)
         t0 = time.perf_counter()
         new_state, metrics = trainer.run(state, k, program)
