@@ -108,3 +108,29 @@ def test_decoding_ground_truth_codes_recovers_positions_within_the_lattice_step(
   codes = np.asarray(gridcode.grid_code(jnp.asarray(pts), CELLS))
   err = np.linalg.norm(decode(codes, table) - pts, axis=1)
   assert err.max() <= 0.05  # one lattice step (near walls the nearest free lattice point can be a bit off-cell)
+
+
+def test_a_shorter_supervised_call_equals_a_shorter_program_and_shares_its_compilation():
+  from eden_jax.encoder.supervised import SupervisedConfig, SupervisedState, make_optimizer, train_steps
+
+  cfg = SupervisedConfig(batch=4, min_length=5, max_length=10)
+  enc, params = init_encoder(jax.random.PRNGKey(3))
+  tx = make_optimizer(cfg)
+  k = jax.random.split(jax.random.PRNGKey(4), 3)
+  data = {"inputs": jax.random.normal(k[0], (6, 20, 40)), "targets": jax.random.uniform(k[1], (6, 20, 74)),
+          "starts": (jax.random.uniform(k[2], (6, 20)) < 0.1).astype(jnp.float32)}
+  fresh = lambda: SupervisedState(params, tx.init(params), jax.random.PRNGKey(5), jnp.int32(0))
+  opts = dict(encoder=enc, cfg=cfg, tx=tx, grid_cells=72)
+  ref_state, ref_losses = train_steps(fresh(), data, **opts, num_steps=3)
+  before = train_steps._cache_size()
+  state, losses = train_steps(fresh(), data, np.int32(3), **opts, num_steps=5)
+  full_state, _ = train_steps(fresh(), data, np.int32(5), **opts, num_steps=5)
+  assert train_steps._cache_size() == before + 1  # both counts ran in one compiled program
+  assert int(state.step) == 3 and int(full_state.step) == 5
+  np.testing.assert_allclose(np.asarray(losses[:3]), np.asarray(ref_losses), rtol=1e-5)
+  assert np.all(np.isnan(np.asarray(losses[3:])))  # the skipped steps say so
+  for a, b in zip(jax.tree.leaves(state.params), jax.tree.leaves(ref_state.params)):
+    np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-5, atol=1e-6)
+  # ... and the two steps more of the full call did change the parameters (the comparison can fail).
+  assert not all(np.allclose(np.asarray(a), np.asarray(b))
+                 for a, b in zip(jax.tree.leaves(full_state.params), jax.tree.leaves(state.params)))

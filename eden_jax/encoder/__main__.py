@@ -182,6 +182,7 @@ def cmd_train(args) -> int:
   val_loss = lambda p: float(predict_windows(module, p, dev(val["inputs"]), dev(val["targets"]),
                                              dev(val["starts"]), grid_cells=grid_cells)[0])
   step = int(state.step)
+  program = min(cfg.steps_per_call, cfg.steps)  # one compiled length for every call, the last one included
   t0 = time.perf_counter()
   stopped_early = False
   try:
@@ -191,10 +192,10 @@ def cmd_train(args) -> int:
         print(f"stopping at step {step:,} of {cfg.steps:,}: --max-minutes {args.max_minutes} reached "
               "(the same command with --resume continues)")
         break
-      k = min(cfg.steps_per_call, cfg.steps - step)
-      state, losses = train_steps(state, train_data, encoder=module, cfg=cfg, tx=tx, grid_cells=grid_cells,
-                                  num_steps=k)
-      losses = np.asarray(jax.device_get(losses))
+      k = min(program, cfg.steps - step)
+      state, losses = train_steps(state, train_data, np.int32(k), encoder=module, cfg=cfg, tx=tx,
+                                  grid_cells=grid_cells, num_steps=program)
+      losses = np.asarray(jax.device_get(losses))[:k]
       if not np.all(np.isfinite(losses)):
         print(f"error: non-finite encoder loss at step {step + int(np.argmax(~np.isfinite(losses))) + 1}; "
               f"the last checkpoint in {out / 'checkpoints'} is kept", file=sys.stderr)

@@ -103,10 +103,15 @@ def sequence_loss(encoder: GridEncoder, params, seq: dict, grid_cells: int, drop
 
 
 @functools.partial(jax.jit, static_argnames=("encoder", "cfg", "tx", "grid_cells", "num_steps"))
-def train_steps(state: SupervisedState, data: dict, *, encoder: GridEncoder, cfg: SupervisedConfig, tx,
+def train_steps(state: SupervisedState, data: dict, count=None, *, encoder: GridEncoder, cfg: SupervisedConfig, tx,
                 grid_cells: int, num_steps: int):
-  """`num_steps` gradient steps in one program; returns (state, per-step losses [num_steps])."""
+  """Up to `num_steps` gradient steps in one program; returns (state, per-step losses [num_steps]).
+
+  Only the first `count` steps run (a traced integer; default all): the rest leave the state as it is and
+  report a NaN loss. Calls of any length up to `num_steps` thus share one compilation (a last call shorter
+  than the others does not compile a second program)."""
   dropout = encoder.cfg.dropout > 0
+  count = num_steps if count is None else count
 
   def one(s, _):
     rng, k_b, k_d = jax.random.split(s.rng, 3)
@@ -116,7 +121,11 @@ def train_steps(state: SupervisedState, data: dict, *, encoder: GridEncoder, cfg
     updates, opt_state = tx.update(grads, s.opt_state, s.params)
     return SupervisedState(optax.apply_updates(s.params, updates), opt_state, rng, s.step + 1), loss
 
-  return jax.lax.scan(one, state, None, length=num_steps)
+  def skip(s, _):
+    return s, jnp.full((), jnp.nan, jnp.float32)
+
+  body = lambda s, i: jax.lax.cond(i < count, one, skip, s, i)
+  return jax.lax.scan(body, state, jnp.arange(num_steps))
 
 
 @functools.partial(jax.jit, static_argnames=("encoder", "grid_cells"))
