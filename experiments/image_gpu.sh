@@ -15,18 +15,19 @@
 # to OUT/runs; a run cut by the command's limit (stopped with SIGINT, which checkpoints first) is continued by the
 # next command on the same warm machine by running `train` again (it resumes a run it finds in runs/img).
 source "$(dirname "$0")/gpu_common.sh"
+card=$(card_tag)  # every file it writes names the card (NVIDIA_H200, ...)
 
 if [[ $part == bench ]]; then
   i=0
   for v in "" "--cnn-dtype bfloat16" "--cnn-space-to-depth" "--cnn-dtype bfloat16 --cnn-space-to-depth"; do
     timeout 100 python -m eden_jax.bench train --modality image --iterations 3 --repeats 3 $v \
-      --out "$res/bench_train_image_$i.json" 2>&1 | grep -v "^wrote"
+      --out "$res/bench_train_image_${i}_$card.json" 2>&1 | grep -v "^wrote"
     i=$((i + 1))
   done
 elif [[ $part == epochs ]]; then
   for e in ${EPOCHS:-4 3 2}; do
     timeout 120 python -m eden_jax.bench train --modality image --iterations 3 --repeats 3 --epochs $e \
-      --cnn-dtype bfloat16 --cnn-space-to-depth --out "$res/bench_train_image_bf16_s2d_epochs$e.json" 2>&1 | grep -v "^wrote"
+      --cnn-dtype bfloat16 --cnn-space-to-depth --out "$res/bench_train_image_bf16_s2d_epochs${e}_$card.json" 2>&1 | grep -v "^wrote"
   done
 elif [[ $part == seeds ]]; then
   # Session 36 (H200): 5 seeds vmapped in one program trained at 127 k env steps/s, where one seed alone had
@@ -35,7 +36,7 @@ elif [[ $part == seeds ]]; then
   for case in "1 vmap 100" "5 vmap 200" "5 map 200"; do
     read -r n loop secs <<< "$case"
     timeout "$secs" python -m eden_jax.bench train --scene open_room --modality image --num-seeds "$n" \
-      --seed-loop "$loop" --iterations 2 --repeats 3 --out "$res/bench_train_open_room_image_x${n}_$loop.json" 2>&1 |
+      --seed-loop "$loop" --iterations 2 --repeats 3 --out "$res/bench_train_fast_open_room_image_x${n}_${loop}_$card.json" 2>&1 |
       grep -v "^wrote"
   done
 elif [[ $part == train ]]; then
