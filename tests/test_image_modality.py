@@ -254,10 +254,11 @@ def test_fast_preset_image_defaults_give_way_to_explicit_options():
   mine = preset("fast", "gpu", modality="image", epochs=4, cnn_dtype="float32", cnn_space_to_depth=False)
   assert (mine.epochs, mine.cnn_dtype, mine.cnn_space_to_depth) == (4, "float32", False)
   assert preset("fast", "gpu", modality="grid").epochs == 4  # the vector modalities keep 4
-  # The image modality's seeds run in turn (lax.map) on every platform; the vectors' vmapped, as are images'
-  # seeds sharded over devices (which lax.map cannot split).
-  assert [preset(n, p, modality="image").seed_loop for n in ("fast", "paper", "budget") for p in ("cpu", "gpu")] \
-      == ["map"] * 6
+  # The image modality's seeds run in turn (lax.map) on the CPU and in the GPU's fast preset; the GPU's
+  # small-batch presets vmap them, as do the vectors and images' seeds sharded over devices (lax.map cannot split).
+  assert [preset(n, "cpu", modality="image").seed_loop for n in ("fast", "paper", "budget")] == ["map"] * 3
+  gpu_loops = [preset(n, "gpu", modality="image").seed_loop for n in ("fast", "paper", "budget")]
+  assert gpu_loops == ["map", "vmap", "vmap"]
   assert (preset("fast", "gpu").seed_loop, preset("fast", "cpu").seed_loop) == ("vmap", "vmap")
   assert preset("fast", "gpu", modality="image", shard="seeds", devices=4).seed_loop == "vmap"
   assert preset("fast", "gpu", modality="image", shard="seeds").seed_loop == "map"  # one device: nothing to split

@@ -64,8 +64,8 @@ class TrainConfig:
   modality's convolutions become convolutions grouped over the seeds) or map (lax.map: the seeds one after the
   other inside the same compiled program, each at one seed's shapes; one seed is vmapped either way). The same
   numbers either way, up to float rounding; which is faster depends on the device and the modality (python -m
-  eden_jax.bench train --seed-loop): the image modality's presets take map. map runs whole seeds in turn, so it
-  does not go with --shard seeds over several devices."""
+  eden_jax.bench train --seed-loop): the image modality takes map on the CPU and in the GPU's fast preset. map
+  runs whole seeds in turn, so it does not go with --shard seeds over several devices."""
   num_envs: int = 64
   """Parallel envs per seed."""
   rollout_length: int = 64
@@ -262,13 +262,15 @@ def preset(name: str, platform: str = "cpu", **overrides) -> TrainConfig:
                 total_steps=1_000_000, gamma=0.995)
   else:
     raise ConfigError(f"unknown preset {name!r}; choose {' or '.join(PRESETS)}")
-  if overrides.get("modality") == "image" and not (overrides.get("shard") == "seeds"
-                                                    and overrides.get("devices", 1) != 1):
-    # Seeds of the image modality in turn, on every platform: vmapped, their convolutions become convolutions
-    # grouped over the seeds. On the 2-core CPU 2 seeds x 64 envs trained at 245 env steps/s in turn against 102
-    # vmapped (the update 6x slower); on the H200, 5 seeds x 4,096 envs in open_room at 490 k against 126 k (one
+  sharded_seeds = overrides.get("shard") == "seeds" and overrides.get("devices", 1) != 1
+  if overrides.get("modality") == "image" and (platform == "cpu" or name == "fast") and not sharded_seeds:
+    # Seeds of the image modality in turn: vmapped, their convolutions become convolutions grouped over the
+    # seeds. On the 2-core CPU 2 seeds x 64 envs trained at 245 env steps/s in turn against 102 vmapped (the
+    # update 6x slower); on the H200 (fast preset) 5 seeds x 4,096 envs in open_room at 490 k against 126 k (one
     # seed alone: 480 k). experiments/results/bench_train_fast_open_room_image_x*_{cpu-2core,NVIDIA_H200}.json.
-    # Seeds sharded over devices stay vmapped (a lax.map cannot be split across them).
+    # Unmeasured on a GPU for the small-batch presets (paper, budget: 10-16 envs, latency-bound there, where
+    # seeds in turn would add up their latencies), which stay vmapped; so do seeds sharded over devices (a
+    # lax.map cannot be split across them).
     base.update(seed_loop="map")
   base.update(overrides)
   return TrainConfig(preset=name, **base)
