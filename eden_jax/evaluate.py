@@ -126,7 +126,9 @@ def _wilson(k: int, n: int) -> list[float]:
   z, p = 1.96, k / n
   centre = (p + z * z / (2 * n)) / (1 + z * z / n)
   half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-  return [centre - half, centre + half]
+  # The bounds lie in [0, 1]; at k = 0 or k = n one of them is 0 or 1 exactly, which rounding can miss by an ulp
+  # (0 of 5 gave -1e-17: "[-0.0%, 43.4%]" in the printed results).
+  return [max(0.0, centre - half), min(1.0, centre + half)]
 
 
 def normalized_steps(scene: Scene, start_xy: np.ndarray, steps: np.ndarray) -> np.ndarray:

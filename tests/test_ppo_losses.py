@@ -113,6 +113,18 @@ def test_success_by_shortest_path_counts_each_band_by_hand():
   assert lo < 0.5 < hi and bands[2]["success_rate_ci95"] == [0.0, 1.0]
 
 
+def test_wilson_interval_by_hand_and_its_bounds_at_none_and_all():
+  # k = 0: [0, z^2/n / (1 + z^2/n)]; k = n: its mirror. k = 5 of 10: centred on 0.5, half-width
+  # z sqrt(0.025 + z^2/400) / (1 + z^2/10).
+  z2 = 1.96 ** 2
+  top = z2 / 5 / (1 + z2 / 5)
+  assert evaluate._wilson(0, 5) == [0.0, pytest.approx(top, abs=1e-12)] and evaluate._wilson(0, 5)[0] == 0.0
+  assert evaluate._wilson(5, 5) == [pytest.approx(1 - top, abs=1e-12), 1.0] and evaluate._wilson(5, 5)[1] == 1.0
+  half = 1.96 * math.sqrt(0.025 + z2 / 400) / (1 + z2 / 10)
+  np.testing.assert_allclose(evaluate._wilson(5, 10), [0.5 - half, 0.5 + half], atol=1e-12)
+  assert all(0.0 <= b <= 1.0 for n in range(1, 60) for k in (0, n) for b in evaluate._wilson(k, n))
+
+
 def test_normalized_steps_over_doors_and_in_the_open_room(scenes):
   cx = scenes["complex_room"]
   start = np.array([[1.0, 1.0]])
