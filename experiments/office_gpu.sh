@@ -19,7 +19,9 @@
 #                                                  # each scene, collect with that ground-truth policy (e.g. a 1 M
 #                                                  # CPU run, carried) and a random agent, train the encoder
 #                                                  # (MINUTES each), evaluate the drop-in over 1,000 episodes, analyze
-#                                                  # (ENCODER_TAG=_100M: results encoder_<scene>_100M_<card>.*)
+#                                                  # (ENCODER_TAG=_100M: results encoder_<scene>_100M_<card>.*;
+#                                                  # a RUN archived as experiments/runs/<name>.tgz is unpacked
+#                                                  # first, e.g. office_open=runs/office/office_open-grid_100M)
 #
 # Runs live in runs/office (kept on a warm machine between commands; running the same part again resumes a run
 # cut by the time limit; a run archived as experiments/runs/<run>.tgz is unpacked there and resumed). Results
@@ -82,6 +84,8 @@ elif [[ $part == train ]]; then
 elif [[ $part == encoder ]]; then
   for spec in ${GT_RUNS:?GT_RUNS="scene=run_dir ..."}; do
     scene=${spec%%=*}; run=${spec#*=}
+    # A policy archived in git (experiments/runs/<run>.tgz, e.g. the 100 M grid runs) is unpacked where GT_RUNS says.
+    unpack_archived "experiments/runs/$(basename "$run").tgz" "$(dirname "$run")"
     timeout "${ENCODER_TIMEOUT:-280}" python experiments/encoder_pipeline.py --scene "$scene" --gt-run "$run" \
       --skip online --work "runs/office_ep${ENCODER_TAG:-}" --tag "${ENCODER_TAG:-}" --encoder-minutes "${MINUTES:-2}" --collect-args "${COLLECT_ARGS:---length 400}" \
       --results "$res" > "$out/encoder_$scene.log" 2>&1
