@@ -262,8 +262,8 @@ def preset(name: str, platform: str = "cpu", **overrides) -> TrainConfig:
                 total_steps=1_000_000, gamma=0.995)
   else:
     raise ConfigError(f"unknown preset {name!r}; choose {' or '.join(PRESETS)}")
-  sharded_seeds = overrides.get("shard") == "seeds" and overrides.get("devices", 1) != 1
-  if overrides.get("modality") == "image" and (platform == "cpu" or name == "fast") and not sharded_seeds:
+  layout = overrides.get("shard", TrainConfig.shard), overrides.get("devices", TrainConfig.devices)
+  if overrides.get("modality") == "image" and (platform == "cpu" or name == "fast") and not _seeds_sharded(*layout):
     # Seeds of the image modality in turn: vmapped, their convolutions become convolutions grouped over the
     # seeds. On the 2-core CPU 2 seeds x 64 envs trained at 245 env steps/s in turn against 102 vmapped (the
     # update 6x slower); on the H200 (fast preset) 5 seeds x 4,096 envs in open_room at 490 k against 126 k (one
@@ -274,6 +274,12 @@ def preset(name: str, platform: str = "cpu", **overrides) -> TrainConfig:
     base.update(seed_loop="map")
   base.update(overrides)
   return TrainConfig(preset=name, **base)
+
+
+def _seeds_sharded(shard: str, devices: int) -> bool:
+  """Seeds split over several devices (devices 0: all of them), which seed-loop map cannot serve: it computes the
+  seeds one after the other."""
+  return shard == "seeds" and devices != 1
 
 
 def validate(cfg: TrainConfig) -> None:
@@ -295,7 +301,7 @@ def validate(cfg: TrainConfig) -> None:
     raise ConfigError(str(e)) from None
   if cfg.seed_loop not in SEED_LOOPS:
     raise ConfigError(f"unknown seed-loop {cfg.seed_loop!r}; choose {' or '.join(SEED_LOOPS)}")
-  if cfg.seed_loop == "map" and cfg.shard == "seeds" and cfg.devices != 1:
+  if cfg.seed_loop == "map" and _seeds_sharded(cfg.shard, cfg.devices):
     raise ConfigError("seed-loop map computes the seeds one after the other, so shard seeds would leave all "
                       "devices but one idle at each turn: use seed-loop vmap with shard seeds, or shard envs")
   if cfg.eval_every < 0 or cfg.max_steps < 0:
