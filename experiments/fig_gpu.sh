@@ -22,7 +22,7 @@
 # neither comes back in one call nor travels to a later machine whole (the device's 16 MiB a file back, 64 MiB
 # out), so it moves in parts (experiments/parts.sh): fig.tgz comes back in 15 MiB parts, and a later session
 # carries the run's archive in parts to runs/upload/ (NOTES: sizes that fit a call), which fig_pair joins and resumes.
-# PARALLEL=1: the pairs side by side instead (their records merge under a lock).
+# PARALLEL=1: the pairs side by side instead (their records merge under a lock); it does not pay on one card (below).
 # FIG_ARGS: more fig_modalities options, e.g. "--steps open_room=16384 --seeds 2 --episodes 20" for a CPU check
 # (the record is merged only with one of the same seeds and episodes).
 source "$(dirname "$0")/gpu_common.sh" fig "$1"
@@ -41,9 +41,12 @@ fig_pair() {  # scenario:modality seconds
   echo "$1: exit $?"
   tail -6 "$out/fig_$scene-$mod.log"
 }
-# PARALLEL=1 is meant for runs that leave the card idle most of the time (the offices' 1 M budget preset: 16 envs
-# per seed, latency-bound), not for the big-batch MiniWorld runs, which keep it busy (two 100 M office runs side
-# by side made 0.78x the env steps/s of one alone: NOTES).
+# PARALLEL=1 does not pay on one card, not even for the latency-bound offices at 1 M (budget preset, 16 envs a seed),
+# where it was meant to fill the idle card: the processes' CUDA contexts take turns on the GPU. Session 51 (H200), all
+# eight office pairs side by side: 1.1-1.7 k env steps/s a pair (5 seeds), so the four that checkpointed reached
+# 123-164 k of 1 M steps in 480 s and the other four none; session 8's office_open grid alone (H100, 3 seeds) did
+# 1 M in 287 s. Give the office pairs one after the other, about one a call, each resumed on a warm machine if cut.
+# (For the big-batch runs, two 100 M office runs side by side made 0.78x the env steps/s of one alone: NOTES.)
 run_pairs "${FIG_TIMEOUT:-540}" fig_pair "$@"
 # The device tool brings back files of at most 16 MiB each (session 22 lost a 61 MB fig.tgz that way). So the record
 # and figures come back on their own in fig_res.tgz, and fig.tgz leaves out the checkpoints of finished pairs (what
