@@ -13,8 +13,9 @@
 
 Writes experiments/results/encoder_<scene>[<tag>]_<device>.json (every headline number,
 parameter counts) and the figures beside it. ``--smoke`` runs every step at a
-CPU size (about 2 minutes on a 2-core CPU, most of it compiling each stage's programs; the online stage,
-2 seeds with their encoder, is ~40 % of it; nothing written to results/). Every run ends by printing each stage's seconds.
+CPU size (about 70 s on a 2-core CPU, most of it compiling each stage's programs; on a CPU the online stage, 2 seeds
+with their encoder, runs in processes of its own beside the other stages; nothing written to results/). Every run ends by
+printing each stage's seconds.
 """
 
 from __future__ import annotations
@@ -109,22 +110,44 @@ def main(argv=None) -> int:
     timing[name] = time.perf_counter() - t0
 
   gt, data, enc, online = args.gt_run or work / "gt", work / "data.npz", work / "encoder", work / "online"
-  stage("gt", lambda: _check(train.main(["--scene", scene, "--modality", "grid", "--run-dir", str(gt), *gt_opts,
-                                         *args.gt_args.split()]), "ground-truth policy"))
-  stage("collect", lambda: _check(encoder_cli.main(["collect", "--scene", scene, "--out", str(data), "--policy",
-                                                    str(gt), *collect_opts, *args.collect_args.split()]), "collect"))
-  stage("train", lambda: _check(encoder_cli.main(["train", "--scene", scene, "--dataset", str(data), "--out",
-                                                  str(enc), "--arch", arch, *train_opts, *args.train_args.split()]),
-                                  "encoder training"))
-  stage("dropin", lambda: (_check(encoder_cli.main(["evaluate", "--run", str(gt), "--encoder", str(enc),
-                                                    *eval_opts]), "drop-in evaluation"),
-                           _check(encoder_cli.main(["analyze", "--encoder", str(enc), *analyze_opts]),
-                                  "analysis")))
-  stage("online", lambda: (_check(train.main(["--scene", scene, "--modality", "grid", "--encoder", "online",
-                                              "--encoder-arch", arch, "--run-dir", str(online), *online_opts, *args.online_args]),
-                                  "online training"),
-                           _check(encoder_cli.main(["analyze", "--encoder", str(online / "encoder"),
-                                                    *analyze_opts]), "online analysis")))
+  online_train = ["--scene", scene, "--modality", "grid", "--encoder", "online", "--encoder-arch", arch,
+                  "--run-dir", str(online), *online_opts, *args.online_args]
+  online_analyze = ["analyze", "--encoder", str(online / "encoder"), *analyze_opts]
+  beside = None
+  if args.smoke and "online" not in args.skip and jax.default_backend() == "cpu":
+    # The smoke's online stage does not read the chain's outputs, and on a CPU both are mostly compiling (one
+    # core each): it runs in processes of its own beside gt -> dropin (83 -> 68 s on a 2-core CPU, both cores then
+    # busy; NOTES). On a GPU, and in full runs, the stages go one after the other: two processes would each take
+    # most of the card's memory.
+    beside = _Beside(online.parent / "online.log", [[sys.executable, "-m", "eden_jax.train", *online_train],
+                                                    [sys.executable, "-m", "eden_jax.encoder", *online_analyze]])
+
+  def chain():
+    stage("gt", lambda: _check(train.main(["--scene", scene, "--modality", "grid", "--run-dir", str(gt), *gt_opts,
+                                           *args.gt_args.split()]), "ground-truth policy"))
+    stage("collect", lambda: _check(encoder_cli.main(["collect", "--scene", scene, "--out", str(data), "--policy",
+                                                      str(gt), *collect_opts, *args.collect_args.split()]), "collect"))
+    stage("train", lambda: _check(encoder_cli.main(["train", "--scene", scene, "--dataset", str(data), "--out",
+                                                    str(enc), "--arch", arch, *train_opts, *args.train_args.split()]),
+                                    "encoder training"))
+    stage("dropin", lambda: (_check(encoder_cli.main(["evaluate", "--run", str(gt), "--encoder", str(enc),
+                                                      *eval_opts]), "drop-in evaluation"),
+                             _check(encoder_cli.main(["analyze", "--encoder", str(enc), *analyze_opts]),
+                                    "analysis")))
+
+  try:
+    chain()
+  except BaseException:  # a failed stage or ^C: the online processes beside it end too
+    if beside is not None:
+      beside.stop()
+    raise
+  if beside is not None:
+    print(f"== online (beside the stages above; its output: {beside.log})", flush=True)
+    _check(beside.wait(), "online training or analysis")
+    timing["online"] = beside.seconds
+  else:
+    stage("online", lambda: (_check(train.main(online_train), "online training"),
+                             _check(encoder_cli.main(online_analyze), "online analysis")))
 
   record = collate(scene, gt, enc, online, timing, args.smoke)
   print(json.dumps({k: record.get(k) for k in ("parameters_policy", "parameters_encoder", "dropin", "online")}, indent=1))
@@ -151,6 +174,48 @@ def main(argv=None) -> int:
       shutil.copy(src, results / f"{tag}_{name}.png")
   print(f"wrote {path} and figures")
   return 0
+
+
+class _Beside:
+  """Commands run one after the other in a thread, beside the caller, their output into one log file."""
+
+  def __init__(self, log: Path, commands: list[list[str]]):
+    import threading
+
+    self.log, self.rc, self.seconds, self._proc, self._stopped = log, None, None, None, False
+    self._lock = threading.Lock()
+    self._thread = threading.Thread(target=self._run, args=(commands,), daemon=True)
+    self._thread.start()
+
+  def _run(self, commands):
+    import subprocess
+
+    t0 = time.perf_counter()
+    with self.log.open("w") as f:
+      for cmd in commands:
+        with self._lock:
+          if self._stopped:
+            break
+          self._proc = subprocess.Popen(cmd, stdout=f, stderr=subprocess.STDOUT)
+        self.rc = self._proc.wait()
+        if self.rc != 0:
+          break
+    self.seconds = time.perf_counter() - t0
+
+  def stop(self) -> None:
+    """Ends the command running now and starts no other (the caller failed; its exit should not leave them)."""
+    with self._lock:
+      self._stopped = True
+      proc = self._proc
+    if proc is not None and proc.poll() is None:
+      proc.terminate()
+      proc.wait()
+
+  def wait(self) -> int:
+    """Waits for the commands and prints their log; the first non-zero exit status, or 0."""
+    self._thread.join()
+    print(self.log.read_text() if self.log.is_file() else f"(no {self.log})", end="", flush=True)
+    return self.rc
 
 
 def _json(path: Path):

@@ -159,6 +159,27 @@ def test_encoder_pipeline_refuses_a_gt_run_that_does_not_fit(tmp_path):
     pipeline.main(["--scene", "office_open", "--gt-run", str(tmp_path), "--work", str(tmp_path / "w")])
 
 
+def test_the_smokes_online_stage_beside_the_others_stops_at_its_first_failure_and_with_its_caller(tmp_path, capsys):
+  import sys
+  import time
+
+  beside = _script("encoder_pipeline")._Beside
+  py = sys.executable
+  # One after the other into one log; the first non-zero status ends them and is returned.
+  b = beside(tmp_path / "a.log", [[py, "-c", "print('first')"], [py, "-c", "import sys; print('second'); sys.exit(3)"],
+                                  [py, "-c", "print('never')"]])
+  assert b.wait() == 3
+  assert (tmp_path / "a.log").read_text().split() == ["first", "second"]
+  assert capsys.readouterr().out.split() == ["first", "second"]  # the log is printed when waited for
+  # stop() (the pipeline's other stages failed) ends the one running and starts no other.
+  t0 = time.perf_counter()
+  b = beside(tmp_path / "b.log", [[py, "-c", "import time; time.sleep(60)"], [py, "-c", "print('never')"]])
+  time.sleep(0.5)
+  b.stop()
+  assert b.wait() != 0 and time.perf_counter() - t0 < 30
+  assert "never" not in (tmp_path / "b.log").read_text()
+
+
 def test_report_names_the_card_a_run_was_trained_on_and_the_one_it_was_evaluated_on():
   report = _script("report")
   trained_elsewhere = Path("ppo_office_open_grid_100M_NVIDIA_H100_80GB_HBM3_eval_cpu-2core.json")
