@@ -9,7 +9,8 @@
 # (540) for them all. The record this card already has in experiments/results (modalities_<card>.json and
 # modalities_runs/) is copied into OUT/res first and every pair is merged into it (`--merge`), so OUT/res comes
 # back with the figures and report lines of all pairs run so far on this card: copy OUT/res/* into
-# experiments/results and run `python experiments/report.py`.
+# experiments/results, run `python experiments/fig_modalities.py --combine` (every card's pairs in one set of
+# figures) and `python experiments/report.py`.
 #
 # A pair cut by the time limit resumes when it is given again: its folder stays in runs/fig on a warm machine;
 # for a later session archive it (experiments/archive_run.sh runs/fig/<scenario>-<modality> fig, commit

@@ -19,6 +19,9 @@ Runs live in --work (``--resume`` continues runs cut by a time limit). The full 
 command: run some (scenario, modality) pairs per call with ``--merge``, which adds them to the record of the same
 card already in --out and draws the figures from all of them; each run's test trajectories are copied into
 --out/modalities_runs/ so that the figure can be drawn again without the run folders.
+
+Pairs run on different cards stay in records of their own; ``--combine`` trains nothing and draws one set of the
+three figures from every card's record in --out (modalities_*_all_cards.png, each pair labelled with its card).
 """
 
 from __future__ import annotations
@@ -83,7 +86,9 @@ def _band(rows):
   return mean, mean - h, mean + h
 
 
-def plot(record: dict, out: Path, dev: str) -> list[Path]:
+def plot(record: dict, out: Path, dev: str, title: str | None = None) -> list[Path]:
+  """The three figures of `record` as out/modalities_{curves,bars,trajectories}_<dev>.png; `title` (default: the
+  card) ends each figure's title. A run with a "card" key (a combined record) is labelled with it."""
   import matplotlib
 
   matplotlib.use("Agg")
@@ -92,6 +97,12 @@ def plot(record: dict, out: Path, dev: str) -> list[Path]:
   scen = [s for s in SCENARIOS if any(r["scene"] == s for r in record["runs"])]
   mods = [m for m in MODALITIES if any(r["modality"] == m for r in record["runs"])]
   colours = dict(zip(MODALITIES, ("tab:green", "tab:orange", "tab:purple", "tab:red")))
+  title = title or dev
+  combined = any("card" in r for r in record["runs"])
+
+  def label(r):
+    return f"{r['modality']} ({_short_card(r['card'])})" if combined else r["modality"]
+
   files = []
   fig, axes = plt.subplots(2, len(scen), figsize=(4.2 * len(scen), 6), squeeze=False)
   for j, s in enumerate(scen):
@@ -101,14 +112,15 @@ def plot(record: dict, out: Path, dev: str) -> list[Path]:
         m, lo, hi = _band(r["curves"][key])
         if key == "success":
           lo, hi = np.clip(lo, 0, 1), np.clip(hi, 0, 1)
-        axes[i, j].plot(steps, m, color=colours[r["modality"]], label=r["modality"])
+        axes[i, j].plot(steps, m, color=colours[r["modality"]], label=label(r))
         axes[i, j].fill_between(steps, lo, hi, color=colours[r["modality"]], alpha=0.2, lw=0)
     axes[0, j].set_title(s)
     axes[1, j].set_xlabel("env steps per seed")
   axes[0, 0].set_ylabel("mean episode reward")
   axes[1, 0].set_ylabel("training success rate")
-  axes[0, 0].legend(fontsize=8)
-  fig.suptitle(f"mean over {record['seeds']} seeds, 95 % band; {dev}", fontsize=9)
+  for ax in axes[0] if combined else axes[0, :1]:  # combined: a scenario's pairs may come from several cards
+    ax.legend(fontsize=8)
+  fig.suptitle(f"mean over {record['seeds']} seeds, 95 % band; {title}", fontsize=9)
   fig.tight_layout()
   files.append(out / f"modalities_curves_{dev}.png")
   fig.savefig(files[-1], dpi=110)
@@ -131,7 +143,7 @@ def plot(record: dict, out: Path, dev: str) -> list[Path]:
     ax.set_xticks(range(len(scen)), scen, fontsize=8)
     ax.set_title(label)
   axes[0].legend(fontsize=8)
-  fig.suptitle(f"{record['episodes']} test episodes per seed, mean over seeds and 95 % interval; {dev}", fontsize=9)
+  fig.suptitle(f"{record['episodes']} test episodes per seed, mean over seeds and 95 % interval; {title}", fontsize=9)
   fig.tight_layout()
   files.append(out / f"modalities_bars_{dev}.png")
   fig.savefig(files[-1], dpi=110)
@@ -148,12 +160,56 @@ def plot(record: dict, out: Path, dev: str) -> list[Path]:
       png = out / r["trajectories_png"] if r is not None else None
       if png is not None and png.is_file():
         ax.imshow(plt.imread(png))
-        ax.set_title(f"{s} / {m}", fontsize=8)
+        ax.set_title(f"{s} / {m}" + (f" ({_short_card(r['card'])})" if combined else ""), fontsize=8)
   fig.tight_layout()
   files.append(out / f"modalities_trajectories_{dev}.png")
   fig.savefig(files[-1], dpi=110)
   plt.close(fig)
   return files
+
+
+def _short_card(card: str) -> str:
+  """'NVIDIA_H100_80GB_HBM3' -> 'H100', 'NVIDIA_H200' -> 'H200'; other names as they are."""
+  parts = card.split("_")
+  return parts[1] if len(parts) > 1 and parts[0] == "NVIDIA" else card
+
+
+COMBINED = "all_cards"
+
+
+def combine(out: Path) -> int:
+  """Draw the three figures from every card's record in `out` together (modalities_*_all_cards.png). Records of
+  other seeds, episodes or smoke setting are refused, and so is a pair recorded by two cards (say which to keep
+  by removing it from the other's record): one figure, one experiment."""
+  paths = sorted(p for p in out.glob("modalities_*.json"))
+  if not paths:
+    raise SystemExit(f"--combine: no modalities_<card>.json in {out}")
+  records = [json.loads(p.read_text()) for p in paths]
+  first = records[0]
+  for path, rec in zip(paths[1:], records[1:]):
+    differ = [k for k in ("seeds", "episodes", "smoke") if rec.get(k) != first.get(k)]
+    if differ:
+      raise SystemExit(f"--combine: {path.name} was made with " + ", ".join(f"{k} {rec.get(k)}" for k in differ) +
+                       f", {paths[0].name} with " + ", ".join(f"{k} {first.get(k)}" for k in differ) +
+                       ": one figure must be one experiment")
+  seen: dict[tuple, str] = {}
+  runs = []
+  for path, rec in zip(paths, records):
+    for r in rec["runs"]:
+      pair = (r["scene"], r["modality"])
+      if pair in seen:
+        raise SystemExit(f"--combine: {pair[0]} / {pair[1]} is in both {seen[pair]} and {path.name}; "
+                         "remove it from the one not to show")
+      seen[pair] = path.name
+      runs.append({**r, "card": rec["device"]})
+  runs = merge_runs([], runs)  # the figure's order
+  cards = sorted({r["card"] for r in runs})
+  counts = {c: sum(r["card"] == c for r in runs) for c in cards}
+  title = "; ".join(f"{_short_card(c)}: {n} pair{'s' * (n != 1)}" for c, n in counts.items())
+  combined = {"seeds": first["seeds"], "episodes": first["episodes"], "smoke": first.get("smoke"), "runs": runs}
+  files = plot(combined, out, COMBINED, title)
+  print(f"combined {len(runs)} pairs of {', '.join(cards)}: wrote {', '.join(str(f) for f in files)}")
+  return 0
 
 
 def _keep_trajectories(run_dir: Path, out: Path, scene: str, modality: str, dev: str) -> str:
@@ -266,10 +322,17 @@ def main(argv=None) -> int:
   p.add_argument("--from-runs", action="store_true",
                  help="train nothing: build the record from the finished run folders in --work (e.g. brought back "
                       "from a GPU without their checkpoints); the card is the one their devices.jsonl names")
+  p.add_argument("--combine", action="store_true",
+                 help="train nothing: draw the figures from every card's record in --out together "
+                      "(modalities_*_all_cards.png)")
   p.add_argument("--train-args", nargs=argparse.REMAINDER, default=[],
                  help="more training options (put last); a resumed run takes those a run may change "
                       "(e.g. --seed-loop) and refuses others with a message")
   args = p.parse_args(argv)
+  if args.combine:
+    if args.from_runs or args.merge or args.resume or args.smoke or args.train_args or args.steps:
+      p.error("--combine only draws the records already in --out: give it alone (with --out)")
+    return combine(args.out)
   budget = dict(BUDGET)
   for item in args.steps:
     name, _, n = item.partition("=")

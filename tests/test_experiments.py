@@ -180,6 +180,46 @@ def test_the_smokes_online_stage_beside_the_others_stops_at_its_first_failure_an
   assert "never" not in (tmp_path / "b.log").read_text()
 
 
+def test_combine_draws_every_cards_pairs_in_one_figure_and_refuses_two_experiments(tmp_path, capsys):
+  fig = _script("fig_modalities")
+  stat = {"mean": 0.9, "ci95": [0.85, 0.95]}
+
+  def run(scene, modality):
+    return {"scene": scene, "modality": modality, "env_steps_per_seed": 100,
+            "curves": {"step": [50, 100], "reward": [[0.1, 0.2], [0.3, 0.4]], "success": [[0.5, 0.6], [0.7, 0.8]]},
+            "test": {"success_rate": stat, "normalized_steps": stat, "spl": stat},
+            "trajectories_png": f"modalities_runs/{scene}-{modality}.png"}
+
+  def record(dev, runs, seeds=2):
+    (tmp_path / f"modalities_{dev}.json").write_text(json.dumps(
+        {"device": dev, "seeds": seeds, "episodes": 10, "smoke": False, "runs": runs}))
+
+  record("NVIDIA_H100_80GB_HBM3", [run("open_room", "grid"), run("complex_room", "grid")])
+  record("NVIDIA_H200", [run("open_room", "image")])
+  assert fig.main(["--combine", "--out", str(tmp_path)]) == 0
+  for name in ("curves", "bars", "trajectories"):
+    assert (tmp_path / f"modalities_{name}_all_cards.png").stat().st_size > 0
+  assert "combined 3 pairs of NVIDIA_H100_80GB_HBM3, NVIDIA_H200" in capsys.readouterr().out
+  assert fig._short_card("NVIDIA_H100_80GB_HBM3") == "H100" and fig._short_card("cpu-2core") == "cpu-2core"
+  # The report names the figures drawn together beside each card's own.
+  (tmp_path / "report").mkdir()
+  (tmp_path / "report" / "modalities_H100.json").write_text(json.dumps({"smoke": False, "lines": [{
+      "figure": "modality comparison (paper Fig. 3)", "scenario": "open_room", "method": "grid", "ours": "x",
+      "paper": "p", "device": "H100", "files": ["modalities_bars_H100.png"], "env_steps_per_seed": 1, "seeds": 5}]}))
+  assert ("Every card's pairs in one figure each: modalities_bars_all_cards.png, modalities_curves_all_cards.png, "
+          "modalities_trajectories_all_cards.png") in "\n".join(_script("report").section_figures(tmp_path))
+  # A pair on two cards, or records of other seeds, would make one figure of two experiments.
+  record("NVIDIA_H200", [run("open_room", "grid")])
+  with pytest.raises(SystemExit, match="open_room / grid is in both modalities_NVIDIA_H100_80GB_HBM3.json and "
+                                       "modalities_NVIDIA_H200.json"):
+    fig.main(["--combine", "--out", str(tmp_path)])
+  record("NVIDIA_H200", [run("open_room", "image")], seeds=3)
+  with pytest.raises(SystemExit, match="modalities_NVIDIA_H200.json was made with seeds 3"):
+    fig.main(["--combine", "--out", str(tmp_path)])
+  with pytest.raises(SystemExit):  # it draws; it does not train
+    fig.main(["--combine", "--smoke", "--out", str(tmp_path)])
+
+
 def test_report_names_the_card_a_run_was_trained_on_and_the_one_it_was_evaluated_on():
   report = _script("report")
   trained_elsewhere = Path("ppo_office_open_grid_100M_NVIDIA_H100_80GB_HBM3_eval_cpu-2core.json")
