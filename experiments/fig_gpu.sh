@@ -45,8 +45,9 @@ fig_pair() {  # scenario:modality seconds
 # PARALLEL=1 does not pay on one card, not even for the latency-bound offices at 1 M (budget preset, 16 envs a seed),
 # where it was meant to fill the idle card: the processes' CUDA contexts take turns on the GPU. Session 51 (H200), all
 # eight office pairs side by side: 1.1-1.7 k env steps/s a pair (5 seeds), so the four that checkpointed reached
-# 123-164 k of 1 M steps in 480 s and the other four none; session 8's office_open grid alone (H100, 3 seeds) did
-# 1 M in 287 s. Give the office pairs one after the other, about one a call, each resumed on a warm machine if cut.
+# 123-164 k of 1 M steps in 480 s and the other four none. One pair alone (H100, 5 seeds): 328 k of 1 M in 130 s
+# with the compile, then 3.3-4.3 k a seed, ~330-360 s for the pair. Give the office pairs one after the other, one
+# a call, each resumed on a warm machine if cut.
 # (For the big-batch runs, two 100 M office runs side by side made 0.78x the env steps/s of one alone: NOTES.)
 run_pairs "${FIG_TIMEOUT:-540}" fig_pair "$@"
 # The device tool brings back files of at most 16 MiB each (session 22 lost a 61 MB fig.tgz that way). So the record
