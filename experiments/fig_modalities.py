@@ -181,13 +181,13 @@ def combine(out: Path) -> int:
   """Draw the three figures from every card's record in `out` together (modalities_*_all_cards.png). Records of
   other seeds, episodes or smoke setting are refused, and so is a pair recorded by two cards (say which to keep
   by removing it from the other's record): one figure, one experiment."""
-  paths = sorted(p for p in out.glob("modalities_*.json"))
+  paths = sorted(out.glob("modalities_*.json"))
   if not paths:
     raise SystemExit(f"--combine: no modalities_<card>.json in {out}")
   records = [json.loads(p.read_text()) for p in paths]
   first = records[0]
   for path, rec in zip(paths[1:], records[1:]):
-    differ = [k for k in ("seeds", "episodes", "smoke") if rec.get(k) != first.get(k)]
+    differ = _settings_differ(first, rec)
     if differ:
       raise SystemExit(f"--combine: {path.name} was made with " + ", ".join(f"{k} {rec.get(k)}" for k in differ) +
                        f", {paths[0].name} with " + ", ".join(f"{k} {first.get(k)}" for k in differ) +
@@ -230,13 +230,18 @@ def merge_runs(earlier: list[dict], now: list[dict]) -> list[dict]:
                 key=lambda r: (SCENARIOS.index(r["scene"]), MODALITIES.index(r["modality"])))
 
 
+def _settings_differ(a: dict, b: dict) -> list[str]:
+  """The settings two records differ in that make them two experiments (mean and band over 5 seeds beside 3)."""
+  return [k for k in ("seeds", "episodes", "smoke") if a.get(k) != b.get(k)]
+
+
 def _earlier_runs(path: Path, record: dict) -> list[dict]:
   """The runs of an earlier call's record at `path` (none if there is none), refused when it was made with other
   seeds, episodes or smoke setting: mean and band over 5 seeds beside 3 would read as one experiment."""
   if not path.is_file():
     return []
   old = json.loads(path.read_text())
-  differ = [k for k in ("seeds", "episodes", "smoke") if old.get(k) != record[k]]
+  differ = _settings_differ(old, record)
   if differ:
     raise SystemExit(f"--merge: {path} was made with " + ", ".join(f"{k} {old.get(k)}" for k in differ) +
                      "; this call has " + ", ".join(f"{k} {record[k]}" for k in differ) +

@@ -95,8 +95,8 @@ def section_figures(results: Path) -> list[str]:
   out = []
   for figure, lines in figures.items():
     out += [f"### {figure}", "", f"Files: {', '.join(sorted({f for l in lines for f in l['files']}))}", ""]
-    together = sorted(p.name for p in results.glob("modalities_*_all_cards.png"))
-    if figure == MODALITY_FIGURE and together:  # fig_modalities.py --combine
+    together = sorted(p.name for p in results.glob("modalities_*_all_cards.png")) if figure == MODALITY_FIGURE else []
+    if together:  # fig_modalities.py --combine
       out += [f"Every card's pairs in one figure each: {', '.join(together)}", ""]
     out += ["| scenario | method | ours | paper | card |", "| --- | --- | --- | --- | --- |"]
     out += [f"| {l['scenario']} | {l['method']} | {l['ours']} | {l['paper']} | {l['device']} |" for l in lines]
