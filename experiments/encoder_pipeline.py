@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import shutil
 import sys
 import time
@@ -150,12 +151,14 @@ def main(argv=None) -> int:
                              _check(encoder_cli.main(online_analyze), "online analysis")))
 
   record = collate(scene, gt, enc, online, timing, args.smoke)
+  device = _record_device(timing, _json(enc / "dropin_eval.json"))
+  record["device"] = device["device"]
   print(json.dumps({k: record.get(k) for k in ("parameters_policy", "parameters_encoder", "dropin", "online")}, indent=1))
   print("stage seconds: " + ", ".join(f"{k} {v:.0f}" for k, v in timing.items()), flush=True)
   if args.smoke:
     print(f"smoke run: results left in {work}")
     return 0
-  tag = f"encoder_{Path(scene).stem}{args.tag}_{device_tag()}"
+  tag = f"encoder_{Path(scene).stem}{args.tag}_{device_tag(device)}"
   results = args.results
   results.mkdir(parents=True, exist_ok=True)
   path = results / f"{tag}.json"
@@ -218,6 +221,18 @@ class _Beside:
     return self.rc
 
 
+def _record_device(timing: dict, dropin: dict | None) -> dict:
+  """The machine a record is named for (a `device_tag` row): this one, where a stage ran here; where none did (every
+  stage --skip'ped: a record assembled here from stages run elsewhere, e.g. a GPU call cut by its time limit after
+  the drop-in evaluation), the card that evaluated the drop-in, as its dropin_eval.json names it."""
+  here = {"platform": jax.default_backend(), "device": jax.devices()[0].device_kind, "cpu_count": os.cpu_count()}
+  if timing or dropin is None or dropin.get("device") in (None, here["device"]):
+    return here
+  if dropin["device"] == "cpu":  # a CPU elsewhere: its core count, part of the name, is not recorded
+    raise SystemExit("the drop-in was evaluated on another machine's CPU: assemble its record there")
+  return {"platform": "gpu", "device": dropin["device"]}
+
+
 def _json(path: Path):
   return json.loads(path.read_text()) if path.is_file() else None
 
@@ -236,15 +251,14 @@ def collate(scene: str, gt: Path, enc: Path, online: Path, timing: dict, smoke: 
   """Every headline number of the stages that have run (None for those that have not)."""
   from eden_jax.encoder.store import load_encoder
   from eden_jax.networks.grid_encoder import count_params
-  from eden_jax.ppo import checkpoint
   from eden_jax.ppo.config import load_run_config
 
-  record = {"scene": scene, "device": jax.devices()[0].device_kind, "smoke": smoke, "stage_seconds": timing}
+  record = {"scene": scene, "smoke": smoke, "stage_seconds": timing}
   if (gt / "config.json").is_file():
     cfg = load_run_config(gt)
-    trainer = train.build_trainer(cfg)
-    _, state = checkpoint.restore(checkpoint.manager(gt), trainer.init_seeds([cfg.seed]))
-    record["parameters_policy"] = count_params(jax.tree.map(lambda x: x[0], state.params))
+    # Counted from the parameters' shapes: a finished figure pair comes back without its checkpoints.
+    shapes = jax.eval_shape(train.build_trainer(cfg).init, jax.random.PRNGKey(cfg.seed))
+    record["parameters_policy"] = count_params(shapes.params)
     record["ground_truth_policy"] = _eval_part(_json(gt / "eval.json"))
     # A policy trained elsewhere (--gt-run, e.g. on a GPU) names its cards: every segment of its devices.jsonl.
     record["policy_trained_on"] = sorted({d["device"] for d in train.training_devices(gt)}) or None

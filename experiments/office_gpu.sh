@@ -86,10 +86,17 @@ elif [[ $part == encoder ]]; then
     scene=${spec%%=*}; run=${spec#*=}
     # A policy archived in git (experiments/runs/<run>.tgz, e.g. the 100 M grid runs) is unpacked where GT_RUNS says.
     unpack_archived "experiments/runs/$(basename "$run").tgz" "$(dirname "$run")"
-    timeout "${ENCODER_TIMEOUT:-280}" python experiments/encoder_pipeline.py --scene "$scene" --gt-run "$run" \
-      --skip online --work "runs/office_ep${ENCODER_TAG:-}" --tag "${ENCODER_TAG:-}" --encoder-minutes "${MINUTES:-2}" --collect-args "${COLLECT_ARGS:---length 400}" \
-      --results "$res" > "$out/encoder_$scene.log" 2>&1
-    echo "$scene: pipeline exit $?"
+    opts=(--scene "$scene" --gt-run "$run" --work "runs/office_ep${ENCODER_TAG:-}" --tag "${ENCODER_TAG:-}" --results "$res")
+    timeout "${ENCODER_TIMEOUT:-280}" python experiments/encoder_pipeline.py "${opts[@]}" --skip online \
+      --encoder-minutes "${MINUTES:-2}" --collect-args "${COLLECT_ARGS:---length 400}" > "$out/encoder_$scene.log" 2>&1
+    rc=$?
+    echo "$scene: pipeline exit $rc"
+    # Cut by ENCODER_TIMEOUT after the drop-in evaluation (a 1 M policy's failing episodes run to the step limit, and
+    # the analysis comes last; session 52): the record of what finished, assembled from the encoder folder (~20 s).
+    if (( rc == 124 )) && [[ -f runs/office_ep${ENCODER_TAG:-}/$scene/encoder/dropin_eval.json ]]; then
+      python experiments/encoder_pipeline.py "${opts[@]}" --skip collect train dropin online >> "$out/encoder_$scene.log" 2>&1
+      echo "$scene: the record of the stages that finished, exit $?"
+    fi
     tail -4 "$out/encoder_$scene.log"
   done
   # The results, logs and encoder folders (not the datasets), as one file.

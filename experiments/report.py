@@ -224,7 +224,7 @@ def section_encoder(results: Path) -> list[str]:
       continue
     rec = json.loads(path.read_text())
     d, a = rec.get("dropin"), rec.get("dropin_analysis")
-    if not d or not a:
+    if not d:
       continue
     rates = d["success_rate"] if isinstance(d["success_rate"], list) else [d["success_rate"]]
     where = _device(rec, path) + (f"; the encoder trained on {rec['encoder_trained_on']}"
@@ -235,13 +235,21 @@ def section_encoder(results: Path) -> list[str]:
     out += [f"From `{path.name}` ({where}):", "",
             "| measure | ours | paper |", "| --- | --- | --- |",
             f"| drop-in encoder, {rec['scene']}, policy of {d['env_steps_per_seed']:,} env steps: test success | "
-            f"{_dropin_text(d, rates)} | > 94 % |",
-            f"| code MSE on fresh episodes | {a['code_mse']:.4f} | smooth convergence (loss figure) |",
-            f"| median position decoding error at step {a['last_step_in_episode']} | "
-            f"{a['median_position_error_m_at_last_step']:.3f} m | not measured |",
-            f"| cells with gridness within 0.2 of their ground-truth cell | {_pct(a['gridness_fraction_within_0.2'])} | "
-            "not measured (heatmaps only) |",
-            f"| heatmap correlation, predicted vs ground truth | {a['heatmap_correlation_mean']:.3f} | visual match |"]
+            f"{_dropin_text(d, rates)} | > 94 % |"]
+    sup = rec.get("supervised_encoder") or {}
+    if sup.get("val_median_position_error_m") is not None:
+      out.append(f"| median position decoding error on held-out training windows ({sup['steps']:,} steps of "
+                 f"{sup['batch']}) | {sup['val_median_position_error_m']:.3f} m | not measured |")
+    if a:
+      out += [f"| code MSE on fresh episodes | {a['code_mse']:.4f} | smooth convergence (loss figure) |",
+              f"| median position decoding error at step {a['last_step_in_episode']} | "
+              f"{a['median_position_error_m_at_last_step']:.3f} m | not measured |",
+              f"| cells with gridness within 0.2 of their ground-truth cell | "
+              f"{_pct(a['gridness_fraction_within_0.2'])} | not measured (heatmaps only) |",
+              f"| heatmap correlation, predicted vs ground truth | {a['heatmap_correlation_mean']:.3f} | visual match |"]
+    else:  # e.g. a GPU call's time limit came between the drop-in evaluation and the analysis
+      out.append("| analysis on fresh episodes (code MSE, decoding, gridness, heatmap correlation) | not in this "
+                 "record | |")
     online = rec.get("online")
     if online:
       lo_hi = "; ".join(f"[{_pct(a)}, {_pct(b)}]" for a, b in online.get("success_rate_ci95", []))

@@ -270,3 +270,77 @@ def test_report_names_the_policy_budget_and_card_of_a_dropin(tmp_path):
   assert "(cpu-2core; the policy trained on NVIDIA H100 80GB HBM3)" in text
   assert "| drop-in encoder, office_open, policy of 100,007,936 env steps: test success | 99.3 % [98.6 %, 99.7 %] " \
          "(the policy reading the ground truth, same starts: 100.0 %) |" in text
+
+
+def test_a_record_assembled_from_stages_run_elsewhere_names_the_card_that_ran_them(tmp_path):
+  import jax
+
+  pipeline, common = _script("encoder_pipeline"), _script("common")
+  here = jax.devices()[0].device_kind
+  gpu = {"device": "NVIDIA H100 80GB HBM3"}
+  # A stage ran here: this machine, whatever the drop-in file says.
+  assert pipeline._record_device({"train": 1.0}, gpu)["device"] == here
+  assert pipeline._record_device({}, None)["device"] == here
+  # Nothing ran here (every stage skipped): the card its dropin_eval.json names, in the results file's name too.
+  row = pipeline._record_device({}, gpu)
+  assert row["device"] == "NVIDIA H100 80GB HBM3" and common.device_tag(row) == "NVIDIA_H100_80GB_HBM3"
+
+
+def test_report_shows_a_dropin_whose_analysis_is_missing(tmp_path):
+  # A GPU call cut between the drop-in evaluation and the analysis: the success rates still go into the report.
+  rec = {"scene": "office_open", "device": "NVIDIA H100 80GB HBM3", "policy_trained_on": ["NVIDIA H100 80GB HBM3"],
+         "supervised_encoder": {"steps": 7800, "batch": 256, "val_median_position_error_m": 0.1197},
+         "dropin": {"success_rate": [0.254, 0.879], "success_rate_ci95": [[0.228, 0.282], [0.857, 0.898]],
+                    "env_steps_per_seed": 1_003_520, "ground_truth_same_starts": [{"success_rate": 0.266},
+                                                                                   {"success_rate": 0.865}]},
+         "dropin_analysis": None}
+  (tmp_path / "encoder_office_open_1M_NVIDIA_H100_80GB_HBM3.json").write_text(json.dumps(rec))
+  text = "\n".join(_script("report").section_encoder(tmp_path))
+  assert "policy of 1,003,520 env steps: test success | 25.4 % [22.8 %, 28.2 %], 87.9 % [85.7 %, 89.8 %] (the " \
+         "policy reading the ground truth, same starts: 26.6 %, 86.5 %) |" in text
+  assert "held-out training windows (7,800 steps of 256) | 0.120 m |" in text
+  assert "| analysis on fresh episodes (code MSE, decoding, gridness, heatmap correlation) | not in this record |" in text
+  assert "code MSE on fresh episodes" not in text and "the policy trained on" not in text
+
+
+def test_merge_record_adds_an_earlier_calls_pairs_to_the_committed_record(tmp_path):
+  # fig_gpu.sh on a warm machine: the committed record lacks the pairs an earlier call there ran.
+  import matplotlib.pyplot as plt
+  import numpy as np
+
+  fig = _script("fig_modalities")
+  out, warm = tmp_path / "out", tmp_path / "warm"
+
+  def run(scene, modality, sr):
+    stat = {"mean": sr, "ci95": [sr - 0.05, sr + 0.05]}
+    return {"scene": scene, "modality": modality, "env_steps_per_seed": 100,
+            "curves": {"step": [50, 100], "reward": [[0.1, 0.2], [0.3, 0.4]], "success": [[0.5, 0.6], [0.7, 0.8]]},
+            "test": {"success_rate": stat, "normalized_steps": stat, "spl": stat},
+            "trajectories_png": f"modalities_runs/{scene}-{modality}.png"}
+
+  def record(where, runs, seeds=2):
+    (where / "modalities_runs").mkdir(parents=True, exist_ok=True)
+    for r in runs:
+      plt.imsave(where / r["trajectories_png"], np.zeros((4, 4)))
+    path = where / "modalities_H100.json"
+    path.write_text(json.dumps({"device": "H100", "seeds": seeds, "episodes": 10, "smoke": False, "runs": runs}))
+    return path
+
+  record(out, [run("open_room", "grid", 0.9), run("complex_room", "grid", 0.5)])
+  later = record(warm, [run("office_open", "grid", 0.4), run("complex_room", "grid", 0.8)])
+  # The other record's pictures not copied yet: refused, saying what to copy.
+  with pytest.raises(SystemExit, match="modalities_runs/office_open-grid.png not in"):
+    fig.main(["--merge-record", str(later), "--out", str(out)])
+  for r in ("office_open-grid", "complex_room-grid"):
+    (out / "modalities_runs" / f"{r}.png").write_bytes((warm / "modalities_runs" / f"{r}.png").read_bytes())
+  assert fig.main(["--merge-record", str(later), "--out", str(out)]) == 0
+  merged = json.loads((out / "modalities_H100.json").read_text())
+  assert [(r["scene"], r["test"]["success_rate"]["mean"]) for r in merged["runs"]] == [
+      ("open_room", 0.9), ("complex_room", 0.8), ("office_open", 0.4)]  # the figure's order; the later pair wins
+  assert (out / "modalities_bars_H100.png").stat().st_size > 0
+  # A record of other seeds is another experiment.
+  other = record(warm, [run("office_open", "grid", 0.4)], seeds=3)
+  with pytest.raises(SystemExit, match="seeds 2"):
+    fig.main(["--merge-record", str(other), "--out", str(out)])
+  with pytest.raises(SystemExit):  # it merges; it does not train
+    fig.main(["--merge-record", str(other), "--merge", "--out", str(out)])
