@@ -32,6 +32,14 @@ shift 1
 card=$(card_tag)
 cp experiments/results/modalities_"$card".json "$res"/ 2>/dev/null && cp -r experiments/results/modalities_runs "$res"/ \
   && echo "merging into the committed modalities_$card.json"
+# An earlier call on this warm machine left its record in the ignored runs/fig_record: its pairs are not in the
+# committed record yet (the tree is copied afresh each call), so they are merged in first and come back too.
+warm=runs/fig_record/modalities_$card.json
+if [[ -f $warm ]]; then
+  mkdir -p "$res/modalities_runs" && cp -r runs/fig_record/modalities_runs/. "$res/modalities_runs/" \
+    && python experiments/fig_modalities.py --merge-record "$warm" --out "$res" > /dev/null \
+    && echo "merged the pairs of an earlier call on this machine ($warm)"
+fi
 mkdir -p runs/fig
 fig_pair() {  # scenario:modality seconds
   local scene=${1%%:*} mod=${1#*:}
@@ -50,6 +58,7 @@ fig_pair() {  # scenario:modality seconds
 # a call, each resumed on a warm machine if cut.
 # (For the big-batch runs, two 100 M office runs side by side made 0.78x the env steps/s of one alone: NOTES.)
 run_pairs "${FIG_TIMEOUT:-540}" fig_pair "$@"
+rm -rf runs/fig_record && cp -r "$res" runs/fig_record  # for the next call on this machine (above)
 # The device tool brings back files of at most 16 MiB each (session 22 lost a 61 MB fig.tgz that way). So the record
 # and figures come back on their own in fig_res.tgz, and fig.tgz leaves out the checkpoints of finished pairs (what
 # the record needs is their eval.json, metrics and trajectories: `fig_modalities.py --from-runs` rebuilds the record

@@ -20,7 +20,8 @@ command: run some (scenario, modality) pairs per call with ``--merge``, which ad
 card already in --out and draws the figures from all of them; each run's test trajectories are copied into
 --out/modalities_runs/ so that the figure can be drawn again without the run folders.
 
-Pairs run on different cards stay in records of their own; ``--combine`` trains nothing and draws one set of the
+``--merge-record FILE`` trains nothing and adds the pairs of another record of the same card (an earlier GPU call's,
+not yet in --out) to the one in --out. Pairs run on different cards stay in records of their own; ``--combine`` trains nothing and draws one set of the
 three figures from every card's record in --out (modalities_*_all_cards.png, each pair labelled with its card).
 """
 
@@ -177,6 +178,22 @@ def _short_card(card: str) -> str:
 COMBINED = "all_cards"
 
 
+def merge_record(path: Path, out: Path) -> int:
+  """Add the runs of another record of a card (`path`, e.g. the one an earlier call on a warm GPU machine left,
+  which the committed record does not hold yet) to that card's record in `out`, the pairs in `path` replacing
+  theirs, and draw the figures. A record of other seeds, episodes or smoke setting is refused."""
+  other = json.loads(path.read_text())
+  dev = other["device"]
+  record = {k: other.get(k) for k in ("device", "seeds", "episodes", "smoke")}
+  record["runs"] = merge_runs(_earlier_runs(out / f"modalities_{dev}.json", record), other["runs"])
+  missing = [r["trajectories_png"] for r in record["runs"] if r.get("trajectories_png")
+             and not (out / r["trajectories_png"]).is_file()]
+  if missing:
+    raise SystemExit(f"--merge-record: {', '.join(missing)} not in {out}: copy {path.parent}/modalities_runs there")
+  _write_figures(record, out, dev)
+  return 0
+
+
 def combine(out: Path) -> int:
   """Draw the three figures from every card's record in `out` together (modalities_*_all_cards.png). Records of
   other seeds, episodes or smoke setting are refused, and so is a pair recorded by two cards (say which to keep
@@ -330,6 +347,9 @@ def main(argv=None) -> int:
   p.add_argument("--combine", action="store_true",
                  help="train nothing: draw the figures from every card's record in --out together "
                       "(modalities_*_all_cards.png)")
+  p.add_argument("--merge-record", type=Path, default=None, metavar="FILE",
+                 help="train nothing: add the runs of FILE, another modalities_<card>.json (e.g. an earlier GPU "
+                      "call's), to that card's record in --out, FILE's pairs replacing theirs, and draw the figures")
   p.add_argument("--train-args", nargs=argparse.REMAINDER, default=[],
                  help="more training options (put last); a resumed run takes those a run may change "
                       "(e.g. --seed-loop) and refuses others with a message")
@@ -338,6 +358,10 @@ def main(argv=None) -> int:
     if args.from_runs or args.merge or args.resume or args.smoke or args.train_args or args.steps:
       p.error("--combine only draws the records already in --out: give it alone (with --out)")
     return combine(args.out)
+  if args.merge_record is not None:
+    if args.from_runs or args.merge or args.resume or args.smoke or args.train_args or args.steps:
+      p.error("--merge-record only merges two records: give it alone (with --out)")
+    return merge_record(args.merge_record, args.out)
   budget = dict(BUDGET)
   for item in args.steps:
     name, _, n = item.partition("=")
