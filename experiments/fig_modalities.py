@@ -21,8 +21,9 @@ card already in --out and draws the figures from all of them; each run's test tr
 --out/modalities_runs/ so that the figure can be drawn again without the run folders.
 
 ``--merge-record FILE`` trains nothing and adds the pairs of another record of the same card (an earlier GPU call's,
-not yet in --out) to the one in --out. Pairs run on different cards stay in records of their own; ``--combine`` trains nothing and draws one set of the
-three figures from every card's record in --out (modalities_*_all_cards.png, each pair labelled with its card).
+not yet in --out) to the one in --out. Pairs run on different cards stay in records of their own; ``--combine``
+trains nothing and draws one set of the three figures from every card's record in --out (modalities_*_all_cards.png,
+each pair labelled with its card).
 """
 
 from __future__ import annotations
