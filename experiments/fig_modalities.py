@@ -186,7 +186,7 @@ def merge_record(path: Path, out: Path) -> int:
   other = json.loads(path.read_text())
   dev = other["device"]
   record = {k: other.get(k) for k in ("device", "seeds", "episodes", "smoke")}
-  record["runs"] = merge_runs(_earlier_runs(out / f"modalities_{dev}.json", record), other["runs"])
+  record["runs"] = merge_runs(_earlier_runs(out / f"modalities_{dev}.json", record, "--merge-record"), other["runs"])
   missing = [r["trajectories_png"] for r in record["runs"] if r.get("trajectories_png")
              and not (out / r["trajectories_png"]).is_file()]
   if missing:
@@ -253,7 +253,7 @@ def _settings_differ(a: dict, b: dict) -> list[str]:
   return [k for k in ("seeds", "episodes", "smoke") if a.get(k) != b.get(k)]
 
 
-def _earlier_runs(path: Path, record: dict) -> list[dict]:
+def _earlier_runs(path: Path, record: dict, option: str = "--merge") -> list[dict]:
   """The runs of an earlier call's record at `path` (none if there is none), refused when it was made with other
   seeds, episodes or smoke setting: mean and band over 5 seeds beside 3 would read as one experiment."""
   if not path.is_file():
@@ -261,7 +261,7 @@ def _earlier_runs(path: Path, record: dict) -> list[dict]:
   old = json.loads(path.read_text())
   differ = _settings_differ(old, record)
   if differ:
-    raise SystemExit(f"--merge: {path} was made with " + ", ".join(f"{k} {old.get(k)}" for k in differ) +
+    raise SystemExit(f"{option}: {path} was made with " + ", ".join(f"{k} {old.get(k)}" for k in differ) +
                      "; this call has " + ", ".join(f"{k} {record[k]}" for k in differ) +
                      ". Use the same settings, or another --out.")
   return old["runs"]

@@ -340,7 +340,8 @@ def test_merge_record_adds_an_earlier_calls_pairs_to_the_committed_record(tmp_pa
   assert (out / "modalities_bars_H100.png").stat().st_size > 0
   # A record of other seeds is another experiment.
   other = record(warm, [run("office_open", "grid", 0.4)], seeds=3)
-  with pytest.raises(SystemExit, match="seeds 2"):
+  with pytest.raises(SystemExit, match="--merge-record: .*modalities_H100.json was made with seeds 2; "
+                                       "this call has seeds 3"):
     fig.main(["--merge-record", str(other), "--out", str(out)])
   with pytest.raises(SystemExit):  # it merges; it does not train
     fig.main(["--merge-record", str(other), "--merge", "--out", str(out)])
