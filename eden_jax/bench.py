@@ -47,9 +47,10 @@ def _device_record() -> dict:
   }
 
 
-def _device_tag(rec: dict) -> str:
-  """The device part of a results file name: cpu-<n>core or the card's name."""
-  return f"cpu-{rec['cpu_count']}core" if rec["platform"] == "cpu" else rec["device"].replace(" ", "_")
+def device_tag(rec: dict) -> str:
+  """The device part of a results file name: cpu-<n>core or the card's name (`rec`: a record's device fields, or a
+  line of a run's devices.jsonl)."""
+  return f"cpu-{rec.get('cpu_count')}core" if rec["platform"] == "cpu" else rec["device"].replace(" ", "_")
 
 
 def _write(out: Path | None, default_stem: str, record, quiet: bool = False) -> Path:
@@ -423,7 +424,7 @@ def main(argv: list[str] | None = None) -> None:
     for r in rec["rows"]:
       print(f"{rec['device']}: process {r['process']} (PYTHONHASHSEED {r['python_hash_seed']}): {r['wall_s']:.1f} s, "
             f"{r['cache_entries_after']} cache entries after it")
-    _write(args.out, f"bench_cache_{_device_tag(rec)}", rec)
+    _write(args.out, f"bench_cache_{device_tag(rec)}", rec)
     return
 
   if args.what == "render":
@@ -435,7 +436,7 @@ def main(argv: list[str] | None = None) -> None:
       records.append(rec)
       print(f"{rec['device']}: {args.scene} {args.size}x{args.size} N={n}: {rec['frames_per_s']:,.0f} frames/s "
             f"(compile {rec['compile_s']:.1f} s)", flush=True)
-    _write(args.out, f"bench_render_{args.scene}_{args.size}_{_device_tag(records[0])}", records)
+    _write(args.out, f"bench_render_{args.scene}_{args.size}_{device_tag(records[0])}", records)
     return
 
   if args.what == "scale":
@@ -452,7 +453,7 @@ def main(argv: list[str] | None = None) -> None:
     for r in rec["rows"]:
       print(f"  {r['devices']} device(s): efficiency {r['scaling_efficiency']:.1%}" if r["scaling_efficiency"]
             is not None else f"  {r['devices']} device(s)")
-    _write(args.out, f"bench_scale_{args.preset}_{args.scene}_{args.modality}_{args.shard}_{_device_tag(rec)}"
+    _write(args.out, f"bench_scale_{args.preset}_{args.scene}_{args.modality}_{args.shard}_{device_tag(rec)}"
            f"_{max(counts)}dev", rec)
     return
 
@@ -477,7 +478,7 @@ def main(argv: list[str] | None = None) -> None:
     try:
       gt = bench_train(args.preset, args.scene, "grid", args.num_seeds, args.iterations, args.repeats, over)
       rec["ground_truth"] = gt
-      stem = f"bench_online_encoder_{args.preset}_{args.scene}{tag}_{_device_tag(gt)}"
+      stem = f"bench_online_encoder_{args.preset}_{args.scene}{tag}_{device_tag(gt)}"
       print(f"{gt['device']}: ground truth {gt['env_steps_per_s']:,.0f} env steps/s", flush=True)
       for enc in settings:
         on = bench_train(args.preset, args.scene, "grid", args.num_seeds, args.iterations, args.repeats,
@@ -519,7 +520,7 @@ def main(argv: list[str] | None = None) -> None:
           f"{rec['env_steps_per_s']:,.0f} env steps/s (compile {rec['compile_s']:.1f} s), "
           f"networks {rec['network_tflops_achieved']:.2f} TFLOP/s; rollouts {rec['rollout_fraction']:.0%} of it")
     loop = f"_x{args.num_seeds}_{args.seed_loop}" if args.seed_loop else ""
-    _write(args.out, f"bench_train_{args.preset}_{args.scene}_{args.modality}{loop}_{_device_tag(rec)}", rec)
+    _write(args.out, f"bench_train_{args.preset}_{args.scene}_{args.modality}{loop}_{device_tag(rec)}", rec)
     return
 
   if args.what == "env":
@@ -533,7 +534,7 @@ def main(argv: list[str] | None = None) -> None:
       print(f"{rec['device']}: {rec['tier']} {args.scene} {args.modality} sensors={args.sensors} N={n}: "
             f"{rec['steps_per_s_median']:,.0f} steps/s (compile {rec['compile_s']:.1f} s)", flush=True)
     tier = "_physics" if args.physics else ""
-    _write(args.out, f"bench_env{tier}_{args.scene}_{args.sensors}_{_device_tag(records[0])}", records)
+    _write(args.out, f"bench_env{tier}_{args.scene}_{args.sensors}_{device_tag(records[0])}", records)
 
 
 if __name__ == "__main__":

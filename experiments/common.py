@@ -9,6 +9,8 @@ from pathlib import Path
 
 import jax
 
+from eden_jax import bench
+
 # The modality figure (paper Fig. 3): every scenario x modality, at the paper's env steps per seed, >= 5 seeds.
 SCENARIOS = ("open_room", "complex_room", "office_open", "office_complex")
 MODALITIES = ("grid", "position", "detector", "image")
@@ -36,12 +38,15 @@ def paper_finding(scene: str, method: str) -> str:
   return PAPER_FINDINGS.get((scene, method)) or PAPER_FINDINGS.get((scene, None), "")
 
 
+def this_machine() -> dict:
+  """This machine's row for `device_tag`."""
+  return {"platform": jax.default_backend(), "device": jax.devices()[0].device_kind, "cpu_count": os.cpu_count()}
+
+
 def device_tag(row: dict | None = None) -> str:
-  """The device part of a results file name: cpu-<n>core or the card's name; of this machine, or of a line of a
+  """The device part of a results file name (`eden_jax.bench.device_tag`): of this machine, or of a line of a
   run's devices.jsonl (`eden_jax.train.training_devices`)."""
-  if row is None:
-    row = {"platform": jax.default_backend(), "device": jax.devices()[0].device_kind, "cpu_count": os.cpu_count()}
-  return f"cpu-{row.get('cpu_count')}core" if row["platform"] == "cpu" else row["device"].replace(" ", "_")
+  return bench.device_tag(row or this_machine())
 
 
 def prepare_run(run_dir: Path, resume: bool) -> bool:

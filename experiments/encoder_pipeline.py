@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import shutil
 import sys
 import time
@@ -31,7 +30,7 @@ from pathlib import Path
 import jax
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import device_tag  # noqa: E402
+from common import device_tag, this_machine  # noqa: E402
 
 from eden_jax import train  # noqa: E402
 from eden_jax.encoder import __main__ as encoder_cli  # noqa: E402
@@ -225,7 +224,7 @@ def _record_device(timing: dict, dropin: dict | None) -> dict:
   """The machine a record is named for (a `device_tag` row): this one, where a stage ran here; where none did (every
   stage --skip'ped: a record assembled here from stages run elsewhere, e.g. a GPU call cut by its time limit after
   the drop-in evaluation), the card that evaluated the drop-in, as its dropin_eval.json names it."""
-  here = {"platform": jax.default_backend(), "device": jax.devices()[0].device_kind, "cpu_count": os.cpu_count()}
+  here = this_machine()
   if timing or dropin is None or dropin.get("device") in (None, here["device"]):
     return here
   if dropin["device"] == "cpu":  # a CPU elsewhere: its core count, part of the name, is not recorded

@@ -355,12 +355,13 @@ def main(argv=None) -> int:
                  help="more training options (put last); a resumed run takes those a run may change "
                       "(e.g. --seed-loop) and refuses others with a message")
   args = p.parse_args(argv)
+  run_options = args.from_runs or args.merge or args.resume or args.smoke or args.train_args or args.steps
   if args.combine:
-    if args.from_runs or args.merge or args.resume or args.smoke or args.train_args or args.steps:
+    if run_options or args.merge_record:
       p.error("--combine only draws the records already in --out: give it alone (with --out)")
     return combine(args.out)
   if args.merge_record is not None:
-    if args.from_runs or args.merge or args.resume or args.smoke or args.train_args or args.steps:
+    if run_options:
       p.error("--merge-record only merges two records: give it alone (with --out)")
     return merge_record(args.merge_record, args.out)
   budget = dict(BUDGET)
