@@ -23,7 +23,8 @@ card already in --out and draws the figures from all of them; each run's test tr
 ``--merge-record FILE`` trains nothing and adds the pairs of another record of the same card (an earlier GPU call's,
 not yet in --out) to the one in --out. Pairs run on different cards stay in records of their own; ``--combine``
 trains nothing and draws one set of the three figures from every card's record in --out (modalities_*_all_cards.png,
-each pair labelled with its card).
+each pair labelled with its card). It refuses a pair that two cards' records hold (one run again on another card):
+``--drop RECORD SCENARIO:MODALITY`` removes it from the record not to show and draws that card's figures again.
 """
 
 from __future__ import annotations
@@ -195,6 +196,36 @@ def merge_record(path: Path, out: Path) -> int:
   return 0
 
 
+def drop(path: Path, pairs: list[str]) -> int:
+  """Remove the (scenario, modality) pairs `pairs` ("scenario:modality") from the record at `path` (a card's
+  modalities_<card>.json), and their trajectory copies, and draw that card's figures again: e.g. a pair run again
+  on another card, whose run the report should show instead. The last pair gone, the card's record, figures and
+  report lines go too. A pair the record does not hold is refused, and nothing is changed."""
+  if not path.is_file():
+    raise SystemExit(f"--drop: no record {path}")
+  record = json.loads(path.read_text())
+  out, dev = path.parent, record["device"]
+  held = {f"{r['scene']}:{r['modality']}" for r in record["runs"]}
+  unknown = [p for p in pairs if p not in held]
+  if unknown or not pairs:
+    raise SystemExit(f"--drop: {path.name} holds {', '.join(sorted(held)) or 'no pairs'}; "
+                     f"not {', '.join(unknown) or 'a pair to drop (give SCENARIO:MODALITY after the record)'}")
+  gone = [r for r in record["runs"] if f"{r['scene']}:{r['modality']}" in pairs]
+  record["runs"] = [r for r in record["runs"] if r not in gone]
+  for r in gone:
+    if r.get("trajectories_png"):
+      (out / r["trajectories_png"]).unlink(missing_ok=True)
+  print(f"dropped {', '.join(pairs)} from {path}")
+  if record["runs"]:
+    _write_figures(record, out, dev)
+    return 0
+  for f in [path, out / "report" / f"modalities_{dev}.json",
+            *(out / f"modalities_{name}_{dev}.png" for name in ("curves", "bars", "trajectories"))]:
+    f.unlink(missing_ok=True)
+  print(f"{path.name} held no other pair: removed it, its figures and its report lines")
+  return 0
+
+
 def combine(out: Path) -> int:
   """Draw the three figures from every card's record in `out` together (modalities_*_all_cards.png). Records of
   other seeds, episodes or smoke setting are refused, and so is a pair recorded by two cards (say which to keep
@@ -217,7 +248,7 @@ def combine(out: Path) -> int:
       pair = (r["scene"], r["modality"])
       if pair in seen:
         raise SystemExit(f"--combine: {pair[0]} / {pair[1]} is in both {seen[pair]} and {path.name}; "
-                         "remove it from the one not to show")
+                         f"remove it from the one not to show (--drop RECORD {pair[0]}:{pair[1]})")
       seen[pair] = path.name
       runs.append({**r, "card": rec["device"]})
   runs = merge_runs([], runs)  # the figure's order
@@ -351,11 +382,19 @@ def main(argv=None) -> int:
   p.add_argument("--merge-record", type=Path, default=None, metavar="FILE",
                  help="train nothing: add the runs of FILE, another modalities_<card>.json (e.g. an earlier GPU "
                       "call's), to that card's record in --out, FILE's pairs replacing theirs, and draw the figures")
+  p.add_argument("--drop", nargs="+", default=None, metavar=("RECORD", "SCENARIO:MODALITY"),
+                 help="train nothing: remove these pairs from RECORD (a modalities_<card>.json), with their "
+                      "trajectory copies, and draw that card's figures again (e.g. a pair run again on another "
+                      "card, which --combine would otherwise refuse as shown twice)")
   p.add_argument("--train-args", nargs=argparse.REMAINDER, default=[],
                  help="more training options (put last); a resumed run takes those a run may change "
                       "(e.g. --seed-loop) and refuses others with a message")
   args = p.parse_args(argv)
   run_options = args.from_runs or args.merge or args.resume or args.smoke or args.train_args or args.steps
+  if args.drop is not None:
+    if run_options or args.merge_record or args.combine:
+      p.error("--drop only removes pairs from a record: give it alone")
+    return drop(Path(args.drop[0]), args.drop[1:])
   if args.combine:
     if run_options or args.merge_record:
       p.error("--combine only draws the records already in --out: give it alone (with --out)")

@@ -345,3 +345,53 @@ def test_merge_record_adds_an_earlier_calls_pairs_to_the_committed_record(tmp_pa
     fig.main(["--merge-record", str(other), "--out", str(out)])
   with pytest.raises(SystemExit):  # it merges; it does not train
     fig.main(["--merge-record", str(other), "--merge", "--out", str(out)])
+
+
+def test_drop_removes_a_pair_from_one_cards_record_and_the_last_pair_removes_the_record(tmp_path, capsys):
+  # A pair run again on another card: --combine refuses it until one record no longer holds it.
+  import matplotlib.pyplot as plt
+  import numpy as np
+
+  fig = _script("fig_modalities")
+  stat = {"mean": 0.5, "ci95": [0.4, 0.6]}
+
+  def run(scene, modality):
+    return {"scene": scene, "modality": modality, "env_steps_per_seed": 100,
+            "curves": {"step": [50, 100], "reward": [[0.1, 0.2], [0.3, 0.4]], "success": [[0.5, 0.6], [0.7, 0.8]]},
+            "test": {"success_rate": stat, "normalized_steps": stat, "spl": stat},
+            "trajectories_png": f"modalities_runs/{scene}-{modality}_{len(list(tmp_path.rglob('*.png')))}.png"}
+
+  def record(dev, runs):
+    (tmp_path / "modalities_runs").mkdir(exist_ok=True)
+    for r in runs:
+      plt.imsave(tmp_path / r["trajectories_png"], np.zeros((4, 4)))
+    path = tmp_path / f"modalities_{dev}.json"
+    path.write_text(json.dumps({"device": dev, "seeds": 2, "episodes": 10, "smoke": False, "runs": runs}))
+    return path
+
+  h100 = record("H100", [run("open_room", "grid"), run("office_complex", "grid")])
+  h200 = record("H200", [run("office_complex", "grid")])
+  with pytest.raises(SystemExit, match="office_complex / grid is in both .* \\(--drop RECORD office_complex:grid\\)"):
+    fig.main(["--combine", "--out", str(tmp_path)])
+  pictures = {r["scene"]: r["trajectories_png"] for r in json.loads(h100.read_text())["runs"]}
+  # A pair the record does not hold changes nothing.
+  with pytest.raises(SystemExit, match="modalities_H100.json holds office_complex:grid, open_room:grid; "
+                                       "not office_open:grid"):
+    fig.main(["--drop", str(h100), "office_complex:grid", "office_open:grid"])
+  assert len(json.loads(h100.read_text())["runs"]) == 2
+  with pytest.raises(SystemExit, match="not a pair to drop"):
+    fig.main(["--drop", str(h100)])
+  assert fig.main(["--drop", str(h100), "office_complex:grid"]) == 0
+  assert [r["scene"] for r in json.loads(h100.read_text())["runs"]] == ["open_room"]
+  assert not (tmp_path / pictures["office_complex"]).exists() and (tmp_path / pictures["open_room"]).exists()
+  lines = json.loads((tmp_path / "report" / "modalities_H100.json").read_text())["lines"]
+  assert [(line["scenario"], line["method"]) for line in lines] == [("open_room", "grid")]
+  assert fig.main(["--combine", "--out", str(tmp_path)]) == 0
+  assert "combined 2 pairs of H100, H200" in capsys.readouterr().out
+  # The last pair of a card gone: its record, figures and report lines go too, and --combine draws the rest.
+  assert fig.main(["--drop", str(h200), "office_complex:grid"]) == 0
+  assert not h200.exists() and not (tmp_path / "report" / "modalities_H200.json").exists()
+  assert not list(tmp_path.glob("modalities_*_H200.png"))
+  assert fig.main(["--combine", "--out", str(tmp_path)]) == 0
+  with pytest.raises(SystemExit):  # it removes; it does not train
+    fig.main(["--drop", str(h100), "open_room:grid", "--smoke"])
