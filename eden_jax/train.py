@@ -282,7 +282,12 @@ def train(cfg: TrainConfig, resuming: bool) -> int:
   if trainer.online is not None:
     save_online_encoder(trainer, state, run_dir / "encoder", it * batch)
 
-  summaries, raws = evaluate.evaluate_seeds(trainer, state, eval_key, cfg.eval_episodes)
+  try:
+    summaries, raws = evaluate.evaluate_seeds(trainer, state, eval_key, cfg.eval_episodes)
+  except KeyboardInterrupt:  # the training is safe in its checkpoint; only the test episodes are lost
+    print(f"\ninterrupted in the test episodes; training is complete and checkpointed at step {it * batch:,}. "
+          f"Evaluate with: python -m eden_jax.train --resume {run_dir}", file=sys.stderr)
+    return 130
   record = evaluate.write_eval(run_dir, cfg, summaries, raws, it * batch, True)
   log.write(it * batch, {"eval/success_rate": record["success_rate_mean_over_seeds"],
                          "eval/mean_reward": float(np.mean([s["mean_reward"]["mean"] for s in summaries])),

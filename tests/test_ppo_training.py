@@ -109,7 +109,7 @@ def _final_params(run_dir, like):
   return step, state
 
 
-def test_resume_equals_a_straight_run(tmp_path, tiny_trainer, capsys):
+def test_resume_equals_a_straight_run(tmp_path, tiny_trainer, capsys, monkeypatch):
   batch = 8 * 8
   straight, split = tmp_path / "straight", tmp_path / "split"
   assert train.main(["--run-dir", str(straight), "--total-steps", str(8 * batch), *TINY]) == 0
@@ -147,6 +147,16 @@ def test_resume_equals_a_straight_run(tmp_path, tiny_trainer, capsys):
   assert (split / "eval_stochastic_trajectories.png").stat().st_size > 1000
   assert evaluate.main([str(split), "--name", "../eval"]) == 2 and not (split.parent / "eval.json").exists()
   assert "by shortest path:" in capsys.readouterr().out
+  # Ctrl-C in the test episodes of a finished run: the training is in its checkpoint and the exit says how to
+  # evaluate it; the earlier evaluation is left as it was.
+  def interrupted(*args, **kwargs):
+    raise KeyboardInterrupt
+  monkeypatch.setattr(evaluate, "evaluate_seeds", interrupted)
+  assert train.main(["--resume", str(split)]) == 130
+  assert (f"interrupted in the test episodes; training is complete and checkpointed at step {8 * batch:,}. "
+          f"Evaluate with: python -m eden_jax.train --resume {split}") in capsys.readouterr().err
+  assert json.loads((split / "eval.json").read_text())["per_seed"] == ev["per_seed"]
+  monkeypatch.undo()
   # Each training segment says where it ran; a resume of a finished run (its evaluation only) trains nothing.
   assert train.main(["--resume", str(split)]) == 0
   rows = train.training_devices(split)
