@@ -89,6 +89,14 @@ def _band(rows):
   return mean, mean - h, mean + h
 
 
+FIGURES = ("curves", "bars", "trajectories")
+
+
+def figure_path(out: Path, name: str, dev: str) -> Path:
+  """Where `plot` draws figure `name` (one of FIGURES) of card `dev`."""
+  return out / f"modalities_{name}_{dev}.png"
+
+
 def plot(record: dict, out: Path, dev: str, title: str | None = None) -> list[Path]:
   """The three figures of `record` as out/modalities_{curves,bars,trajectories}_<dev>.png; `title` (default: the
   card) ends each figure's title. A run with a "card" key (a combined record) is labelled with it."""
@@ -125,7 +133,7 @@ def plot(record: dict, out: Path, dev: str, title: str | None = None) -> list[Pa
     ax.legend(fontsize=8)
   fig.suptitle(f"mean over {record['seeds']} seeds, 95 % band; {title}", fontsize=9)
   fig.tight_layout()
-  files.append(out / f"modalities_curves_{dev}.png")
+  files.append(figure_path(out, "curves", dev))
   fig.savefig(files[-1], dpi=110)
   plt.close(fig)
 
@@ -148,7 +156,7 @@ def plot(record: dict, out: Path, dev: str, title: str | None = None) -> list[Pa
   axes[0].legend(fontsize=8)
   fig.suptitle(f"{record['episodes']} test episodes per seed, mean over seeds and 95 % interval; {title}", fontsize=9)
   fig.tight_layout()
-  files.append(out / f"modalities_bars_{dev}.png")
+  files.append(figure_path(out, "bars", dev))
   fig.savefig(files[-1], dpi=110)
   plt.close(fig)
 
@@ -165,7 +173,7 @@ def plot(record: dict, out: Path, dev: str, title: str | None = None) -> list[Pa
         ax.imshow(plt.imread(png))
         ax.set_title(f"{s} / {m}" + (f" ({_short_card(r['card'])})" if combined else ""), fontsize=8)
   fig.tight_layout()
-  files.append(out / f"modalities_trajectories_{dev}.png")
+  files.append(figure_path(out, "trajectories", dev))
   fig.savefig(files[-1], dpi=110)
   plt.close(fig)
   return files
@@ -220,7 +228,7 @@ def drop(path: Path, pairs: list[str]) -> int:
     _write_figures(record, out, dev)
     return 0
   for f in [path, out / "report" / f"modalities_{dev}.json",
-            *(out / f"modalities_{name}_{dev}.png" for name in ("curves", "bars", "trajectories"))]:
+            *(figure_path(out, name, dev) for name in FIGURES)]:
     f.unlink(missing_ok=True)
   print(f"{path.name} held no other pair: removed it, its figures and its report lines")
   return 0

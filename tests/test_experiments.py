@@ -180,15 +180,18 @@ def test_the_smokes_online_stage_beside_the_others_stops_at_its_first_failure_an
   assert "never" not in (tmp_path / "b.log").read_text()
 
 
+def _figure_pair(scene, modality, success=0.9, picture=None):
+  """A hand-built (scenario, modality) entry of a modality-figure record, as fig_modalities writes them."""
+  stat = {"mean": success, "ci95": [success - 0.05, success + 0.05]}
+  return {"scene": scene, "modality": modality, "env_steps_per_seed": 100,
+          "curves": {"step": [50, 100], "reward": [[0.1, 0.2], [0.3, 0.4]], "success": [[0.5, 0.6], [0.7, 0.8]]},
+          "test": {"success_rate": stat, "normalized_steps": stat, "spl": stat},
+          "trajectories_png": picture or f"modalities_runs/{scene}-{modality}.png"}
+
+
 def test_combine_draws_every_cards_pairs_in_one_figure_and_refuses_two_experiments(tmp_path, capsys):
   fig = _script("fig_modalities")
-  stat = {"mean": 0.9, "ci95": [0.85, 0.95]}
-
-  def run(scene, modality):
-    return {"scene": scene, "modality": modality, "env_steps_per_seed": 100,
-            "curves": {"step": [50, 100], "reward": [[0.1, 0.2], [0.3, 0.4]], "success": [[0.5, 0.6], [0.7, 0.8]]},
-            "test": {"success_rate": stat, "normalized_steps": stat, "spl": stat},
-            "trajectories_png": f"modalities_runs/{scene}-{modality}.png"}
+  run = _figure_pair
 
   def record(dev, runs, seeds=2):
     (tmp_path / f"modalities_{dev}.json").write_text(json.dumps(
@@ -311,12 +314,7 @@ def test_merge_record_adds_an_earlier_calls_pairs_to_the_committed_record(tmp_pa
   fig = _script("fig_modalities")
   out, warm = tmp_path / "out", tmp_path / "warm"
 
-  def run(scene, modality, sr):
-    stat = {"mean": sr, "ci95": [sr - 0.05, sr + 0.05]}
-    return {"scene": scene, "modality": modality, "env_steps_per_seed": 100,
-            "curves": {"step": [50, 100], "reward": [[0.1, 0.2], [0.3, 0.4]], "success": [[0.5, 0.6], [0.7, 0.8]]},
-            "test": {"success_rate": stat, "normalized_steps": stat, "spl": stat},
-            "trajectories_png": f"modalities_runs/{scene}-{modality}.png"}
+  run = _figure_pair
 
   def record(where, runs, seeds=2):
     (where / "modalities_runs").mkdir(parents=True, exist_ok=True)
@@ -353,13 +351,10 @@ def test_drop_removes_a_pair_from_one_cards_record_and_the_last_pair_removes_the
   import numpy as np
 
   fig = _script("fig_modalities")
-  stat = {"mean": 0.5, "ci95": [0.4, 0.6]}
 
-  def run(scene, modality):
-    return {"scene": scene, "modality": modality, "env_steps_per_seed": 100,
-            "curves": {"step": [50, 100], "reward": [[0.1, 0.2], [0.3, 0.4]], "success": [[0.5, 0.6], [0.7, 0.8]]},
-            "test": {"success_rate": stat, "normalized_steps": stat, "spl": stat},
-            "trajectories_png": f"modalities_runs/{scene}-{modality}_{len(list(tmp_path.rglob('*.png')))}.png"}
+  def run(scene, modality):  # each its own picture, so that a dropped pair's can be told from the other card's
+    return _figure_pair(scene, modality, 0.5,
+                        f"modalities_runs/{scene}-{modality}_{len(list(tmp_path.rglob('*.png')))}.png")
 
   def record(dev, runs):
     (tmp_path / "modalities_runs").mkdir(exist_ok=True)
