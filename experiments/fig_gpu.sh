@@ -47,7 +47,12 @@ fig_pair() {  # scenario:modality seconds
   unpack_archived "experiments/runs/fig/$scene-$mod.tgz" runs/fig
   timeout -s INT -k "${FIG_GRACE:-30}" "$2" python experiments/fig_modalities.py --scenarios "$scene" --modalities "$mod" --merge \
     --resume --out "$res" --work runs/fig ${FIG_ARGS:-} > "$out/fig_$scene-$mod.log" 2>&1
-  echo "$1: exit $?"
+  local rc=$?
+  echo "$1: exit $rc"
+  # A finished pair's log (its per-seed test lines) goes into the record beside its trajectories.
+  if (( rc == 0 )); then
+    mkdir -p "$res/modalities_runs" && cp "$out/fig_$scene-$mod.log" "$res/modalities_runs/$scene-${mod}_$card.log"
+  fi
   tail -6 "$out/fig_$scene-$mod.log"
 }
 # PARALLEL=1 does not pay on one card, not even for the latency-bound offices at 1 M (budget preset, 16 envs a seed),
