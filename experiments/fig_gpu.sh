@@ -67,10 +67,19 @@ rm -rf runs/fig_record && cp -r "$res" runs/fig_record  # for the next call on t
 # The device tool brings back files of at most 16 MiB each (session 22 lost a 61 MB fig.tgz that way). So the record
 # and figures come back on their own in fig_res.tgz, and fig.tgz leaves out the checkpoints of finished pairs (what
 # the record needs is their eval.json, metrics and trajectories: `fig_modalities.py --from-runs` rebuilds the record
-# from those); a pair cut by the time limit keeps its checkpoint, to be archived and resumed in a later session.
+# from those); a pair cut by the time limit keeps its last checkpoint (the one --resume reads; orbax keeps two, and
+# the older would double a cut image run's parts, session 56: 121 MB instead of 61), to be archived and resumed in a
+# later session.
 tar czf "$out/fig_res.tgz" -C "$out" res $(cd "$out" && ls fig_*.log)
 skip=()
-for d in runs/fig/*/; do [[ -f $d/eval.json ]] && skip+=(--exclude="${d%/}/checkpoints"); done
+for d in runs/fig/*/; do
+  if [[ -f $d/eval.json ]]; then
+    skip+=(--exclude="${d%/}/checkpoints")
+  elif [[ -d $d/checkpoints ]]; then
+    steps=$(ls "$d/checkpoints" | grep -E '^[0-9]+$' | sort -n)
+    for c in $(head -n -1 <<< "$steps"); do skip+=(--exclude="${d}checkpoints/$c"); done
+  fi
+done
 tar czf "$out/fig.tgz" --exclude=tb "${skip[@]}" -C "$out" res $(cd "$out" && ls fig_*.log) -C "$PWD" runs/fig && rm -rf "$res"
 (( $(stat -c %s "$out/fig_res.tgz") <= 16 * 1024 * 1024 )) \
   || echo "warning: fig_res.tgz is over the 16 MiB a device call brings back" >&2
