@@ -40,7 +40,7 @@ def episode_poses(run_dir: Path, episodes: int, seed: int = 0) -> tuple[list[np.
 
   cfg = load_run_config(run_dir)
   trainer = build_trainer(cfg)
-  step, state = checkpoint.restore(checkpoint.manager(run_dir), trainer.init_seeds([cfg.seed]))
+  step, state = checkpoint.restore(checkpoint.manager(run_dir), trainer.abstract_seeds([cfg.seed]))
   if state is None:
     raise RenderError(f"{run_dir} has no checkpoint to render")
   params = jax.tree.map(lambda x: x[0], state.params)

@@ -121,6 +121,14 @@ def test_resume_equals_a_straight_run(tmp_path, tiny_trainer, capsys, monkeypatc
   assert s1 == s2 == 8 * batch
   assert _leaves_equal(a.params, b.params) and _leaves_equal(a.opt_state, b.opt_state)
   assert _leaves_equal(a.normalizer, b.normalizer) and _leaves_equal(a.env_state, b.env_state)
+  # The template evaluate, render and the encoder CLI restore into: shapes only, nothing run or compiled.
+  abstract = tiny_trainer.abstract_seeds([0])
+  assert jax.tree.structure(abstract) == jax.tree.structure(like)
+  assert all(isinstance(x, jax.ShapeDtypeStruct) and (x.shape, x.dtype) == (y.shape, y.dtype)
+             for x, y in zip(jax.tree.leaves(abstract), jax.tree.leaves(like)))
+  s3, c = _final_params(straight, abstract)
+  assert s3 == s1 and _leaves_equal(a, c)
+  assert all(isinstance(x, jax.Array) for x in jax.tree.leaves(c))
   # One log line per call, steps strictly increasing, no duplicates after the resume.
   steps = [json.loads(l)["step"] for l in (split / "metrics.jsonl").read_text().splitlines()
            if "train/success_rate" in json.loads(l)]

@@ -171,6 +171,15 @@ class Trainer:
     states = [init(jax.random.PRNGKey(int(s))) for s in seeds]
     return jax.tree.map(lambda *xs: jnp.stack(xs), *states)
 
+  def abstract_seeds(self, seeds) -> TrainState:
+    """What `init_seeds(seeds)` would return, as shapes and dtypes on the default device, without running or
+    compiling it: the template `checkpoint.restore` needs (compiling the init, env resets included, took ~2.5 s
+    on a 2-core CPU for each command that only restores a run)."""
+    seeds = list(seeds)
+    device = jax.sharding.SingleDeviceSharding(jax.devices()[0])
+    return jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=device),
+                        jax.eval_shape(lambda: self.init_seeds(seeds)))
+
   # -- one iteration -------------------------------------------------------------------
 
   def _rollout(self, ts: TrainState, key, w):
