@@ -1,6 +1,6 @@
 """Videos of evaluation episodes: ``python -m eden_jax.render RUN_DIR``.
 
-Runs the trained policy of RUN_DIR (its first seed, deterministic) for a few
+Runs the trained policy of RUN_DIR (its first seed unless ``--run-seed``, deterministic) for a few
 episodes of its own env, then draws every step with `mujoco.Renderer`: the top
 view of the floorplan with the agent, the agent's camera view (the MJCF camera
 `eye`), and, unless ``--no-grid-code``, the ground-truth grid code of the pose
@@ -31,8 +31,10 @@ class RenderError(RuntimeError):
   """Rendering cannot run here (no OpenGL backend, no MP4 writer); the message says what to install or set."""
 
 
-def episode_poses(run_dir: Path, episodes: int, seed: int = 0) -> tuple[list[np.ndarray], list[bool], object]:
-  """(poses [T_i, 3] per episode, success per episode, config) of the run's first seed, deterministic policy."""
+def episode_poses(run_dir: Path, episodes: int, seed: int = 0,
+                  run_seed: int = 0) -> tuple[list[np.ndarray], list[bool], object]:
+  """(poses [T_i, 3] per episode, success per episode, config) of the run's seed number `run_seed` (0 is the
+  first of its --num-seeds), deterministic policy; `seed` draws the episodes' starts."""
   from eden_jax.evaluate import make_episode_runner
   from eden_jax.ppo import checkpoint
   from eden_jax.ppo.config import load_run_config
@@ -40,12 +42,17 @@ def episode_poses(run_dir: Path, episodes: int, seed: int = 0) -> tuple[list[np.
 
   cfg = load_run_config(run_dir)
   trainer = build_trainer(cfg)
-  step, state = checkpoint.restore(checkpoint.manager(run_dir), trainer.abstract_seeds([cfg.seed]))
+  if not 0 <= run_seed < cfg.num_seeds:
+    raise RenderError(f"--run-seed {run_seed}: {run_dir} trained {cfg.num_seeds} seed(s), numbered 0 to "
+                      f"{cfg.num_seeds - 1}")
+  # Every seed the checkpoint holds (a template of fewer seeds does not restore), then the one asked for.
+  step, state = checkpoint.restore(checkpoint.manager(run_dir),
+                                   trainer.abstract_seeds([cfg.seed + i for i in range(cfg.num_seeds)]))
   if state is None:
     raise RenderError(f"{run_dir} has no checkpoint to render")
-  params = jax.tree.map(lambda x: x[0], state.params)
-  normalizer = jax.tree.map(lambda x: x[0], state.normalizer)
-  enc = jax.tree.map(lambda x: x[0], state.encoder.params) if trainer.online is not None else None
+  params = jax.tree.map(lambda x: x[run_seed], state.params)
+  normalizer = jax.tree.map(lambda x: x[run_seed], state.normalizer)
+  enc = jax.tree.map(lambda x: x[run_seed], state.encoder.params) if trainer.online is not None else None
   runner = make_episode_runner(trainer, episodes, num_trajectories=episodes,
                                reader=trainer.online)
   raw = jax.device_get(runner(params, normalizer, jax.random.PRNGKey(seed), enc))
@@ -155,6 +162,8 @@ def main(argv: list[str] | None = None) -> int:
   p.add_argument("--every", type=int, default=2, help="draw every n-th step")
   p.add_argument("--no-grid-code", action="store_true", help="leave out the grid-code panel")
   p.add_argument("--seed", type=int, default=0, help="seed of the episodes' starts")
+  p.add_argument("--run-seed", type=int, default=0,
+                 help="which of the run's --num-seeds policies to drive (0: the first)")
   args = p.parse_args(argv)
   out = args.out or args.run_dir / "episodes.gif"
   try:
@@ -162,7 +171,7 @@ def main(argv: list[str] | None = None) -> int:
       raise ConfigError("--episodes, --size, --fps and --every must be positive")
     if out.suffix not in (".gif", ".mp4"):
       raise ConfigError(f"--out {out} must end in .gif or .mp4")
-    poses, oks, cfg = episode_poses(args.run_dir, args.episodes, args.seed)
+    poses, oks, cfg = episode_poses(args.run_dir, args.episodes, args.seed, args.run_seed)
     scene = load_scene(cfg.scene)
     cells = gridcode.make_grid_cells(gridcode.GridCodeConfig(max_spacing=scene.grid_max_spacing))  # the env's
     frames = render_frames(scene, poses, args.size, not args.no_grid_code, args.every, cells)

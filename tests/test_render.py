@@ -11,7 +11,7 @@ from eden_jax.scenes import load_scene
 def run_dir(tmp_path_factory):
   run = tmp_path_factory.mktemp("render") / "run"
   assert train.main(["--run-dir", str(run), "--total-steps", "1024", "--num-envs", "8", "--rollout-length", "16",
-                     "--minibatch-size", "64", "--eval-episodes", "4", "--max-steps", "30"]) == 0
+                     "--minibatch-size", "64", "--eval-episodes", "4", "--max-steps", "30", "--num-seeds", "2"]) == 0
   return run
 
 
@@ -53,3 +53,16 @@ def test_render_cli_writes_a_gif_and_names_bad_input(run_dir, tmp_path, capsys):
   assert render.main([str(run_dir), "--out", str(tmp_path / "ep.avi")]) == 2
   assert "must end in .gif or .mp4" in capsys.readouterr().err
   assert render.main([str(tmp_path / "no_run")]) == 2
+
+
+def test_render_drives_the_seed_asked_for_of_a_run_of_several(run_dir, capsys):
+  # The run trained 2 seeds (differently initialized policies): both restore, and from the same starts the two
+  # drive different paths; a seed the run does not hold is named, not a traceback.
+  first, _, _ = render.episode_poses(run_dir, 2, seed=3)
+  again, _, _ = render.episode_poses(run_dir, 2, seed=3, run_seed=0)
+  second, _, _ = render.episode_poses(run_dir, 2, seed=3, run_seed=1)
+  assert all(np.array_equal(a, b) for a, b in zip(first, again))
+  assert [p[0].tolist() for p in first] == [p[0].tolist() for p in second]  # the same starts
+  assert any(a.shape != b.shape or not np.allclose(a, b) for a, b in zip(first, second))
+  assert render.main([str(run_dir), "--run-seed", "2"]) == 2
+  assert "trained 2 seed(s), numbered 0 to 1" in capsys.readouterr().err
