@@ -173,8 +173,9 @@ class Trainer:
 
   def abstract_seeds(self, seeds) -> TrainState:
     """What `init_seeds(seeds)` would return, as shapes and dtypes on the default device, without running or
-    compiling it: the template `checkpoint.restore` needs (compiling the init, env resets included, took ~2.5 s
-    on a 2-core CPU for each command that only restores a run)."""
+    compiling it: the template `checkpoint.restore` needs. A real init, only for its shapes, compiled and ran
+    every env's reset: ~2.5 s of the encoder CLI's small runs on a 2-core CPU, and 51 of the 78 s that a
+    4-episode evaluate of a 5-seed image run of 4,096 envs a seed took there."""
     seeds = list(seeds)
     device = jax.sharding.SingleDeviceSharding(jax.devices()[0])
     return jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=device),
