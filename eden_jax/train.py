@@ -187,16 +187,15 @@ def train(cfg: TrainConfig, resuming: bool) -> int:
   run_dir.mkdir(parents=True, exist_ok=True)
   (run_dir / "config.json").write_text(cfg.to_json() + "\n")
   seeds = [cfg.seed + i for i in range(cfg.num_seeds)]
-  state = trainer.init_seeds(seeds)
   mngr = checkpoint.manager(run_dir)
-  start_step = 0
-  if resuming:
-    start_step, restored = checkpoint.restore(mngr, state)
-    if restored is None:
+  start_step, state = 0, None
+  if resuming:  # into a template of shapes: the fresh init is built only when there is nothing to restore
+    start_step, state = checkpoint.restore(mngr, trainer.abstract_seeds(seeds))
+    if state is None:
       print(f"note: {run_dir} has no checkpoint yet; starting from scratch", file=sys.stderr)
       start_step = 0
-    else:
-      state = restored
+  if state is None:
+    state = trainer.init_seeds(seeds)
   try:
     state = trainer.distribute(state, cfg.devices, cfg.shard)
   except DistributeError as e:

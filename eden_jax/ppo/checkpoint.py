@@ -35,10 +35,20 @@ def save(mngr: ocp.CheckpointManager, env_steps: int, state, cfg: TrainConfig) -
 
 
 def restore(mngr: ocp.CheckpointManager, like, step: int | None = None):
-  """(env steps, state) of the latest (or given) checkpoint; `like` gives the tree structure and shapes."""
+  """(env steps, state) of the latest (or given) checkpoint; `like` gives the tree structure and shapes: arrays,
+  or shapes alone (`jax.eval_shape`, `Trainer.abstract_seeds`), whose leaves are put on the default device."""
   step = mngr.latest_step() if step is None else step
   if step is None:
     return None, None
-  abstract = jax.tree.map(ocp.utils.to_shape_dtype_struct, like)
+  device = jax.sharding.SingleDeviceSharding(jax.devices()[0])
+
+  def template(x):
+    x = ocp.utils.to_shape_dtype_struct(x)
+    # Without a sharding orbax would place the array as it was saved, on a device this machine may not have.
+    if getattr(x, "sharding", None) is not None:
+      return x
+    return jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=device)
+
+  abstract = jax.tree.map(template, like)
   out = mngr.restore(step, args=ocp.args.Composite(state=ocp.args.StandardRestore(abstract)))
   return step, out["state"]

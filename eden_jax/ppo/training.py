@@ -172,14 +172,12 @@ class Trainer:
     return jax.tree.map(lambda *xs: jnp.stack(xs), *states)
 
   def abstract_seeds(self, seeds) -> TrainState:
-    """What `init_seeds(seeds)` would return, as shapes and dtypes on the default device, without running or
+    """What `init_seeds(seeds)` would return, as shapes and dtypes (`jax.eval_shape`), without running or
     compiling it: the template `checkpoint.restore` needs. A real init, only for its shapes, compiled and ran
     every env's reset: ~2.5 s of the encoder CLI's small runs on a 2-core CPU, and 51 of the 78 s that a
     4-episode evaluate of a 5-seed image run of 4,096 envs a seed took there."""
     seeds = list(seeds)
-    device = jax.sharding.SingleDeviceSharding(jax.devices()[0])
-    return jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=device),
-                        jax.eval_shape(lambda: self.init_seeds(seeds)))
+    return jax.eval_shape(lambda: self.init_seeds(seeds))
 
   # -- one iteration -------------------------------------------------------------------
 
