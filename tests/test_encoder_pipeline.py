@@ -53,7 +53,8 @@ def test_encoder_folders_round_trip_and_name_what_is_wrong(tmp_path):
   rec = json.loads((wrong / "encoder.json").read_text())
   rec["config"]["hidden_in"] = [64, 128]
   (wrong / "encoder.json").write_text(json.dumps(rec))
-  with pytest.raises(EncoderCheckpointError, match=r"wrong: parameter params/in_0/kernel has shape \(40, 128\)"):
+  with pytest.raises(EncoderCheckpointError, match=r"wrong: parameter params/in_0/bias has shape \(128,\), the "
+                     r"architecture in encoder.json needs \(64,\); params/in_0/kernel has shape \(40, 128\)"):
     load_encoder(wrong)
   # Another architecture's parameters altogether.
   _, gz = init_encoder(jax.random.PRNGKey(0), GAZEBO_ENCODER, 40)

@@ -25,7 +25,7 @@ import numpy as np
 from flax import traverse_util
 
 import eden_jax
-from eden_jax.networks.grid_encoder import EncoderConfig, init_encoder
+from eden_jax.networks.grid_encoder import EncoderConfig, GridEncoder, init_encoder
 
 
 class EncoderCheckpointError(ValueError):
@@ -71,7 +71,10 @@ def load_encoder(path: str | Path, input_size: int | None = None, output_size: i
       arrays = {k: f[k] for k in f.files}
   except (zipfile.BadZipFile, ValueError, OSError, EOFError) as e:
     raise EncoderCheckpointError(f"encoder {path}: params.npz is truncated or not an .npz file ({e})") from None
-  module, template = init_encoder(jax.random.PRNGKey(0), cfg, stored_in)
+  # Only the architecture's shapes are needed: eval_shape traces the init without running it (run op by op, the
+  # init compiled each of its ~70 small ops, ~3.5 s a load on a 2-core CPU).
+  module = GridEncoder(cfg)
+  template = jax.eval_shape(lambda key: init_encoder(key, cfg, stored_in)[1], jax.random.PRNGKey(0))
   expect = {k: v.shape for k, v in traverse_util.flatten_dict(template, sep="/").items()}
   missing = sorted(set(expect) - set(arrays))
   extra = sorted(set(arrays) - set(expect))
@@ -79,11 +82,11 @@ def load_encoder(path: str | Path, input_size: int | None = None, output_size: i
     raise EncoderCheckpointError(
         f"encoder {path}: params.npz does not match the architecture in encoder.json "
         f"(missing {missing[:3]}, unexpected {extra[:3]})")
-  for k, shape in expect.items():
-    if arrays[k].shape != shape:
-      raise EncoderCheckpointError(
-          f"encoder {path}: parameter {k} has shape {arrays[k].shape}, the architecture in encoder.json "
-          f"needs {shape}")
+  wrong = [f"{k} has shape {arrays[k].shape}, the architecture in encoder.json needs {shape}"
+           for k, shape in sorted(expect.items()) if arrays[k].shape != shape]
+  if wrong:
+    more = f" (and {len(wrong) - 3} more)" if len(wrong) > 3 else ""
+    raise EncoderCheckpointError(f"encoder {path}: parameter {'; '.join(wrong[:3])}{more}")
   if input_size is not None and stored_in != input_size:
     raise EncoderCheckpointError(
         f"encoder {path} takes {stored_in} inputs, but this env gives {input_size} "

@@ -146,7 +146,8 @@ def init_encoder(key, cfg: EncoderConfig = MINIWORLD_ENCODER, input_size: int = 
   """(module, params) for inputs of `input_size` (40: the landmarks modality)."""
   enc = GridEncoder(cfg)
   carry = (jnp.zeros((1, cfg.lstm_size)), jnp.zeros((1, cfg.lstm_size)))
-  return enc, enc.init(key, carry, jnp.zeros((1, input_size)))
+  # Jitted: one compile instead of one per op of the init (~70 of them, ~3.5 s on a 2-core CPU).
+  return enc, jax.jit(enc.init)(key, carry, jnp.zeros((1, input_size)))
 
 
 __all__: Sequence[str] = ("EncoderConfig", "GridEncoder", "MINIWORLD_ENCODER", "GAZEBO_ENCODER", "initial_carry",
