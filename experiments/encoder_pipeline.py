@@ -13,9 +13,9 @@
 
 Writes experiments/results/encoder_<scene>[<tag>]_<device>.json (every headline number,
 parameter counts) and the figures beside it. ``--smoke`` runs every step at a
-CPU size (about 70 s on a 2-core CPU, most of it compiling each stage's programs; on a CPU the online stage, 2 seeds
-with their encoder, runs in processes of its own beside the other stages; nothing written to results/). Every run ends by
-printing each stage's seconds.
+CPU size (about 60 s on a 2-core CPU, most of it compiling each stage's programs, which it asks XLA to do quickly:
+`smoke_flags`; on a CPU the online stage, 2 seeds with their encoder, runs in a process of its own beside the other
+stages; nothing written to results/). Every run ends by printing each stage's seconds.
 """
 
 from __future__ import annotations
@@ -27,9 +27,13 @@ import sys
 import time
 from pathlib import Path
 
-import jax
-
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from smoke_flags import compile_fast_for_smoke  # noqa: E402
+
+if __name__ == "__main__" and "--smoke" in sys.argv[1:]:
+  compile_fast_for_smoke()  # before JAX starts (smoke_flags)
+
+import jax  # noqa: E402
 from common import device_tag, this_machine  # noqa: E402
 
 from eden_jax import train  # noqa: E402
@@ -69,6 +73,8 @@ def main(argv=None) -> int:
   p.add_argument("--online-args", nargs=argparse.REMAINDER, default=[],
                  help="extra options for the online training run (put last)")
   args = p.parse_args(argv)
+  if args.smoke:
+    compile_fast_for_smoke()  # for the online stage's process, if JAX has started here already
   work = args.work / ("smoke" if args.smoke else args.scene)
   work.mkdir(parents=True, exist_ok=True)
   scene = args.scene
@@ -85,12 +91,12 @@ def main(argv=None) -> int:
     args.skip.append("gt")
   if args.smoke:
     small = ["--num-envs", "16", "--rollout-length", "16", "--minibatch-size", "128", "--eval-episodes", "50"]
-    gt_opts = ["--total-steps", "32768", *small]
+    gt_opts = ["--total-steps", "8192", *small]
     collect_opts = ["--windows", "64", "--length", "100", "--max-steps", "100"]
     train_opts = ["--steps", "40", "--batch", "8", "--steps-per-call", "20"]
     eval_opts = ["--episodes", "50"]
     analyze_opts = ["--windows", "16", "--length", "100", "--darkness-after", "50"]
-    online_opts = ["--total-steps", "32768", "--num-seeds", "2", *small]
+    online_opts = ["--total-steps", "8192", "--num-seeds", "2", *small]
   else:
     gt_opts = ["--total-steps", str(args.gt_steps)]
     collect_opts = []
@@ -116,11 +122,12 @@ def main(argv=None) -> int:
   beside = None
   if args.smoke and "online" not in args.skip and jax.default_backend() == "cpu":
     # The smoke's online stage does not read the chain's outputs, and on a CPU both are mostly compiling (one
-    # core each): it runs in processes of its own beside gt -> dropin (83 -> 68 s on a 2-core CPU, both cores then
-    # busy; NOTES). On a GPU, and in full runs, the stages go one after the other: two processes would each take
-    # most of the card's memory.
-    beside = _Beside(online.parent / "online.log", [[sys.executable, "-m", "eden_jax.train", *online_train],
-                                                    [sys.executable, "-m", "eden_jax.encoder", *online_analyze]])
+    # core each): it runs in a process of its own beside gt -> dropin (83 -> 68 s on a 2-core CPU, both cores then
+    # busy; NOTES), its training and analysis in one (a second process would import and start JAX again, ~5 s of a
+    # core). On a GPU, and in full runs, the stages go one after the other: two processes would each take most of
+    # the card's memory.
+    beside = _Beside(online.parent / "online.log",
+                     [[sys.executable, "-c", _ONLINE_STAGE, json.dumps(online_train), json.dumps(online_analyze)]])
 
   def chain():
     stage("gt", lambda: _check(train.main(["--scene", scene, "--modality", "grid", "--run-dir", str(gt), *gt_opts,
@@ -176,6 +183,14 @@ def main(argv=None) -> int:
       shutil.copy(src, results / f"{tag}_{name}.png")
   print(f"wrote {path} and figures")
   return 0
+
+
+# The online stage as one command: train, then analyze its encoder (argv: the two option lists as JSON).
+_ONLINE_STAGE = ("import json, sys\n"
+                 "from eden_jax import train\n"
+                 "from eden_jax.encoder.__main__ import main as encoder_main\n"
+                 "train_args, analyze_args = map(json.loads, sys.argv[1:])\n"
+                 "sys.exit(train.main(train_args) or encoder_main(analyze_args))\n")
 
 
 class _Beside:

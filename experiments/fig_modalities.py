@@ -43,6 +43,11 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from smoke_flags import compile_fast_for_smoke  # noqa: E402
+
+if __name__ == "__main__" and "--smoke" in sys.argv[1:]:
+  compile_fast_for_smoke()  # before JAX starts (smoke_flags)
+
 from common import (BUDGET, FIGURE_SEEDS, MODALITIES, MODALITY_FIGURE, SCENARIOS, device_tag,  # noqa: E402
                     paper_finding, prepare_run, training_failure)
 

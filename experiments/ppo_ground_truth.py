@@ -14,7 +14,8 @@ over 1,000 episodes, and writes into ``--out``:
   sampled actions (a deterministic test can fall far below the training success
   when the mean action stalls: office_open image at 1 M, 57.8 % against 98.8 %).
 
-``--smoke`` runs a few iterations on the CPU to check the script end to end.
+``--smoke`` runs a few iterations on the CPU to check the script end to end: one pair (open_room, grid, one seed)
+unless ``--scenes``, ``--modalities`` or ``--num-seeds`` say otherwise; ~30 s on a 2-core CPU.
 """
 
 from __future__ import annotations
@@ -33,6 +34,11 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from smoke_flags import compile_fast_for_smoke  # noqa: E402
+
+if __name__ == "__main__" and "--smoke" in sys.argv[1:]:
+  compile_fast_for_smoke()  # before JAX starts (smoke_flags)
+
 from common import device_tag, prepare_run, training_failure  # noqa: E402
 
 from eden_jax import evaluate, train  # noqa: E402
@@ -83,9 +89,9 @@ def train_speed(run_dir: Path) -> tuple[float | None, list[dict]]:
 
 def main(argv=None) -> int:
   p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-  p.add_argument("--scenes", nargs="+", default=["open_room", "complex_room"])
-  p.add_argument("--modalities", nargs="+", default=["grid", "position"])
-  p.add_argument("--num-seeds", type=int, default=3)
+  p.add_argument("--scenes", nargs="+", default=None, help="default: open_room complex_room (--smoke: open_room)")
+  p.add_argument("--modalities", nargs="+", default=None, help="default: grid position (--smoke: grid)")
+  p.add_argument("--num-seeds", type=int, default=None, help="default: 3 (--smoke: 1)")
   p.add_argument("--steps", nargs="+", default=["open_room=30e6", "complex_room=300e6"],
                  help="env steps per seed, as scene=N")
   p.add_argument("--out", type=Path, default=Path("experiments/results"))
@@ -102,6 +108,14 @@ def main(argv=None) -> int:
   p.add_argument("--train-args", nargs=argparse.REMAINDER, default=[],
                  help="extra options for every training run, e.g. --cnn-dtype bfloat16 (put last)")
   args = p.parse_args(argv)
+  # A smoke run checks the script end to end with one pair: each pair compiles programs of its own (~25 s on a
+  # 2-core CPU), so the four of a full run would take ~2 minutes.
+  if args.scenes is None:
+    args.scenes = ["open_room"] if args.smoke else ["open_room", "complex_room"]
+  if args.modalities is None:
+    args.modalities = ["grid"] if args.smoke else ["grid", "position"]
+  if args.num_seeds is None:
+    args.num_seeds = 1 if args.smoke else 3
   budget = {k: int(float(v)) for k, v in (s.split("=") for s in args.steps)}
   args.out.mkdir(parents=True, exist_ok=True)
   dev = device_tag()
