@@ -22,13 +22,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import shutil
 import sys
 import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from smoke_flags import compile_fast_for_smoke  # noqa: E402
+from smoke_flags import compile_fast_for_smoke, fast_compile_env  # noqa: E402
 
 if __name__ == "__main__" and "--smoke" in sys.argv[1:]:
   compile_fast_for_smoke()  # before JAX starts (smoke_flags)
@@ -73,8 +74,6 @@ def main(argv=None) -> int:
   p.add_argument("--online-args", nargs=argparse.REMAINDER, default=[],
                  help="extra options for the online training run (put last)")
   args = p.parse_args(argv)
-  if args.smoke:
-    compile_fast_for_smoke()  # for the online stage's process, if JAX has started here already
   work = args.work / ("smoke" if args.smoke else args.scene)
   work.mkdir(parents=True, exist_ok=True)
   scene = args.scene
@@ -127,7 +126,8 @@ def main(argv=None) -> int:
     # core). On a GPU, and in full runs, the stages go one after the other: two processes would each take most of
     # the card's memory.
     beside = _Beside(online.parent / "online.log",
-                     [[sys.executable, "-c", _ONLINE_STAGE, json.dumps(online_train), json.dumps(online_analyze)]])
+                     [[sys.executable, "-c", _ONLINE_STAGE, json.dumps(online_train), json.dumps(online_analyze)]],
+                     env=fast_compile_env(os.environ))  # -O0 there too, though JAX may have started here already
 
   def chain():
     stage("gt", lambda: _check(train.main(["--scene", scene, "--modality", "grid", "--run-dir", str(gt), *gt_opts,
@@ -194,12 +194,13 @@ _ONLINE_STAGE = ("import json, sys\n"
 
 
 class _Beside:
-  """Commands run one after the other in a thread, beside the caller, their output into one log file."""
+  """Commands run one after the other in a thread, beside the caller, their output into one log file (`env`: their
+  environment; None: this process's)."""
 
-  def __init__(self, log: Path, commands: list[list[str]]):
+  def __init__(self, log: Path, commands: list[list[str]], env: dict | None = None):
     import threading
 
-    self.log, self.rc, self.seconds, self._proc, self._stopped = log, None, None, None, False
+    self.log, self.rc, self.seconds, self._proc, self._stopped, self._env = log, None, None, None, False, env
     self._lock = threading.Lock()
     self._thread = threading.Thread(target=self._run, args=(commands,), daemon=True)
     self._thread.start()
@@ -213,7 +214,7 @@ class _Beside:
         with self._lock:
           if self._stopped:
             break
-          self._proc = subprocess.Popen(cmd, stdout=f, stderr=subprocess.STDOUT)
+          self._proc = subprocess.Popen(cmd, stdout=f, stderr=subprocess.STDOUT, env=self._env)
         self.rc = self._proc.wait()
         if self.rc != 0:
           break

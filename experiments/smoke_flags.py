@@ -2,22 +2,29 @@
 
 A smoke run is mostly compiling: on a 2-core CPU the encoder pipeline's stages spend about two thirds of their time
 in XLA. At its tiny sizes the slower code of LLVM's -O0 costs less than the optimizer does (a compile of the env's
-rollout: ~1.6 -> ~1.1 s). Only LLVM's optimizations change; the programs compute the same things.
+rollout: ~1.6 -> ~1.1 s). Only LLVM's optimizations change: the same computation, up to floating-point rounding.
 
 XLA reads XLA_FLAGS once per process, when it starts: a script calls `compile_fast_for_smoke()` before its first
-`import jax` to get the flag itself, and the subprocesses it starts inherit it. Called later (a test calling a
-script's `main` in a process that has compiled already), only those subprocesses get it.
+`import jax`, and the subprocesses it starts inherit the flag. A process whose JAX has started already (a test
+calling a script's `main`) can still hand the flag to the processes it starts: `fast_compile_env`.
 """
 
 from __future__ import annotations
 
 import os
+from collections.abc import Mapping
 
 FLAG = "--xla_backend_optimization_level=0"
 
 
+def fast_compile_env(env: Mapping[str, str]) -> dict[str, str]:
+  """A copy of the environment `env` whose XLA_FLAGS hold `FLAG` (unless they set an optimization level already)."""
+  flags = env.get("XLA_FLAGS", "")
+  if "xla_backend_optimization_level" in flags:
+    return dict(env)
+  return {**env, "XLA_FLAGS": f"{flags} {FLAG}".strip()}
+
+
 def compile_fast_for_smoke() -> None:
-  """Adds `FLAG` to XLA_FLAGS, unless XLA_FLAGS sets an optimization level already."""
-  flags = os.environ.get("XLA_FLAGS", "")
-  if "xla_backend_optimization_level" not in flags:
-    os.environ["XLA_FLAGS"] = f"{flags} {FLAG}".strip()
+  """Puts `FLAG` into this process's XLA_FLAGS (call it before `import jax`)."""
+  os.environ["XLA_FLAGS"] = fast_compile_env(os.environ)["XLA_FLAGS"]

@@ -180,6 +180,23 @@ def test_the_smokes_online_stage_beside_the_others_stops_at_its_first_failure_an
   assert "never" not in (tmp_path / "b.log").read_text()
 
 
+def test_a_smoke_asks_xla_for_quick_compiles_and_hands_it_to_the_online_stage(tmp_path, capsys):
+  import sys
+
+  flags = _script("smoke_flags")
+  level = "--xla_backend_optimization_level=0"
+  assert flags.fast_compile_env({"A": "1"}) == {"A": "1", "XLA_FLAGS": level}
+  given = {"XLA_FLAGS": "--xla_force_host_platform_device_count=4"}
+  assert flags.fast_compile_env(given)["XLA_FLAGS"] == f"--xla_force_host_platform_device_count=4 {level}"
+  assert given == {"XLA_FLAGS": "--xla_force_host_platform_device_count=4"}  # a copy: the caller's is unchanged
+  own = {"XLA_FLAGS": "--xla_backend_optimization_level=2"}  # a level the user set wins
+  assert flags.fast_compile_env(own) == own
+  # The process beside gets the environment it is given.
+  b = _script("encoder_pipeline")._Beside(tmp_path / "env.log", [[sys.executable, "-c",
+                                          "import os; print(os.environ['XLA_FLAGS'])"]], env=flags.fast_compile_env({}))
+  assert b.wait() == 0 and (tmp_path / "env.log").read_text().split() == [level]
+
+
 def _figure_pair(scene, modality, success=0.9, picture=None):
   """A hand-built (scenario, modality) entry of a modality-figure record, as fig_modalities writes them."""
   stat = {"mean": success, "ci95": [success - 0.05, success + 0.05]}
