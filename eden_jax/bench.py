@@ -335,6 +335,52 @@ def bench_cache(train_args: list[str], processes: int) -> dict:
           "first_over_fastest_later": rows[0]["wall_s"] / later if later else None, **_device_record()}
 
 
+# Each experiment script's --smoke, with where it writes (a temporary folder), for `bench_smokes`.
+SMOKE_OUTPUTS = {"fig_modalities": ("--out", "--work"), "ppo_ground_truth": ("--out", "--work"),
+                 "encoder_pipeline": ("--results", "--work")}
+
+
+def bench_smokes(scripts: list[str], repeats: int, against_o3: bool, experiments: Path = Path("experiments")) -> dict:
+  """Wall and CPU seconds of each experiment script's `--smoke` (#7 asks for about a minute on a CPU), each in a
+  fresh process writing into a temporary folder. A script asks XLA for -O0 itself (experiments/smoke_flags.py);
+  `against_o3` runs each a second time with XLA_FLAGS forcing -O3, right after it, so the two share the machine's
+  load of the moment. The repeats take turns in the same way."""
+  import os
+  import resource
+  import subprocess
+  import tempfile
+
+  def children_cpu() -> float:
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+  rows = []
+  for repeat in range(repeats):
+    for name in scripts:
+      for level in (None, 3) if against_o3 else (None,):
+        env = dict(os.environ)
+        if level is not None:
+          env["XLA_FLAGS"] = f"{env.get('XLA_FLAGS', '')} --xla_backend_optimization_level={level}".strip()
+        with tempfile.TemporaryDirectory(prefix=f"eden_jax_bench_smoke_{name}_") as tmp:
+          out, work = SMOKE_OUTPUTS[name]
+          cmd = [sys.executable, str(experiments / f"{name}.py"), "--smoke", out, f"{tmp}/out", work, f"{tmp}/work"]
+          cpu0, t0 = children_cpu(), time.perf_counter()
+          done = subprocess.run(cmd, env=env, capture_output=True, text=True)
+          wall, cpu = time.perf_counter() - t0, children_cpu() - cpu0
+        if done.returncode != 0:
+          raise RuntimeError(f"{' '.join(cmd)} exited {done.returncode}:\n{done.stderr[-2000:]}")
+        rows.append({"script": name, "repeat": repeat, "xla_opt_level": 0 if level is None else level,
+                     "wall_s": wall, "cpu_s": cpu})
+  summary = {}
+  for r in rows:
+    s = summary.setdefault(f"{r['script']} -O{r['xla_opt_level']}", {"wall_s": [], "cpu_s": []})
+    s["wall_s"].append(r["wall_s"])
+    s["cpu_s"].append(r["cpu_s"])
+  return {"bench": "smokes", "target_wall_s": 60, "rows": rows, "summary": {
+      k: {"wall_s_min": min(v["wall_s"]), "wall_s_max": max(v["wall_s"]), "cpu_s_min": min(v["cpu_s"]),
+          "cpu_s_max": max(v["cpu_s"])} for k, v in summary.items()}, **_device_record()}
+
+
 def main(argv: list[str] | None = None) -> None:
   p = argparse.ArgumentParser(prog="python -m eden_jax.bench", description=__doc__,
                               formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -410,7 +456,29 @@ def main(argv: list[str] | None = None) -> None:
                  help="options of python -m eden_jax.train for each process (one string; --run-dir is added)")
   c.add_argument("--processes", type=int, default=2)
   c.add_argument("--out", type=Path, default=None)
+  sm = sub.add_parser("smokes", help="wall and CPU seconds of each experiment script's --smoke (run from the repo root)")
+  sm.add_argument("--scripts", nargs="+", default=list(SMOKE_OUTPUTS), choices=list(SMOKE_OUTPUTS))
+  sm.add_argument("--repeats", type=int, default=2)
+  sm.add_argument("--against-o3", action="store_true",
+                  help="also run each with XLA at -O3, right after it (what the smokes' -O0 saves)")
+  sm.add_argument("--out", type=Path, default=None)
   args = p.parse_args(argv)
+
+  if args.what == "smokes":
+    if args.repeats < 1:
+      p.error(f"--repeats must be >= 1, got {args.repeats}")
+    missing = [s for s in args.scripts if not (Path("experiments") / f"{s}.py").is_file()]
+    if missing:
+      p.error(f"no experiments/{missing[0]}.py here: run it from the repository's root")
+    try:
+      rec = bench_smokes(args.scripts, args.repeats, args.against_o3)
+    except RuntimeError as e:
+      p.error(str(e))
+    for k, v in rec["summary"].items():
+      print(f"{rec['device']}: {k}: {v['wall_s_min']:.1f}-{v['wall_s_max']:.1f} s wall, "
+            f"{v['cpu_s_min']:.0f}-{v['cpu_s_max']:.0f} s CPU")
+    _write(args.out, f"bench_smokes_{device_tag(rec)}", rec)
+    return
 
   if args.what == "cache":
     if args.processes < 1:

@@ -296,7 +296,7 @@ def main(argv: list[str] | None = None) -> int:
     return 2
   trainer = build_trainer(cfg)
   mngr = checkpoint.manager(args.run_dir)
-  step, state = checkpoint.restore(mngr, trainer.abstract_seeds([cfg.seed + i for i in range(cfg.num_seeds)]))
+  step, state = checkpoint.restore(mngr, trainer.abstract_seeds(cfg.seeds))
   if state is None:
     print(f"error: {args.run_dir} has no checkpoint to evaluate", file=sys.stderr)
     return 2

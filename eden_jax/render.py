@@ -47,7 +47,7 @@ def episode_poses(run_dir: Path, episodes: int, seed: int = 0,
                       f"{cfg.num_seeds - 1}")
   # Every seed the checkpoint holds (a template of fewer seeds does not restore), then the one asked for.
   step, state = checkpoint.restore(checkpoint.manager(run_dir),
-                                   trainer.abstract_seeds([cfg.seed + i for i in range(cfg.num_seeds)]))
+                                   trainer.abstract_seeds(cfg.seeds))
   if state is None:
     raise RenderError(f"{run_dir} has no checkpoint to render")
   params = jax.tree.map(lambda x: x[run_seed], state.params)

@@ -186,7 +186,7 @@ def train(cfg: TrainConfig, resuming: bool) -> int:
   run_dir = Path(cfg.run_dir)
   run_dir.mkdir(parents=True, exist_ok=True)
   (run_dir / "config.json").write_text(cfg.to_json() + "\n")
-  seeds = [cfg.seed + i for i in range(cfg.num_seeds)]
+  seeds = cfg.seeds
   mngr = checkpoint.manager(run_dir)
   start_step, state = 0, None
   if resuming:  # into a template of shapes: the fresh init is built only when there is nothing to restore

@@ -34,10 +34,35 @@ def test_bench_cache_later_processes_load_every_program_the_first_compiled(tmp_p
   assert rows[1]["success_rate"] == rows[0]["success_rate"]
 
 
+def test_bench_smokes_times_each_script_in_turn_with_o3_right_after(tmp_path, monkeypatch):
+  # Stand-in scripts (the real smokes run in tests/test_experiments.py): each logs its options and XLA_FLAGS.
+  log = tmp_path / "log.txt"
+  monkeypatch.setenv("BENCH_SMOKE_LOG", str(log))
+  monkeypatch.delenv("XLA_FLAGS", raising=False)
+  for name in ("fig_modalities", "encoder_pipeline"):
+    (tmp_path / f"{name}.py").write_text(
+        "import os, sys, time\ntime.sleep(0.2)\n"
+        "open(os.environ['BENCH_SMOKE_LOG'], 'a').write(f\"{sys.argv[1:4]} {os.environ.get('XLA_FLAGS')}\\n\")\n")
+  rec = bench.bench_smokes(["fig_modalities", "encoder_pipeline"], 2, True, experiments=tmp_path)
+  assert [(r["script"], r["repeat"], r["xla_opt_level"]) for r in rec["rows"]] == [
+      (s, k, level) for k in (0, 1) for s in ("fig_modalities", "encoder_pipeline") for level in (0, 3)]
+  assert all(r["wall_s"] >= 0.2 for r in rec["rows"])
+  lines = log.read_text().splitlines()
+  assert lines[0].startswith("['--smoke', '--out'") and lines[0].endswith(" None")  # the script sets its own
+  assert lines[1].endswith(" --xla_backend_optimization_level=3")
+  assert lines[2].startswith("['--smoke', '--results'")
+  assert set(rec["summary"]) == {"fig_modalities -O0", "fig_modalities -O3", "encoder_pipeline -O0",
+                                 "encoder_pipeline -O3"}
+  (tmp_path / "ppo_ground_truth.py").write_text("import sys\nsys.exit(3)\n")
+  with pytest.raises(RuntimeError, match="ppo_ground_truth.py --smoke .* exited 3"):
+    bench.bench_smokes(["ppo_ground_truth"], 1, False, experiments=tmp_path)
+
+
 @pytest.mark.parametrize("args, message", [
     (["online", "--settings", "1024-1-1"], "ENVS:EPOCHS:MINIBATCHES"),
     (["render", "--num-envs", "0"], "--num-envs"),
     (["cache", "--processes", "0"], "--processes"),
+    (["smokes", "--repeats", "0"], "--repeats"),
 ])
 def test_bench_bad_input_exits_2(args, message, capsys):
   with pytest.raises(SystemExit) as e:

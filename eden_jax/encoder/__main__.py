@@ -50,7 +50,7 @@ def _load_policy_run(run_dir: Path, encoder_sensors: bool = False):
   cfg = load_run_config(run_dir)
   trainer = build_trainer(cfg)
   step, state = checkpoint.restore(checkpoint.manager(run_dir),
-                                   trainer.abstract_seeds([cfg.seed + i for i in range(cfg.num_seeds)]))
+                                   trainer.abstract_seeds(cfg.seeds))
   if state is None:
     raise UsageError(f"{run_dir} has no checkpoint")
   if encoder_sensors:

@@ -162,6 +162,11 @@ class TrainConfig:
     return self.num_envs * self.rollout_length
 
   @property
+  def seeds(self) -> list[int]:
+    """The PRNG seeds of the run's --num-seeds policies: seed, seed + 1, ..."""
+    return [self.seed + i for i in range(self.num_seeds)]
+
+  @property
   def total_iterations(self) -> int:
     """Training iterations of a run of total-steps (the last one may pass it)."""
     return -(-self.total_steps // self.batch_size)
