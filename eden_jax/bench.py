@@ -18,6 +18,7 @@ import jax
 import jax.numpy as jnp
 
 import eden_jax
+from eden_jax.machine import cpu_model
 from eden_jax.networks.cnn import KERNEL_GRADS
 from eden_jax.ppo.config import PRESETS, SEED_LOOPS
 from eden_jax.envs import SENSOR_NAMES, make_env
@@ -36,6 +37,7 @@ def _device_record() -> dict:
       "num_devices": jax.device_count(),
       "host": platform.node(),
       "cpu_count": __import__("os").cpu_count(),
+      "cpu_model": cpu_model(),
       "versions": {
           "eden_jax": eden_jax.__version__,
           "jax": jax.__version__,

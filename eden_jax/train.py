@@ -29,6 +29,7 @@ import numpy as np
 
 from eden_jax import config_cli
 from eden_jax.interrupt import GracefulStop
+from eden_jax.machine import cpu_model
 from eden_jax.ppo.distribute import DistributeError
 from eden_jax.ppo.config import (ConfigError, TrainConfig, check_resume, load_run_config, preset,
                                  validate)
@@ -63,6 +64,7 @@ def _note_devices(run_dir: Path, cfg: TrainConfig, from_step: int) -> None:
          "devices": cfg.devices or jax.device_count()}
   if row["platform"] == "cpu":
     row["cpu_count"] = os.cpu_count()
+    row["cpu_model"] = cpu_model()
   with open(run_dir / DEVICES_FILE, "a") as f:
     f.write(json.dumps(row) + "\n")
 

@@ -284,8 +284,11 @@ def section_model_sizes(results: Path) -> list[str]:
 
 def section_speed(results: Path) -> list[str]:
   out = ["| benchmark | setting | result | card |", "| --- | --- | --- | --- |"]
-  dev = lambda r: f"cpu ({r.get('cpu_count')} cores)" if r.get("platform") == "cpu" or r.get("device") == "cpu" \
-      else r.get("device")
+  def dev(r: dict) -> str:
+    if r.get("platform") == "cpu" or r.get("device") == "cpu":
+      model = f", {r['cpu_model']}" if r.get("cpu_model") else ""
+      return f"cpu ({r.get('cpu_count')} cores{model})"
+    return r.get("device")
   for path in sorted(results.glob("bench_*.json")):
     rec = json.loads(path.read_text())
     recs = rec if isinstance(rec, list) else [rec]
@@ -305,6 +308,12 @@ def section_speed(results: Path) -> list[str]:
       elif r.get("bench") == "env":
         out.append(f"| env | {r.get('scene')}, {r.get('tier', 'kinematic')}, sensors: {r.get('sensors')}, "
                    f"{r.get('num_envs')} envs | {r['steps_per_s_median']:,.0f} env steps/s | {dev(r)} |")
+      elif r.get("bench") == "smokes":
+        for name, t in r["summary"].items():
+          script, level = name.rsplit(" ", 1)
+          lo, hi = f"{t['wall_s_min']:.0f}", f"{t['wall_s_max']:.0f}"
+          out.append(f"| `--smoke` (a CPU check; aim: about a minute) | experiments/{script}.py, XLA {level} | "
+                     f"{lo if lo == hi else f'{lo}-{hi}'} s wall | {dev(r)} |")
       elif r.get("bench") == "online_encoder_cost":
         settings = r.get("settings") or [  # session 3's one-setting files
             {**{k: r["online"]["config"][k] for k in ("encoder_envs", "encoder_epochs", "encoder_minibatches")},

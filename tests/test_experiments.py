@@ -140,6 +140,9 @@ def test_report_reads_every_committed_result(tmp_path):
   text = out.read_text()
   assert "an online-encoder record of an unknown layout" not in text
   assert "| complex_room | image (3 PPO epochs) |" in text and "online encoder cost" in text
+  # The smokes' benchmark: a line per script and XLA level, with the CPU it ran on.
+  assert re.search(r"\| `--smoke` \(a CPU check; aim: about a minute\) \| experiments/encoder_pipeline.py, XLA -O0 \| \d+(-\d+)? s wall "
+                   r"\| cpu \(2 cores, .+\) \|", text)
   # A run evaluated again with sampled actions is labelled so, beside its deterministic test, and keeps its card.
   assert re.search(r"\| office_open \| image \(10 PPO epochs\) \(budget preset\), stochastic policy \| 1,003,520 x 1 \| .* \| cpu-2core \|",
                    text)

@@ -10,7 +10,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from eden_jax import evaluate, train
+from eden_jax import evaluate, machine, train
 from eden_jax.envs import make_env
 from eden_jax.ppo import checkpoint
 from eden_jax.ppo.config import preset
@@ -169,7 +169,7 @@ def test_resume_equals_a_straight_run(tmp_path, tiny_trainer, capsys, monkeypatc
   assert train.main(["--resume", str(split)]) == 0
   rows = train.training_devices(split)
   assert [r["from_step"] for r in rows] == [0, 4 * batch]
-  assert all(r["platform"] == "cpu" and r["cpu_count"] > 0 for r in rows)
+  assert all(r["platform"] == "cpu" and r["cpu_count"] > 0 and r["cpu_model"] == machine.cpu_model() for r in rows)
   assert train.training_devices(tmp_path / "nowhere") == []
 
 
