@@ -356,6 +356,10 @@ def bench_smokes(scripts: list[str], repeats: int, against_o3: bool, experiments
     r = resource.getrusage(resource.RUSAGE_CHILDREN)
     return r.ru_utime + r.ru_stime
 
+  if "xla_backend_optimization_level" in os.environ.get("XLA_FLAGS", ""):
+    # The script would keep that level (smoke_flags), and the rows would be labelled -O0 wrongly.
+    raise ValueError("XLA_FLAGS sets --xla_backend_optimization_level already; bench smokes sets each run's level "
+                     "itself: unset it")
   rows = []
   for repeat in range(repeats):
     for name in scripts:
@@ -474,7 +478,7 @@ def main(argv: list[str] | None = None) -> None:
       p.error(f"no experiments/{missing[0]}.py here: run it from the repository's root")
     try:
       rec = bench_smokes(args.scripts, args.repeats, args.against_o3)
-    except RuntimeError as e:
+    except (RuntimeError, ValueError) as e:
       p.error(str(e))
     for k, v in rec["summary"].items():
       print(f"{rec['device']}: {k}: {v['wall_s_min']:.1f}-{v['wall_s_max']:.1f} s wall, "

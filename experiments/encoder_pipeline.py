@@ -29,10 +29,9 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from smoke_flags import compile_fast_for_smoke, fast_compile_env  # noqa: E402
+from smoke_flags import compile_fast_if_smoke, fast_compile_env  # noqa: E402
 
-if __name__ == "__main__" and "--smoke" in sys.argv[1:]:
-  compile_fast_for_smoke()  # before JAX starts (smoke_flags)
+compile_fast_if_smoke(__name__)  # before JAX starts
 
 import jax  # noqa: E402
 from common import device_tag, this_machine  # noqa: E402

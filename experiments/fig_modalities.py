@@ -43,10 +43,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from smoke_flags import compile_fast_for_smoke  # noqa: E402
+from smoke_flags import compile_fast_if_smoke  # noqa: E402
 
-if __name__ == "__main__" and "--smoke" in sys.argv[1:]:
-  compile_fast_for_smoke()  # before JAX starts (smoke_flags)
+compile_fast_if_smoke(__name__)  # before JAX starts
 
 from common import (BUDGET, FIGURE_SEEDS, MODALITIES, MODALITY_FIGURE, SCENARIOS, device_tag,  # noqa: E402
                     paper_finding, prepare_run, training_failure)

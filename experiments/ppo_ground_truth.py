@@ -34,10 +34,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from smoke_flags import compile_fast_for_smoke  # noqa: E402
+from smoke_flags import compile_fast_if_smoke  # noqa: E402
 
-if __name__ == "__main__" and "--smoke" in sys.argv[1:]:
-  compile_fast_for_smoke()  # before JAX starts (smoke_flags)
+compile_fast_if_smoke(__name__)  # before JAX starts
 
 from common import device_tag, prepare_run, training_failure  # noqa: E402
 

@@ -56,6 +56,10 @@ def test_bench_smokes_times_each_script_in_turn_with_o3_right_after(tmp_path, mo
   (tmp_path / "ppo_ground_truth.py").write_text("import sys\nsys.exit(3)\n")
   with pytest.raises(RuntimeError, match="ppo_ground_truth.py --smoke .* exited 3"):
     bench.bench_smokes(["ppo_ground_truth"], 1, False, experiments=tmp_path)
+  # A level set beforehand would win in the script and mislabel the rows.
+  monkeypatch.setenv("XLA_FLAGS", "--xla_backend_optimization_level=2")
+  with pytest.raises(ValueError, match="sets --xla_backend_optimization_level already"):
+    bench.bench_smokes(["fig_modalities"], 1, False, experiments=tmp_path)
 
 
 @pytest.mark.parametrize("args, message", [

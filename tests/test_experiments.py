@@ -183,11 +183,23 @@ def test_the_smokes_online_stage_beside_the_others_stops_at_its_first_failure_an
   assert "never" not in (tmp_path / "b.log").read_text()
 
 
-def test_a_smoke_asks_xla_for_quick_compiles_and_hands_it_to_the_online_stage(tmp_path, capsys):
+def test_a_smoke_asks_xla_for_quick_compiles_and_hands_it_to_the_online_stage(tmp_path, capsys, monkeypatch):
+  import os
   import sys
 
   flags = _script("smoke_flags")
   level = "--xla_backend_optimization_level=0"
+  # A script run as the program with --smoke sets it for itself; imported (a test's main()), or without --smoke, not.
+  monkeypatch.delenv("XLA_FLAGS", raising=False)
+  monkeypatch.setattr(sys, "argv", ["fig_modalities.py", "--out", "x"])
+  flags.compile_fast_if_smoke("__main__")
+  assert "XLA_FLAGS" not in os.environ
+  monkeypatch.setattr(sys, "argv", ["fig_modalities.py", "--smoke"])
+  flags.compile_fast_if_smoke("fig_modalities")
+  assert "XLA_FLAGS" not in os.environ
+  flags.compile_fast_if_smoke("__main__")
+  assert os.environ["XLA_FLAGS"] == level
+  monkeypatch.delenv("XLA_FLAGS")
   assert flags.fast_compile_env({"A": "1"}) == {"A": "1", "XLA_FLAGS": level}
   given = {"XLA_FLAGS": "--xla_force_host_platform_device_count=4"}
   assert flags.fast_compile_env(given)["XLA_FLAGS"] == f"--xla_force_host_platform_device_count=4 {level}"
