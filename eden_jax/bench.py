@@ -134,6 +134,65 @@ def bench_env(scene: str, num_envs: int, steps: int, modality: str, sensors: str
   }
 
 
+def bench_control_period(scene: str, periods: list[float], timesteps: list[float], num_envs: int, steps: int,
+                         seed: int = 0) -> dict:
+  """The physics tier's cost and stability at each control period x physics timestep: random accelerations
+  for `steps` env steps of `num_envs` envs from random starts (episodes auto-reset). Per pair: env steps/s
+  (median of 3 timed scans after a warm-up), the fraction of steps whose physics went non-finite, the fraction of
+  poses outside the arena (a base pushed through a wall), collisions per step, and how far the base's speed
+  falls short of the commanded Twist where it drove freely (no contact; a lagging or unstable actuator)."""
+  from eden_jax.envs import RobotConfig
+
+  rows = []
+  for period in periods:
+    for dt in timesteps:
+      if dt > period * (1 + 1e-9):  # no physics step longer than the env step
+        continue
+      substeps = max(1, round(period / dt))
+      robot = RobotConfig(control_dt=period, substeps=substeps)
+      env = make_env(scene, lidar=True, physics=robot)
+      inner = env.unwrapped
+      xmin, ymin, xmax, ymax = inner.scene.arena
+
+      def rollout(state, key):
+        def body(s, k):
+          a = jax.random.uniform(k, (num_envs, 2), minval=-1.0, maxval=1.0)
+          n = jax.vmap(env.step)(s, a)
+          pose = n.info["pose"]
+          outside = (pose[:, 0] < xmin) | (pose[:, 0] > xmax) | (pose[:, 1] < ymin) | (pose[:, 1] > ymax)
+          free = (n.metrics["collision"] == 0) & (n.done == 0)
+          lag = jnp.abs(n.info["measured_velocity"][:, 0] - n.info["velocity"][:, 0])
+          return n, {"nonfinite": n.metrics["physics_nonfinite"], "outside": outside.astype(jnp.float32),
+                     "collision": n.metrics["collision"], "lag": jnp.where(free, lag, 0.0),
+                     "free": free.astype(jnp.float32)}
+        return jax.lax.scan(body, state, jax.random.split(key, steps))
+
+      key = jax.random.PRNGKey(seed)
+      state = jax.jit(jax.vmap(env.reset))(jax.random.split(key, num_envs))
+      t0 = time.perf_counter()
+      run = jax.jit(rollout, donate_argnums=0).lower(state, key).compile()
+      compile_s = time.perf_counter() - t0
+      state, stats = run(state, key)
+      jax.block_until_ready(stats)
+      times, agg = [], {k: 0.0 for k in ("nonfinite", "outside", "collision", "lag", "free")}
+      for r in range(3):
+        t0 = time.perf_counter()
+        state, stats = run(state, jax.random.fold_in(key, r + 1))
+        jax.block_until_ready(stats)
+        times.append(time.perf_counter() - t0)
+        for k in agg:
+          agg[k] += float(jnp.sum(stats[k]))
+      n = 3 * steps * num_envs
+      med = sorted(times)[1]
+      rows.append({"control_period_s": period, "physics_timestep_s": period / substeps, "substeps": substeps,
+                   "env_steps_per_s": num_envs * steps / med, "compile_s": round(compile_s, 2),
+                   "nonfinite_fraction": agg["nonfinite"] / n, "outside_arena_fraction": agg["outside"] / n,
+                   "collisions_per_step": agg["collision"] / n,
+                   "mean_speed_shortfall_free": agg["lag"] / max(agg["free"], 1.0)})
+  return {"bench": "control_period", "scene": scene, "num_envs": num_envs, "scan_steps": steps,
+          "actions": "uniform random accelerations in [-1, 1]", "rows": rows, **_device_record()}
+
+
 def bench_render(scene: str, num_envs: int, frames: int, size: int, repeats: int, seed: int = 0) -> dict:
   """Camera frames/s: a jitted scan of `frames` vmapped renders from random collision-free poses."""
   from eden_jax.envs.camera import Camera, CameraConfig
@@ -455,6 +514,14 @@ def main(argv: list[str] | None = None) -> None:
                       "envs; EXPLORE: encoder-explore-envs, default 0)")
   o.add_argument("--encoder-rl-grad", action="store_true")
   o.add_argument("--out", type=Path, default=None)
+  cp = sub.add_parser("control-period", help="the physics tier's cost and stability per control period and "
+                                             "physics timestep (random actions)")
+  cp.add_argument("--scene", default="office_complex")
+  cp.add_argument("--periods", type=float, nargs="+", default=[0.05, 1.0])
+  cp.add_argument("--timesteps", type=float, nargs="+", default=[0.01, 0.02, 0.05, 0.1])
+  cp.add_argument("--num-envs", type=int, default=64)
+  cp.add_argument("--steps", type=int, default=50)
+  cp.add_argument("--out", type=Path, default=None)
   c = sub.add_parser("cache", help="the same training run in fresh processes sharing one empty compilation cache: "
                                    "wall time of the first (compiles) against the later ones (load)")
   c.add_argument("--train-args", default="--scene office_open --physics --lidar --num-envs 16 --rollout-length 16 --minibatch-size 64 "
@@ -484,6 +551,18 @@ def main(argv: list[str] | None = None) -> None:
       print(f"{rec['device']}: {k}: {v['wall_s_min']:.1f}-{v['wall_s_max']:.1f} s wall, "
             f"{v['cpu_s_min']:.0f}-{v['cpu_s_max']:.0f} s CPU")
     _write(args.out, f"bench_smokes_{device_tag(rec)}", rec)
+    return
+
+  if args.what == "control-period":
+    if args.num_envs < 1 or args.steps < 1 or min(args.periods + args.timesteps) <= 0:
+      p.error("--num-envs, --steps, --periods and --timesteps must be positive")
+    rec = bench_control_period(args.scene, args.periods, args.timesteps, args.num_envs, args.steps)
+    for r in rec["rows"]:
+      print(f"{rec['device']}: period {r['control_period_s']} s, timestep {r['physics_timestep_s']:.3g} s "
+            f"({r['substeps']} substeps): {r['env_steps_per_s']:,.0f} env steps/s, non-finite "
+            f"{r['nonfinite_fraction']:.2%}, outside {r['outside_arena_fraction']:.2%}, speed shortfall "
+            f"{r['mean_speed_shortfall_free']:.3f}", flush=True)
+    _write(args.out, f"bench_control_period_{args.scene}_{device_tag(rec)}", rec)
     return
 
   if args.what == "cache":

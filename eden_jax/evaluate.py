@@ -208,6 +208,19 @@ def evaluate_seeds(trainer, state, key, episodes: int, deterministic: bool = Tru
   return summaries, raws
 
 
+def readings(cfg) -> dict:
+  """The run's reading of each of the paper's ambiguous definitions that applies to it (position encoding,
+  office control period), for its records."""
+  out = {}
+  if cfg.modality == "position":
+    out["position_encoding"] = cfg.position_encoding
+  if load_scene(cfg.scene).tier == "gazebo":
+    out["control_period_s"] = cfg.control_period_s
+    if cfg.physics:
+      out["physics_timestep_s"] = cfg.physics_timestep
+  return out
+
+
 def write_eval(run_dir: Path, cfg, summaries: list[dict], raws: list[dict], step: int, deterministic: bool,
                name: str = "eval", encoder: str | None = None) -> dict:
   """Writes <name>.json and <name>_trajectories.png into `run_dir`; returns the JSON record.
@@ -220,6 +233,7 @@ def write_eval(run_dir: Path, cfg, summaries: list[dict], raws: list[dict], step
       "modality": cfg.modality,
       "code_read_by_policy": encoder or ("online encoder" if cfg.encoder == "online" else "ground truth"),
       "lidar": cfg.lidar,
+      **readings(cfg),
       "env_steps_per_seed": step,
       "deterministic": deterministic,
       "device": jax.devices()[0].device_kind,

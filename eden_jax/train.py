@@ -36,16 +36,24 @@ from eden_jax.ppo.config import (ConfigError, TrainConfig, check_resume, load_ru
 
 
 def env_options(cfg: TrainConfig) -> dict:
-  """The `make_env` options of `cfg` besides scene, modality, LiDAR and extra sensors: its sensor settings
-  and, on the physics tier, the robot (so that other tools build the env a run was trained in)."""
+  """The `make_env` options of `cfg` besides scene, modality, LiDAR and extra sensors: its sensor settings,
+  the office scenes' control period and, on the physics tier, the robot (so that other tools build the env a
+  run was trained in)."""
   from eden_jax.envs import RobotConfig, SensorConfig
   from eden_jax.envs.camera import CameraConfig
 
   sensors = SensorConfig(detector_miss_rate=cfg.detector_miss_rate, detector_noise=cfg.detector_noise,
                          lidar_rays_per_beam=cfg.lidar_rays_per_beam, lidar_noise=cfg.lidar_noise,
                          camera=CameraConfig(width=cfg.image_size, height=cfg.image_size),
-                         visual_extractor=cfg.visual_extractor)
-  return {"sensors": sensors, "physics": RobotConfig(odometry_noise=cfg.odometry_noise) if cfg.physics else None}
+                         visual_extractor=cfg.visual_extractor, position_encoding=cfg.position_encoding)
+  out = {"sensors": sensors, "physics": None}
+  if cfg.physics:
+    out["physics"] = RobotConfig(odometry_noise=cfg.odometry_noise, control_dt=cfg.control_period_s,
+                                 substeps=cfg.physics_substeps)
+  elif cfg.control_period:  # the kinematic tier of an office scene: the Jackal's speeds over one control period
+    robot = RobotConfig()
+    out.update(v_max=robot.v_max * cfg.control_period, w_max=robot.w_max * cfg.control_period)
+  return out
 
 
 def _devices_text(cfg: TrainConfig) -> str:

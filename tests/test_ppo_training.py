@@ -250,8 +250,8 @@ def test_non_finite_loss_stops_and_keeps_the_last_good_checkpoint(tmp_path, monk
   real = train.build_trainer
 
   class Poisoned(Trainer):
-    def iteration(self, ts):
-      new, m = super().iteration(ts)
+    def iteration(self, ts, hp=None):
+      new, m = super().iteration(ts, hp)
       m["loss/total"] = jnp.where(ts.iteration >= 4, jnp.nan, m["loss/total"])
       return new, m
 

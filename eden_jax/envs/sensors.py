@@ -32,6 +32,7 @@ from eden_jax.networks import features
 from eden_jax.scenes import GROUP_GOAL, GROUP_OBSTACLE, Scene
 
 # Observation pieces and their sizes (landmark size depends on the scene).
+POSITION_ENCODINGS = ("heading", "appendix")  # SensorConfig.position_encoding
 SENSOR_NAMES = ("grid", "head_direction", "position", "detector", "landmarks", "velocity", "lidar", "image", "visual")
 _OCCLUSION_EPS = 5e-3  # m: a hit closer than the target by more than this occludes it
 _NEAR = 1e-2  # m: points closer than this in front of the camera are not projected
@@ -74,6 +75,12 @@ class SensorConfig:
   visual_extractor: str = "random_patches"
   """Image-feature extractor of the `visual` sensor (camera image -> vector; the paper's DINOv2 path):
   a name registered in eden_jax.networks.features (DINOv2 weights are not shipped)."""
+  position_encoding: str = "heading"
+  """The position sensor, in one of the paper's two readings (both 4 numbers; `POSITION_ENCODINGS`):
+  heading (its Baselines section: "the raw [x, y] position of the agent, normalized by the scenario's maximum
+  bounds, ... alongside a sine and cosine encoding of the agent's orientation") or appendix (its RL-policies
+  appendix: "normalized with respect to environment bounds and encoded using sine and cosine, yielding a final
+  4-dimensional input vector", no orientation)."""
 
 
 class Sensors:
@@ -100,6 +107,8 @@ class Sensors:
     xmin, ymin, xmax, ymax = scene.arena
     self._lo = np.array([xmin, ymin], np.float32)
     self._span = np.array([xmax - xmin, ymax - ymin], np.float32)
+    if cfg.position_encoding not in POSITION_ENCODINGS:
+      raise ValueError(f"unknown position encoding {cfg.position_encoding!r}; choose {' or '.join(POSITION_ENCODINGS)}")
     if cfg.lidar_beams < 1 or cfg.lidar_rays_per_beam < 1 or cfg.lidar_noise < 0 or cfg.lidar_range <= 0:
       raise ValueError(f"LiDAR needs beams >= 1, rays per beam >= 1, noise >= 0 and range > 0, got "
                        f"{cfg.lidar_beams}, {cfg.lidar_rays_per_beam}, {cfg.lidar_noise}, {cfg.lidar_range}")
@@ -181,9 +190,15 @@ class Sensors:
     return gridcode.head_direction(pose[2])
 
   def position(self, pose: jnp.ndarray) -> jnp.ndarray:
-    """[x, y] scaled to [-1, 1] over the arena, then [sin theta, cos theta]."""
-    xy = 2.0 * (pose[:2] - self._lo) / self._span - 1.0
-    return jnp.concatenate([xy, gridcode.head_direction(pose[2])])
+    """The position baseline's 4 numbers, u = [x, y] scaled to [-1, 1] over the arena:
+    heading: [u_x, u_y, sin theta, cos theta];
+    appendix: [sin(pi u_x / 2), cos(pi u_x / 2), sin(pi u_y / 2), cos(pi u_y / 2)] (each coordinate an angle
+    in [-pi/2, pi/2], so that the pair tells every position apart, as the detector's encoding of its image x)."""
+    u = 2.0 * (pose[:2] - self._lo) / self._span - 1.0
+    if self.cfg.position_encoding == "appendix":
+      a = jnp.pi * u / 2
+      return jnp.stack([jnp.sin(a[0]), jnp.cos(a[0]), jnp.sin(a[1]), jnp.cos(a[1])])
+    return jnp.concatenate([u, gridcode.head_direction(pose[2])])
 
   def lidar(self, pose: jnp.ndarray, key: jax.Array | None = None) -> jnp.ndarray:
     """(beams,) distances clipped at `lidar_range` and divided by it, beam 0 straight ahead, counter-clockwise.

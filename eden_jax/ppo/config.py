@@ -53,6 +53,21 @@ class TrainConfig:
   Twist limits 1 m/s and pi/4 rad/s, 0.05 s per step; otherwise the kinematic MiniWorld tier."""
   odometry_noise: float = 0.0
   """Std of Gaussian noise on the velocity reading (physics tier)."""
+  position_encoding: str = "heading"
+  """The position modality in one of the paper's two readings: heading (its Baselines section: "The raw [x, y]
+  position of the agent, normalized by the scenario's maximum bounds, is provided as input alongside a sine and
+  cosine encoding of the agent's orientation": [x, y, sin theta, cos theta]) or appendix (its RL-policies
+  appendix: "The agent's current [x, y] position is normalized with respect to environment bounds and encoded
+  using sine and cosine, yielding a final 4-dimensional input vector": sin and cos of each of x and y, scaled
+  to [-pi/2, pi/2], no orientation)."""
+  control_period: float = 0.0
+  """Simulated seconds per env step in the office (gazebo-tier) scenes, both tiers; 0: the project's 0.05 s.
+  The paper has two readings: its training section "a step size of 0.05 sim_seconds", its movement-scheme
+  appendix a step of "approximately one simulated second within Gazebo" (1.0). The motion scheme's
+  acceleration is applied once per env step; the Jackal's 1 m/s and pi/4 rad/s become per-step speeds of
+  control-period times those (kinematic tier) or a Twist held for control-period seconds (physics tier)."""
+  physics_timestep: float = 0.01
+  """Seconds per MJX physics step (physics tier): an env step is control-period / physics-timestep of them."""
   total_steps: int = 2_000_000
   """Env steps to train for, per seed."""
   seed: int = 0
@@ -158,6 +173,16 @@ class TrainConfig:
   """Weight of the encoder's MSE in the joint loss (with encoder-rl-grad)."""
 
   @property
+  def control_period_s(self) -> float:
+    """Simulated seconds per env step of an office scene (control-period, 0 meaning the default)."""
+    return self.control_period or DEFAULT_CONTROL_PERIOD
+
+  @property
+  def physics_substeps(self) -> int:
+    """MJX physics steps per env step (physics tier)."""
+    return max(1, round(self.control_period_s / self.physics_timestep))
+
+  @property
   def batch_size(self) -> int:
     return self.num_envs * self.rollout_length
 
@@ -206,6 +231,9 @@ GAZEBO_PAPER = dict(policy="recurrent", encoder_arch="gazebo", num_envs=6)  # th
 # experiments/results/ppo_office_complex_grid_100M_*.
 GAZEBO_FAST = dict(gamma=0.998)
 
+
+DEFAULT_CONTROL_PERIOD = 0.05  # s per env step in the office scenes unless control-period says otherwise
+POSITION_ENCODINGS = ("heading", "appendix")  # eden_jax.envs.sensors has the same two
 
 PRESETS = ("fast", "paper", "budget")
 SEED_LOOPS = ("vmap", "map")
@@ -345,6 +373,16 @@ def validate(cfg: TrainConfig) -> None:
   if cfg.odometry_noise < 0 or (cfg.odometry_noise and not cfg.physics):
     raise ConfigError(f"odometry-noise must be >= 0 and applies to the physics tier only (--physics), got "
                       f"{cfg.odometry_noise}")
+  if cfg.position_encoding not in POSITION_ENCODINGS:
+    raise ConfigError(f"unknown position-encoding {cfg.position_encoding!r}; choose {' or '.join(POSITION_ENCODINGS)}")
+  if cfg.position_encoding != "heading" and cfg.modality != "position":
+    raise ConfigError(f"position-encoding applies to the position modality only, not to {cfg.modality!r}")
+  if cfg.control_period < 0 or not cfg.physics_timestep > 0:
+    raise ConfigError(f"control-period must be >= 0 (0: {DEFAULT_CONTROL_PERIOD} s) and physics-timestep > 0, got "
+                      f"{cfg.control_period}, {cfg.physics_timestep}")
+  if cfg.physics and abs(cfg.physics_substeps * cfg.physics_timestep - cfg.control_period_s) > 1e-6 * cfg.control_period_s:
+    raise ConfigError(f"physics-timestep {cfg.physics_timestep} s does not divide the control period "
+                      f"{cfg.control_period_s} s into whole physics steps")
   if cfg.cnn_dtype not in ("float32", "bfloat16"):
     raise ConfigError(f"unknown cnn-dtype {cfg.cnn_dtype!r}; choose float32 or bfloat16")
   from eden_jax.networks.cnn import KERNEL_GRADS
@@ -370,9 +408,14 @@ def validate(cfg: TrainConfig) -> None:
   if cfg.preset not in PRESETS:
     raise ConfigError(f"unknown preset {cfg.preset!r}; choose {' or '.join(PRESETS)}")
   try:
-    load_scene(cfg.scene)
+    scene = load_scene(cfg.scene)
   except SceneError as e:
     raise ConfigError(str(e)) from None
+  if scene.tier != "gazebo" and cfg.control_period:
+    raise ConfigError(f"control-period applies to the office (gazebo-tier) scenes, whose steps are simulated "
+                      f"seconds; {cfg.scene}'s step is a MiniWorld step")
+  if not cfg.physics and cfg.physics_timestep != TrainConfig.physics_timestep:
+    raise ConfigError("physics-timestep applies to the physics tier only (--physics)")
   _validate_encoder(cfg)
 
 

@@ -39,6 +39,7 @@ from eden_jax.networks import make_actor_critic
 from eden_jax.networks.cnn import ImageActorCritic
 from eden_jax.networks import recurrent
 from eden_jax.ppo.config import TrainConfig
+from eden_jax.ppo.hparams import HParams
 from eden_jax.ppo.losses import compute_gae, explained_variance, ppo_loss
 
 # Env metrics counted per step when the env reports them (the physics tier's Twist clipping and unstable steps).
@@ -92,9 +93,17 @@ class Trainer:
     object.__setattr__(self, "net", net)
     object.__setattr__(self, "dist", dist)
     updates = self.cfg.total_iterations * self.cfg.epochs * (self.cfg.batch_size // self.cfg.minibatch_size)
+    # Adam at a unit step size (annealed or not); `_apply` scales its updates by the program's learning rate
+    # (`HParams`), which is then a number the compiled program reads, not a constant baked into it.
     tx = optax.chain(optax.clip_by_global_norm(self.cfg.max_grad_norm),
-                     optax.adam(step_size(self.cfg.learning_rate, self.cfg.anneal_lr, updates), eps=1e-5))
+                     optax.adam(step_size(1.0, self.cfg.anneal_lr, updates), eps=1e-5))
     object.__setattr__(self, "tx", tx)
+
+  def _apply(self, grads, opt_state, params, learning_rate):
+    """One optimizer step of the policy: (new params, new optimizer state)."""
+    updates, opt_state = self.tx.update(grads, opt_state, params)
+    updates = jax.tree.map(lambda u: u * learning_rate, updates)
+    return optax.apply_updates(params, updates), opt_state
 
   @property
   def _terminal_chunk(self) -> int:
@@ -289,9 +298,11 @@ class Trainer:
     return (self._values(ts.params, obs_n),
             self._values(ts.params, self.normalize(normalizer, traj["terminal_obs"])))
 
-  def iteration(self, ts: TrainState):
-    """One PPO iteration for one seed: (new TrainState, metrics dict of scalars)."""
+  def iteration(self, ts: TrainState, hp: HParams | None = None):
+    """One PPO iteration for one seed under the settings `hp` (default: the config's): (new TrainState,
+    metrics dict of scalars)."""
     cfg, online = self.cfg, self.online
+    hp = HParams.of(cfg) if hp is None else hp
     rng, k_roll, k_sgd = jax.random.split(ts.rng, 3)
     w = jnp.zeros(()) if online is None else online.mix_weight(ts.iteration)
     env_state, ep_ret, (enc_carry, pol_carry), traj = self._rollout(ts, k_roll, w)
@@ -310,21 +321,23 @@ class Trainer:
     last_obs = None if online is None else self._policy_view(ts, enc_carry, env_state, w)
     values, next_values = self._bootstrap_values(ts, normalizer, obs_n, env_state_policy, traj, last_obs)
     adv, target = compute_gae(traj["reward"], values, next_values, traj["done"], traj["truncation"],
-                              cfg.gamma, cfg.gae_lambda)
+                              hp.gamma, hp.gae_lambda)
     batch = {"obs": obs_n, "raw_action": traj["raw_action"], "log_prob": traj["log_prob"],
              "advantage": adv, "target": target}
-    loss_fn = functools.partial(ppo_loss, apply_fn=self.net.apply, dist=self.dist, clip_eps=cfg.clip_eps,
-                                vf_coef=cfg.vf_coef, ent_coef=cfg.entropy_coef)
+    loss_fn = functools.partial(ppo_loss, apply_fn=self.net.apply, dist=self.dist, clip_eps=hp.clip_eps,
+                                vf_coef=hp.vf_coef, ent_coef=hp.entropy_coef)
+    lr = hp.learning_rate
 
     encoder, enc_metrics = None, {}
     if online is not None and cfg.encoder_rl_grad:
       params, opt_state, enc_params, enc_opt, loss_metrics = self._joint_update(ts, traj, batch, normalizer, w,
-                                                                                 loss_fn, k_sgd)
+                                                                                 loss_fn, k_sgd, lr)
       encoder = EncoderState(params=enc_params, opt_state=enc_opt, carry=enc_carry)
     elif self.recurrent:
-      params, opt_state, loss_metrics = self._sequence_update(ts, {**batch, "start": traj["start"]}, loss_fn, k_sgd)
+      params, opt_state, loss_metrics = self._sequence_update(ts, {**batch, "start": traj["start"]}, loss_fn, k_sgd,
+                                                                lr)
     else:
-      params, opt_state, loss_metrics = self._ppo_update(ts, batch, loss_fn, k_sgd)
+      params, opt_state, loss_metrics = self._ppo_update(ts, batch, loss_fn, k_sgd, lr)
       if online is not None:
         enc_params, enc_opt, enc_metrics = online.update(ts.encoder, ts.encoder.carry, full_traj,
                                                          jax.random.fold_in(k_sgd, 1))
@@ -368,7 +381,7 @@ class Trainer:
     spec = NamedSharding(p["mesh"], PartitionSpec(*([None] * axis), AXIS))
     return jax.tree.map(lambda x: jax.lax.with_sharding_constraint(x, spec), tree)
 
-  def _ppo_update(self, ts: TrainState, batch: dict, loss_fn, key):
+  def _ppo_update(self, ts: TrainState, batch: dict, loss_fn, key, lr):
     """epochs x minibatches of shuffled transitions through the PPO loss."""
     cfg = self.cfg
     batch = jax.tree.map(lambda x: x.reshape((cfg.batch_size,) + x.shape[2:]), batch)
@@ -379,9 +392,9 @@ class Trainer:
       params, opt_state, key = carry
       key, k = jax.random.split(key)
       grads, metrics = grad_fn(params, mb, k)
-      updates, opt_state = self.tx.update(grads, opt_state, params)
+      params, opt_state = self._apply(grads, opt_state, params, lr)
       metrics["loss/grad_norm"] = optax.tree_utils.tree_norm(grads)
-      return (optax.apply_updates(params, updates), opt_state, key), metrics
+      return (params, opt_state, key), metrics
 
     def epoch(carry, k):
       k_perm, k_loss = jax.random.split(k)
@@ -395,7 +408,7 @@ class Trainer:
     (params, opt_state), metrics = jax.lax.scan(epoch, (ts.params, ts.opt_state), jax.random.split(key, cfg.epochs))
     return params, opt_state, metrics
 
-  def _sequence_update(self, ts: TrainState, batch: dict, loss_fn, key):
+  def _sequence_update(self, ts: TrainState, batch: dict, loss_fn, key, lr):
     """PPO on minibatches of whole env sequences [T, envs], the recurrent policy unrolled from the carries it
     had when the rollout began (backpropagation through the rollout, resets where episodes start)."""
     cfg = self.cfg
@@ -409,9 +422,9 @@ class Trainer:
       mb, c0 = xs
       key, k = jax.random.split(key)
       grads, metrics = grad_fn(params, mb, c0, k)
-      updates, opt_state = self.tx.update(grads, opt_state, params)
+      params, opt_state = self._apply(grads, opt_state, params, lr)
       metrics["loss/grad_norm"] = optax.tree_utils.tree_norm(grads)
-      return (optax.apply_updates(params, updates), opt_state, key), metrics
+      return (params, opt_state, key), metrics
 
     def epoch(carry, k):
       k_perm, k_loss = jax.random.split(k)
@@ -426,7 +439,7 @@ class Trainer:
     (params, opt_state), metrics = jax.lax.scan(epoch, (ts.params, ts.opt_state), jax.random.split(key, cfg.epochs))
     return params, opt_state, metrics
 
-  def _joint_update(self, ts: TrainState, traj: dict, batch: dict, normalizer, w, loss_fn, key):
+  def _joint_update(self, ts: TrainState, traj: dict, batch: dict, normalizer, w, loss_fn, key, lr):
     """PPO + encoder MSE on minibatches of whole env sequences, the policy's input recomputed by the encoder."""
     cfg, online = self.cfg, self.online
     envs_per_mb = cfg.minibatch_size // cfg.rollout_length
@@ -453,11 +466,11 @@ class Trainer:
       mb, c0 = xs
       key, k = jax.random.split(key)
       (g_p, g_e), metrics = grad_fn((pp, ep), mb, c0, k)
-      up, po = self.tx.update(g_p, po, pp)
+      pp_new, po = self._apply(g_p, po, pp, lr)
       ue, eo = online.tx.update(g_e, eo, ep)
       metrics["loss/grad_norm"] = optax.tree_utils.tree_norm(g_p)
       metrics["encoder/grad_norm"] = optax.tree_utils.tree_norm(g_e)
-      return ((optax.apply_updates(pp, up), po, optax.apply_updates(ep, ue), eo), key), metrics
+      return ((pp_new, po, optax.apply_updates(ep, ue), eo), key), metrics
 
     def epoch(carry, k):
       k_perm, k_loss = jax.random.split(k)
@@ -510,12 +523,12 @@ class Trainer:
     if key in self._compiled:
       return 0.0
 
-    def skip(s):  # an iteration past `count`: the state as it is, metrics of the right shapes (dropped by `run`)
-      shapes = jax.eval_shape(self.iteration, s)[1]
+    def skip(s, hp):  # an iteration past `count`: the state as it is, metrics of the right shapes (dropped by `run`)
+      shapes = jax.eval_shape(self.iteration, s, hp)[1]
       return s, jax.tree.map(lambda a: jnp.zeros(a.shape, a.dtype), shapes)
 
-    def many(ts, count):
-      body = lambda s, i: jax.lax.cond(i < count, self.iteration, skip, s)
+    def many(ts, count, hp):
+      body = lambda s, i: jax.lax.cond(i < count, self.iteration, skip, s, hp)
       return jax.lax.scan(body, ts, jnp.arange(iterations))
 
     t0 = time.perf_counter()
@@ -524,30 +537,38 @@ class Trainer:
       from jax.sharding import NamedSharding, PartitionSpec
 
       rep = NamedSharding(self._placement["mesh"], PartitionSpec())
-      shard = dict(in_shardings=(self._placement["sharding"], rep), out_shardings=(self._placement["sharding"], rep))
+      shard = dict(in_shardings=(self._placement["sharding"], rep, rep),
+                   out_shardings=(self._placement["sharding"], rep))
     num_seeds = key[1]
     if self.cfg.seed_loop == "map" and num_seeds > 1:  # in turn; metrics [seeds, iters] -> [iters, seeds]
-      def seeds(ts, count):
-        ts, metrics = jax.lax.map(lambda t: many(t, count), ts)
+      def seeds(ts, count, hp):
+        ts, metrics = jax.lax.map(lambda th: many(th[0], count, th[1]), (ts, hp))
         return ts, jax.tree.map(lambda m: jnp.swapaxes(m, 0, 1), metrics)
     else:
-      seeds = jax.vmap(many, in_axes=(0, None), out_axes=(0, 1))
+      seeds = jax.vmap(many, in_axes=(0, None, 0), out_axes=(0, 1))
     jitted = jax.jit(seeds, donate_argnums=0, **shard)
-    self._compiled[key] = jitted.lower(ts, jnp.int32(iterations)).compile()
+    self._compiled[key] = jitted.lower(ts, jnp.int32(iterations), HParams.of(self.cfg, num_seeds)).compile()
     return time.perf_counter() - t0
 
-  def run(self, ts: TrainState, iterations: int, program: int | None = None):
+  def run(self, ts: TrainState, iterations: int, program: int | None = None, hparams: HParams | None = None):
     """`iterations` iterations of every seed in one compiled call (`ts` is donated).
 
     `program`: the length of the compiled program to run them in (at least `iterations`; default `iterations`).
     Calls of different lengths given one `program` share one compilation.
+    `hparams`: the PPO settings of each member of the leading axis ([members] arrays; default: the config's
+    for every seed); other values run in the same compiled program.
     Returns the new (stacked) TrainState and metrics of shape [iterations, seeds].
     """
     program = iterations if program is None else program
     if not 1 <= iterations <= program:
       raise ValueError(f"iterations must lie in 1..{program} (the program's length), not {iterations}")
     self.compile(ts, program)
-    ts, metrics = self._compiled[self._key(ts, program)](ts, np.int32(iterations))
+    members = jax.tree.leaves(ts.params)[0].shape[0]
+    hparams = HParams.of(self.cfg, members) if hparams is None else hparams
+    if jax.tree.leaves(hparams)[0].shape != (members,):
+      raise ValueError(f"hparams need one value per member ({members}), got shape "
+                       f"{jax.tree.leaves(hparams)[0].shape}")
+    ts, metrics = self._compiled[self._key(ts, program)](ts, np.int32(iterations), hparams)
     if iterations < program:
       metrics = jax.tree.map(lambda m: m[:iterations], metrics)
     return ts, metrics

@@ -1,0 +1,287 @@
+"""The paper's Fig. 3 at the paper's own setting: ``python experiments/paper_budget.py [--rows ...]``.
+
+Every row is one training program of --seeds seeds (default 5) at ``--preset paper`` (SB3's numbers: 10 envs,
+rollout 1024, minibatch 128, 10 epochs; in the offices the paper's recurrent policy, 6 envs, rollout 512, on the
+physics tier with LiDAR) for 1 M env steps per seed, then --episodes test episodes per seed (deterministic policy).
+The rows: every scene x modality (grid, position, detector, image) at the project's readings (position: heading,
+offices: 0.05 s a step), plus the other readings of the paper's two ambiguous definitions:
+
+- ``<scene>-position-appendix``: the position baseline as its appendix defines it (sin/cos of x and y);
+- ``<office>-<modality>-1s``: the office scenes at one simulated second per step (the movement-scheme appendix),
+  physics timestep 0.05 s (20 substeps; ``python -m eden_jax.bench control-period`` measures its stability).
+
+Each finished row writes ``--out/paper_budget_rows/<card>/<row>.json`` (test success per seed, the mean over seeds
+with a Student-t interval across seeds, normalized steps, SPL, success by shortest-path band pooled over seeds,
+env steps to 95 % training success per seed, reward and success curves); rows run in several processes side by
+side (``--rows`` picks which) and a later call with ``--resume`` continues rows cut by a time limit. ``--collect``
+trains nothing and builds ``--out/paper_budget_<card>.json`` and its figures (``paper_budget_bars_<card>.png``,
+``paper_budget_curves_<card>.png``: training success against env steps, log x) from the rows there.
+``--smoke``: two tiny rows on the CPU (about a minute).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from smoke_flags import compile_fast_if_smoke  # noqa: E402
+
+compile_fast_if_smoke(__name__)  # before JAX starts
+
+from common import MODALITIES, SCENARIOS, device_tag, paper_finding, prepare_run  # noqa: E402
+from fig_modalities import curves, mean_ci  # noqa: E402
+
+PAPER_STEPS = 1_000_000
+OFFICES = ("office_open", "office_complex")
+ONE_SECOND = {"control_period": 1.0, "physics_timestep": 0.05}
+SUCCESS_THRESHOLD = 0.95
+MIN_EPISODES = 20  # ended episodes a log point needs before its training success counts for SUCCESS_THRESHOLD
+
+
+def all_rows() -> dict[str, dict]:
+  """{row id: TrainConfig overrides} of every row, in the record's order."""
+  rows = {}
+  for scene in SCENARIOS:
+    for modality in MODALITIES:
+      rows[f"{scene}-{modality}"] = {"scene": scene, "modality": modality}
+    rows[f"{scene}-position-appendix"] = {"scene": scene, "modality": "position", "position_encoding": "appendix"}
+    if scene in OFFICES:
+      for modality in MODALITIES:
+        rows[f"{scene}-{modality}-1s"] = {"scene": scene, "modality": modality, **ONE_SECOND}
+  return rows
+
+
+def row_config(row: dict, seeds: int, steps: int, episodes: int, run_dir: Path, smoke: bool):
+  from eden_jax.ppo.config import preset, validate
+  import jax
+
+  platform = "cpu" if jax.default_backend() == "cpu" else "gpu"
+  extra = dict(num_envs=8, rollout_length=64, minibatch_size=128, epochs=2, iterations_per_call=4) if smoke else {}
+  cfg = preset("paper", platform, **row, num_seeds=seeds, total_steps=steps, eval_episodes=episodes,
+               run_dir=str(run_dir), **extra)
+  validate(cfg)
+  return cfg
+
+
+def steps_to_threshold(run_dir: Path, seeds: int, threshold: float = SUCCESS_THRESHOLD,
+                       min_episodes: int = MIN_EPISODES) -> list[int | None]:
+  """Per seed, the env steps of the first log point whose training success reached `threshold` over at least
+  `min_episodes` ended episodes (None: never). Early log points hold only the episodes short enough to end
+  within the first rollouts, successes by construction, hence the minimum."""
+  out: list[int | None] = [None] * seeds
+  prev_it = 0
+  for line in (run_dir / "metrics.jsonl").read_text().splitlines():
+    r = json.loads(line)
+    if "iteration" not in r:  # an evaluation's row
+      continue
+    per = r.get("per_seed", {})
+    success = per.get("train/success_rate") if seeds > 1 else [r.get("train/success_rate")]
+    episodes = per.get("train/episodes") if seeds > 1 else [r.get("train/episodes")]
+    for k in range(seeds):
+      n = (episodes[k] or 0.0) * (r["iteration"] - prev_it)  # train/episodes is a mean over the log's iterations
+      if out[k] is None and success[k] is not None and success[k] >= threshold and n >= min_episodes:
+        out[k] = r["step"]
+    prev_it = r["iteration"]
+  return out
+
+
+def median_steps(per_seed: list[int | None]) -> float | None:
+  """Median over seeds, a seed that never reached the threshold counted as later than any that did (None when
+  half or more never did)."""
+  x = sorted(math.inf if v is None else v for v in per_seed)
+  n = len(x)
+  m = x[n // 2] if n % 2 else 0.5 * (x[n // 2 - 1] + x[n // 2])
+  return None if not math.isfinite(m) else float(m)
+
+
+def pooled_bands(per_seed: list[dict]) -> list[dict]:
+  """Success by shortest-path band, the episodes of every seed pooled."""
+  out = []
+  for i, band in enumerate(per_seed[0]["success_by_shortest_path"]):
+    n = sum(s["success_by_shortest_path"][i]["episodes"] for s in per_seed)
+    k = sum(round((s["success_by_shortest_path"][i]["success_rate"] or 0.0) * s["success_by_shortest_path"][i]["episodes"])
+            for s in per_seed)
+    out.append({"shortest_path_m": band["shortest_path_m"], "episodes": n, "success_rate": k / n if n else None})
+  return out
+
+
+def row_record(row_id: str, row: dict, run_dir: Path, wall_s: float | None) -> dict:
+  from eden_jax.evaluate import readings
+  from eden_jax.ppo.config import load_run_config
+
+  cfg = load_run_config(run_dir)
+  ev = json.loads((run_dir / "eval.json").read_text())
+  per = ev["per_seed"]
+  c = curves(run_dir, cfg.num_seeds)
+  to95 = steps_to_threshold(run_dir, cfg.num_seeds)
+  devices = [json.loads(l) for l in (run_dir / "devices.jsonl").read_text().splitlines() if l.strip()]
+  return {
+      "row": row_id, "scene": cfg.scene, "modality": cfg.modality, **readings(cfg),
+      "preset": cfg.preset, "policy": cfg.policy, "physics": cfg.physics, "lidar": cfg.lidar,
+      "num_envs": cfg.num_envs, "rollout_length": cfg.rollout_length, "minibatch_size": cfg.minibatch_size,
+      "epochs": cfg.epochs, "gamma": cfg.gamma, "max_steps": cfg.max_steps or None,
+      "seeds": cfg.seeds, "episodes_per_seed": per[0]["episodes"], "env_steps_per_seed": ev["env_steps_per_seed"],
+      "cards": sorted({device_tag(d) for d in devices}), "wall_s": wall_s,
+      "test": {"success_rate": mean_ci([s["success_rate"] for s in per], (0.0, 1.0)),
+               "per_seed_success": [s["success_rate"] for s in per],
+               "normalized_steps": mean_ci([s["normalized_steps"]["mean"] for s in per]),
+               "spl": mean_ci([s["spl"]["mean"] for s in per], (0.0, 1.0)),
+               "mean_reward": mean_ci([s["mean_reward"]["mean"] for s in per]),
+               "success_by_shortest_path": pooled_bands(per)},
+      "steps_to_95_train_success": {"per_seed": to95, "median": median_steps(to95)},
+      "paper": paper_finding(cfg.scene, cfg.modality),
+      "curves": c,
+  }
+
+
+def verdict(r: dict) -> str:
+  """Plain words: does this row reproduce the paper's finding for its cell?"""
+  m = r["test"]["success_rate"]["mean"]
+  lo, hi = r["test"]["success_rate"]["ci95"]
+  scene, mod = r["scene"], r["modality"]
+  fails = (scene == "complex_room" and mod in ("position", "detector")) or (scene == "office_complex" and mod == "position")
+  if fails:  # the paper: this cell fails
+    return "reproduces" if hi < 0.2 else ("partly" if m < 0.5 else "does not")
+  if scene in ("open_room", "office_open"):
+    want = 0.99
+  else:
+    want = 0.94
+  return "reproduces" if m >= want or hi >= want else ("partly" if m >= 0.5 else "does not")
+
+
+def collect(out: Path, dev: str) -> Path:
+  rows_dir = out / "paper_budget_rows" / dev
+  order = list(all_rows())
+  rows = sorted((json.loads(p.read_text()) for p in rows_dir.glob("*.json")),
+                key=lambda r: order.index(r["row"]) if r["row"] in order else len(order))
+  if not rows:
+    raise SystemExit(f"no rows in {rows_dir}")
+  for r in rows:
+    r["verdict"] = verdict(r)
+  record = {"device": dev, "what": "the paper's Fig. 3 at --preset paper, 1 M env steps per seed",
+            "interval": "95 % Student t across seeds (clipped to [0, 1])", "rows": rows,
+            "missing": [k for k in order if k not in {r["row"] for r in rows}]}
+  path = out / f"paper_budget_{dev}.json"
+  path.write_text(json.dumps(record, indent=1) + "\n")
+  plot(record, out, dev)
+  return path
+
+
+def plot(record: dict, out: Path, dev: str) -> None:
+  import matplotlib
+
+  matplotlib.use("Agg")
+  import matplotlib.pyplot as plt
+
+  rows = record["rows"]
+  scenes = [s for s in SCENARIOS if any(r["scene"] == s for r in rows)]
+  fig, axes = plt.subplots(1, len(scenes), figsize=(4.4 * len(scenes), 3.6), squeeze=False)
+  for ax, s in zip(axes[0], scenes):
+    mine = [r for r in rows if r["scene"] == s]
+    m = [r["test"]["success_rate"]["mean"] for r in mine]
+    lo = [m_ - r["test"]["success_rate"]["ci95"][0] for m_, r in zip(m, mine)]
+    hi = [r["test"]["success_rate"]["ci95"][1] - m_ for m_, r in zip(m, mine)]
+    ax.bar(range(len(mine)), m, yerr=[lo, hi], color="tab:blue", capsize=3)
+    ax.set_xticks(range(len(mine)), [r["row"][len(s) + 1:] for r in mine], rotation=45, ha="right", fontsize=8)
+    ax.set_ylim(0, 1.05)
+    ax.set_title(s)
+  axes[0, 0].set_ylabel("test success (mean over seeds)")
+  fig.suptitle(f"--preset paper, 1 M env steps a seed, 95 % t interval across seeds; {dev}", fontsize=9)
+  fig.tight_layout()
+  fig.savefig(out / f"paper_budget_bars_{dev}.png", dpi=110)
+  plt.close(fig)
+  fig, axes = plt.subplots(1, len(scenes), figsize=(4.4 * len(scenes), 3.4), squeeze=False)
+  for ax, s in zip(axes[0], scenes):
+    for r in (r for r in rows if r["scene"] == s):
+      arr = np.asarray([[np.nan if v is None else v for v in row] for row in r["curves"]["success"]], np.float64)
+      with warnings.catch_warnings():  # a log point where no seed ended an episode: NaN
+        warnings.simplefilter("ignore", RuntimeWarning)
+        mean = np.nanmean(arr, axis=1) if arr.size else arr
+      ax.plot(r["curves"]["step"], mean, label=r["row"][len(s) + 1:])
+    ax.axhline(SUCCESS_THRESHOLD, color="grey", lw=0.6, ls="--")
+    ax.set_xscale("log")
+    ax.set_title(s)
+    ax.set_xlabel("env steps per seed")
+    ax.legend(fontsize=6)
+  axes[0, 0].set_ylabel("training success (mean over seeds)")
+  fig.tight_layout()
+  fig.savefig(out / f"paper_budget_curves_{dev}.png", dpi=110)
+  plt.close(fig)
+
+
+def main(argv=None) -> int:
+  p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+  p.add_argument("--rows", nargs="+", default=None, help="row ids to train (default: all; see --list)")
+  p.add_argument("--list", action="store_true", help="print the row ids and stop")
+  p.add_argument("--seeds", type=int, default=5)
+  p.add_argument("--steps", type=int, default=PAPER_STEPS, help="env steps per seed")
+  p.add_argument("--episodes", type=int, default=1000, help="test episodes per seed")
+  p.add_argument("--out", type=Path, default=Path("experiments/results"))
+  p.add_argument("--work", type=Path, default=Path("runs/paper_budget"))
+  p.add_argument("--resume", action="store_true", help="continue rows already in --work")
+  p.add_argument("--collect", action="store_true", help="train nothing: build the record and figures from the rows")
+  p.add_argument("--smoke", action="store_true", help="two tiny rows (open_room position, both encodings)")
+  args = p.parse_args(argv)
+  rows = all_rows()
+  if args.list:
+    print("\n".join(rows))
+    return 0
+  dev = device_tag()
+  if args.collect:
+    print(f"wrote {collect(args.out, dev)}")
+    return 0
+  if args.smoke:
+    args.rows, args.seeds, args.steps, args.episodes = ["open_room-position", "open_room-position-appendix"], 2, 2048, 20
+  chosen = args.rows or list(rows)
+  unknown = [r for r in chosen if r not in rows]
+  if unknown or args.seeds < 1 or args.steps < 1 or args.episodes < 1:
+    p.error(f"unknown row(s) {unknown} (see --list)" if unknown else "--seeds, --steps and --episodes must be positive")
+  from eden_jax.ppo.config import ConfigError
+  from eden_jax import train
+
+  configs = {}
+  try:  # every row's config checked before the first one trains
+    for r in chosen:
+      configs[r] = row_config(rows[r], args.seeds, args.steps, args.episodes, args.work / r, args.smoke)
+  except ConfigError as e:
+    p.error(str(e))
+  rows_dir = args.out / "paper_budget_rows" / dev
+  rows_dir.mkdir(parents=True, exist_ok=True)
+  for r in chosen:
+    run_dir = args.work / r
+    if args.resume and (rows_dir / f"{r}.json").is_file() and (run_dir / "eval.json").is_file():
+      print(f"== {r}: done already", flush=True)
+      continue
+    resume = prepare_run(run_dir, args.resume)
+    t0 = time.perf_counter()
+    cfg = configs[r]
+    if resume:
+      from eden_jax.ppo.config import check_resume, load_run_config
+
+      cfg = dataclasses.replace(check_resume(load_run_config(run_dir), {}), run_dir=str(run_dir))
+    print(f"== {r}", flush=True)
+    rc = train.train(cfg, resume)
+    if rc != 0:
+      print(f"{r}: training stopped with exit code {rc}" + (" (run again with --resume)" if rc == 130 else ""),
+            file=sys.stderr)
+      return rc
+    rec = row_record(r, rows[r], run_dir, time.perf_counter() - t0)
+    (rows_dir / f"{r}.json").write_text(json.dumps(rec, indent=1) + "\n")
+    s = rec["test"]["success_rate"]
+    print(f"{r}: test success {s['mean']:.1%} [{s['ci95'][0]:.1%}, {s['ci95'][1]:.1%}] over {len(rec['seeds'])} "
+          f"seeds; steps to 95 % training success, median {rec['steps_to_95_train_success']['median']}", flush=True)
+  return 0
+
+
+if __name__ == "__main__":
+  sys.exit(main())
