@@ -48,16 +48,23 @@ SUCCESS_THRESHOLD = 0.95
 MIN_EPISODES = 20  # ended episodes a log point needs before its training success counts for SUCCESS_THRESHOLD
 
 
+# The offices' image rows: the paper's recurrent policy is for its vector inputs ("YOLO ... augmented with a
+# recurrent policy and LiDAR"); raw pixels go through the CNN policy (SB3's CnnPolicy), at Gazebo's rollout of 512.
+OFFICE_IMAGE = {"policy": "mlp", "rollout_length": 512}
+
+
 def all_rows() -> dict[str, dict]:
   """{row id: TrainConfig overrides} of every row, in the record's order."""
   rows = {}
   for scene in SCENARIOS:
+    image = OFFICE_IMAGE if scene in OFFICES else {}
     for modality in MODALITIES:
-      rows[f"{scene}-{modality}"] = {"scene": scene, "modality": modality}
+      rows[f"{scene}-{modality}"] = {"scene": scene, "modality": modality, **(image if modality == "image" else {})}
     rows[f"{scene}-position-appendix"] = {"scene": scene, "modality": "position", "position_encoding": "appendix"}
     if scene in OFFICES:
       for modality in MODALITIES:
-        rows[f"{scene}-{modality}-1s"] = {"scene": scene, "modality": modality, **ONE_SECOND}
+        rows[f"{scene}-{modality}-1s"] = {"scene": scene, "modality": modality, **ONE_SECOND,
+                                          **(image if modality == "image" else {})}
   return rows
 
 
