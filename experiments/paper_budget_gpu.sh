@@ -20,7 +20,7 @@ nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
 job() {  # job NAME COMMAND...: COMMAND under the time limit, its output in OUT/logs/NAME.log
   local name=$1
   shift
-  timeout -s TERM "$secs" "$@" >> "$out/logs/$name.log" 2>&1
+  timeout -s TERM -k 20 "$secs" "$@" >> "$out/logs/$name.log" 2>&1
   echo "$name: exit $? at ${SECONDS}s" >> "$out/logs/exits.txt"
 }
 
