@@ -328,12 +328,130 @@ def section_speed(results: Path) -> list[str]:
   return out
 
 
+def _ci(d: dict) -> str:
+  lo, hi = d["ci95"]
+  return "n/a" if d["mean"] is None else f"{_pct(d['mean'])} [{_pct(lo)}, {_pct(hi)}]"
+
+
+def _reading(r: dict) -> str:
+  bits = []
+  if "position_encoding" in r:
+    bits.append(f"position {r['position_encoding']}")
+  if "control_period_s" in r:
+    bits.append(f"{r['control_period_s']:g} s a step" + (f", physics dt {r['physics_timestep_s']:g} s"
+                                                            if r.get("physics_timestep_s") else ""))
+  return "; ".join(bits) or "-"
+
+
+def _steps(x) -> str:
+  return "not reached" if x is None else f"{x / 1e6:.2f} M"
+
+
+def section_paper_budget(results: Path) -> list[str]:
+  """experiments/paper_budget.py's records (paper_budget_<card>.json): Fig. 3 at --preset paper and 1 M steps."""
+  out = []
+  for path in sorted(results.glob("paper_budget_*.json")):
+    rec = json.loads(path.read_text())
+    dev = rec["device"]
+    out += [f"From `{path.name}` ({dev}; figures `paper_budget_bars_{dev}.png`, `paper_budget_curves_{dev}.png`). "
+            f"Every row: `--preset paper`, {rec['rows'][0]['env_steps_per_seed']:,} env steps a seed, "
+            f"{len(rec['rows'][0]['seeds'])} seeds in one program, {rec['rows'][0]['episodes_per_seed']:,} test "
+            "episodes a seed (deterministic policy). Interval: " + rec["interval"] + ".", "",
+            "| row | reading | policy, envs x rollout, gamma, max steps | test success | normalized steps | SPL | "
+            "steps to 95 % training success (median over seeds) | paper | verdict |",
+            "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for r in rec["rows"]:
+      t = r["test"]
+      ns, spl = t["normalized_steps"]["mean"], t["spl"]["mean"]
+      reached = sum(v is not None for v in r["steps_to_95_train_success"]["per_seed"])
+      out.append(f"| {r['row']} | {_reading(r)} | {r['policy']}{' + physics' if r['physics'] else ''}, "
+                 f"{r['num_envs']} x {r['rollout_length']}, {r['gamma']}, {r['max_steps'] or 'scene'} | "
+                 f"{_ci(t['success_rate'])} | {'n/a' if ns is None else f'{ns:.2f}'} | "
+                 f"{'n/a' if spl is None else f'{spl:.3f}'} | "
+                 f"{_steps(r['steps_to_95_train_success']['median'])} ({reached} of {len(r['seeds'])} seeds reach it) | "
+                 f"{r['paper'] or '-'} | {r['verdict']} |")
+    out.append("")
+    if rec.get("missing"):
+      out += [f"Rows not run yet on {dev}: {', '.join(rec['missing'])}.", ""]
+  if not out:
+    out = ["Not run yet (`experiments/paper_budget.py`).", ""]
+  return out
+
+
+def section_sweeps(results: Path) -> list[str]:
+  """The sweeps' records (sweep_<name>_<card>.json, python -m eden_jax.sweep)."""
+  out = []
+  for path in sorted(results.glob("sweep_*.json")):
+    rec = json.loads(path.read_text())
+    rows = rec["settings"]
+    n = len(rows)
+    seeds = len(rows[0]["seeds"]) if rows else 0
+    above = [r for r in rows if (r["test"]["success_rate_mean"] or 0) > 0.94]
+    out += [f"`{path.name}` ({rec['device']}): {rec['spec'].get('name', '')}: {n} settings x {seeds} seeds, "
+            f"{rec['base_config']['total_steps']:,} env steps a seed, in {rec['groups']} program(s), "
+            f"{rec['wall_seconds']:.0f} s. Varied: {', '.join(rec['spec'].get('grid', {}))}."
+            + ("" if rec["complete"] else " **Incomplete** (cut by a time limit)."), ""]
+    if rec.get("best"):
+      b = rec["best"]
+      out += [f"Best by the held-out selection starts: setting {b['index']} {json.dumps(b['overrides'])}: selection "
+              f"success {_pct(b['selection_success_mean'])}, test success {_pct(b['test_success_mean'])} (mean over "
+              f"seeds). Settings whose mean test success passes the paper's 94 %: {len(above)} of {n}.", ""]
+    top = sorted(rows, key=lambda r: -(r["test"]["success_rate_mean"] or 0))[:5]
+    out += ["| setting | selection success | test success (per seed) | final training success |",
+            "| --- | --- | --- | --- |"]
+    out += [f"| {json.dumps(r['overrides'])} | {_pct(r['selection']['success_rate_mean'])} | "
+            f"{_pct(r['test']['success_rate_mean'])} ({', '.join(_pct(s['success_rate']) for s in r['test']['per_seed'])}) | "
+            f"{_pct(r['final_train_success_mean'])} |" for r in top]
+    out.append("")
+  if not out:
+    out = ["No sweep record yet (`python -m eden_jax.sweep experiments/sweeps/<file>.json`).", ""]
+  return out
+
+
+def section_sample_efficiency(results: Path) -> list[str]:
+  """Env steps to 95 % training success per scene x modality, at the paper's budget and at the full one."""
+  rows = []
+  for path in sorted(results.glob("paper_budget_*.json")):
+    rec = json.loads(path.read_text())
+    for r in rec["rows"]:
+      rows.append((r["row"], "paper preset, 1 M", rec["device"], r["steps_to_95_train_success"]["per_seed"]))
+  for path in sorted(results.glob("modalities_*.json")):
+    rec = json.loads(path.read_text())
+    if rec.get("smoke"):
+      continue
+    for r in rec["runs"]:
+      per = []
+      for k in range(rec["seeds"]):
+        hit = [s for s, row in zip(r["curves"]["step"], r["curves"]["success"]) if row[k] is not None and row[k] >= 0.95]
+        per.append(hit[0] if hit else None)
+      rows.append((f"{r['scene']}-{r['modality']}", f"full budget, {r['env_steps_per_seed'] / 1e6:g} M",
+                   rec["device"], per))
+  if not rows:
+    return ["No curves yet.", ""]
+  out = ["Env steps per seed to the first log point at >= 95 % training success (paper preset: over >= 20 ended "
+         "episodes); the median over seeds counts a seed that never got there as later than any that did. The full "
+         "budget's runs log every 20 x 4,096 x 32 steps (2.6 M) or so, so their figure is coarse.", "",
+         "| pair | setting | card | median | per seed |", "| --- | --- | --- | --- | --- |"]
+  import math
+
+  for name, setting, dev, per in sorted(rows):
+    x = sorted(math.inf if v is None else v for v in per)
+    m = x[len(x) // 2] if len(x) % 2 else 0.5 * (x[len(x) // 2 - 1] + x[len(x) // 2])
+    out.append(f"| {name} | {setting} | {dev} | {_steps(None if not math.isfinite(m) else m)} | "
+               f"{', '.join(_steps(v) for v in per)} |")
+  return out + [""]
+
+
 def build(results: Path) -> str:
   parts = ["# Report: eden_jax beside the paper", "",
            "Generated by `python experiments/report.py` from the files in `experiments/results/`; every number "
            "names the card it ran on. Do not edit by hand.", "",
            "## Modality comparison (paper Fig. 3)", "", *section_figures(results),
            "### Training runs committed so far", "", *section_ppo(results),
+           "## At the paper's budget (paper Fig. 3 at --preset paper, 1 M env steps)", "",
+           *section_paper_budget(results),
+           "### Sample efficiency: env steps to 95 % training success", "", *section_sample_efficiency(results),
+           "### PPO sweeps in one program (office_complex, 1 M env steps)", "", *section_sweeps(results),
            "## Grid-cell encoder (paper Fig. 4 and the encoder appendix)", "", *section_encoder(results),
            "## Model sizes (paper Table I)", "", *section_model_sizes(results),
            "## Speed", "", *section_speed(results)]
