@@ -43,6 +43,16 @@ def test_position_encodings_at_known_poses(encoding):
   np.testing.assert_allclose(np.asarray(state.obs)[:4], want, atol=1e-5)
 
 
+def test_records_name_the_readings():
+  from eden_jax.evaluate import readings
+
+  assert readings(preset("fast", modality="position", position_encoding="appendix")) == {"position_encoding": "appendix"}
+  assert readings(preset("fast", modality="grid")) == {}
+  assert readings(preset("fast", scene="office_open", modality="grid", control_period=1.0, physics_timestep=0.05)) == \
+      {"control_period_s": 1.0, "physics_timestep_s": 0.05}
+  assert readings(preset("fast", scene="office_open", modality="grid", physics=False)) == {"control_period_s": 0.05}
+
+
 def test_reading_settings_are_checked():
   with pytest.raises(ConfigError, match="position modality only"):
     validate(preset("fast", modality="grid", position_encoding="appendix"))
