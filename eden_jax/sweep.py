@@ -21,7 +21,7 @@ never drew: `selection_episodes` starts from a selection stream, which picks the
 mean selection success over seeds, then the highest mean selection return), and `test_episodes` from the
 test stream of `eden_jax.evaluate` (the starts `train` evaluates on), which reports it. Training success never
 picks. The record, `sweep.json` in the output folder, holds each setting's training curve per seed, both
-evaluations and the choice.
+evaluations and the choice; `sweep.png` draws selection against test success and the best settings' curves.
 
 Each group checkpoints into its own folder (orbax, as a run does); running the same command again resumes
 what is there, and a changed sweep file is refused. Exit codes: 0 done, 2 a bad sweep file (nothing was
@@ -266,6 +266,16 @@ def _evaluate_group(trainer, state, group: list[Setting], selection_episodes: in
   return out
 
 
+def _compact(per_seed: list[list[dict]]) -> dict:
+  """A setting's training curves as columns: step, and per log point the list over seeds of success and return
+  (4 decimals; a sweep of 100 members x 300 points stays well under a megabyte)."""
+  r4 = lambda v: None if v is None else round(v, 4)
+  points = range(len(per_seed[0]))
+  return {"step": [per_seed[0][i]["step"] for i in points],
+          "success_rate": [[r4(seed[i]["success_rate"]) for seed in per_seed] for i in points],
+          "episode_return": [[r4(seed[i]["episode_return"]) for seed in per_seed] for i in points]}
+
+
 def _mean(xs):
   xs = [x for x in xs if x is not None]
   return float(np.mean(xs)) if xs else None
@@ -315,7 +325,7 @@ def run_sweep(spec: dict, out_dir: Path, log=print) -> dict:
             "hparams": {k: getattr(s.cfg, k) for k in SWEEPABLE},
             "seeds": s.cfg.seeds,
             "diverged": [not all(p["loss_finite"] for p in curves[m]) for m in ms],
-            "curves": [curves[m] for m in ms],
+            "curves": _compact([curves[m] for m in ms]),
             "selection": {"success_rate": [selection[m]["success_rate"] for m in ms],
                           "mean_reward": [selection[m]["mean_reward"]["mean"] for m in ms],
                           "success_rate_mean": _mean([selection[m]["success_rate"] for m in ms]),
@@ -347,7 +357,45 @@ def run_sweep(spec: dict, out_dir: Path, log=print) -> dict:
                       "selection_success_mean": record["settings"][best]["selection"]["success_rate_mean"],
                       "test_success_mean": record["settings"][best]["test"]["success_rate_mean"]}
   (out_dir / "sweep.json").write_text(json.dumps(record, indent=1) + "\n")
+  if record["settings"]:
+    plot_record(record, out_dir / "sweep.png")
   return record
+
+
+def plot_record(record: dict, path: Path) -> Path:
+  """Two panels: each setting's held-out selection success against its test success (mean over seeds; the best
+  ringed), and the training success curves of the five best by selection (mean over seeds)."""
+  import matplotlib
+
+  matplotlib.use("Agg")
+  import matplotlib.pyplot as plt
+
+  rows = record["settings"]
+  fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4))
+  sel = [r["selection"]["success_rate_mean"] for r in rows]
+  test = [r["test"]["success_rate_mean"] for r in rows]
+  a.scatter(sel, test, s=18)
+  if record.get("best"):
+    i = record["best"]["index"]
+    a.scatter([sel[i]], [test[i]], s=120, facecolors="none", edgecolors="tab:red", label="picked")
+    a.legend(fontsize=8)
+  a.set_xlabel("selection success (held-out starts)")
+  a.set_ylabel("test success")
+  a.set_xlim(-0.02, 1.02)
+  a.set_ylim(-0.02, 1.02)
+  for r in sorted(rows, key=lambda r: -(r["selection"]["success_rate_mean"] or 0))[:5]:
+    c = r["curves"]
+    mean = [np.mean([v for v in point if v is not None]) if any(v is not None for v in point) else np.nan
+            for point in c["success_rate"]]
+    b.plot(c["step"], mean, label=json.dumps(r["overrides"]), lw=1)
+  b.set_xlabel("env steps per seed")
+  b.set_ylabel("training success (mean over seeds)")
+  b.legend(fontsize=6)
+  fig.suptitle(f"{record['spec'].get('name', 'sweep')}; {record['device']}", fontsize=9)
+  fig.tight_layout()
+  fig.savefig(path, dpi=110)
+  plt.close(fig)
+  return path
 
 
 def load_spec(path: Path) -> dict:

@@ -15,7 +15,9 @@ with a Student-t interval across seeds, normalized steps, SPL, success by shorte
 env steps to 95 % training success per seed, reward and success curves); rows run in several processes side by
 side (``--rows`` picks which) and a later call with ``--resume`` continues rows cut by a time limit. ``--collect``
 trains nothing and builds ``--out/paper_budget_<card>.json`` and its figures (``paper_budget_bars_<card>.png``,
-``paper_budget_curves_<card>.png``: training success against env steps, log x) from the rows there.
+``paper_budget_curves_<card>.png``: training success against env steps, log x;
+``paper_budget_sample_efficiency_<card>.png``: the same beside the full-budget runs of fig_modalities.py) from
+the rows there.
 ``--smoke``: two tiny rows on the CPU (about a minute).
 """
 
@@ -181,6 +183,53 @@ def collect(out: Path, dev: str) -> Path:
   path = out / f"paper_budget_{dev}.json"
   path.write_text(json.dumps(record, indent=1) + "\n")
   plot(record, out, dev)
+  plot_with_full_budget(record, out, dev)
+  return path
+
+
+def _mean_curve(success_rows) -> np.ndarray:
+  arr = np.asarray([[np.nan if v is None else v for v in row] for row in success_rows], np.float64)
+  with warnings.catch_warnings():  # a log point where no seed ended an episode: NaN
+    warnings.simplefilter("ignore", RuntimeWarning)
+    return np.nanmean(arr, axis=1) if arr.size else arr
+
+
+def plot_with_full_budget(record: dict, out: Path, dev: str) -> Path:
+  """Training success against env steps (log x) per scene x modality: the paper-budget row (solid) and the
+  full-budget run of the modality figure (dashed; fig_modalities.py's records in `out`, any card)."""
+  import matplotlib
+
+  matplotlib.use("Agg")
+  import matplotlib.pyplot as plt
+
+  full = {}
+  for p in sorted(out.glob("modalities_*.json")):
+    rec = json.loads(p.read_text())
+    if rec.get("smoke") or "runs" not in rec:
+      continue
+    for r in rec["runs"]:
+      full[(r["scene"], r["modality"])] = (r["curves"], rec["device"])
+  colours = dict(zip(MODALITIES, ("tab:green", "tab:orange", "tab:purple", "tab:red")))
+  fig, axes = plt.subplots(1, len(SCENARIOS), figsize=(4.4 * len(SCENARIOS), 3.6), squeeze=False)
+  for ax, scene in zip(axes[0], SCENARIOS):
+    for m in MODALITIES:
+      mine = next((r for r in record["rows"] if r["row"] == f"{scene}-{m}"), None)
+      if mine:
+        ax.plot(mine["curves"]["step"], _mean_curve(mine["curves"]["success"]), color=colours[m], label=f"{m}, paper preset")
+      if (scene, m) in full:
+        c, card = full[(scene, m)]
+        ax.plot(c["step"], _mean_curve(c["success"]), color=colours[m], ls="--", label=f"{m}, full budget")
+    ax.axhline(SUCCESS_THRESHOLD, color="grey", lw=0.6, ls=":")
+    ax.set_xscale("log")
+    ax.set_title(scene)
+    ax.set_xlabel("env steps per seed")
+    ax.legend(fontsize=6)
+  axes[0, 0].set_ylabel("training success (mean over seeds)")
+  fig.suptitle(f"solid: --preset paper ({dev}); dashed: the full-budget fast preset (its record's card)", fontsize=9)
+  fig.tight_layout()
+  path = out / f"paper_budget_sample_efficiency_{dev}.png"
+  fig.savefig(path, dpi=110)
+  plt.close(fig)
   return path
 
 

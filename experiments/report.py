@@ -371,11 +371,30 @@ def section_paper_budget(results: Path) -> list[str]:
                  f"{_steps(r['steps_to_95_train_success']['median'])} ({reached} of {len(r['seeds'])} seeds reach it) | "
                  f"{r['paper'] or '-'} | {r['verdict']} |")
     out.append("")
+    out += _readings_evidence(rec["rows"], dev)
     if rec.get("missing"):
       out += [f"Rows not run yet on {dev}: {', '.join(rec['missing'])}.", ""]
   if not out:
     out = ["Not run yet (`experiments/paper_budget.py`).", ""]
   return out
+
+
+def _readings_evidence(rows: list[dict], dev: str) -> list[str]:
+  """Each ambiguous definition's two readings side by side, per scene, with the paper's claim for the cell."""
+  by = {r["row"]: r for r in rows}
+  out = []
+  for scene in SCENARIOS:
+    a, b = by.get(f"{scene}-position"), by.get(f"{scene}-position-appendix")
+    if a and b:
+      out.append(f"- {scene}, position: heading {_ci(a['test']['success_rate'])}, appendix "
+                 f"{_ci(b['test']['success_rate'])}; the paper: {a['paper'] or '-'}.")
+  for scene in ("office_open", "office_complex"):
+    for m in MODALITIES:
+      a, b = by.get(f"{scene}-{m}"), by.get(f"{scene}-{m}-1s")
+      if a and b:
+        out.append(f"- {scene}, {m}: 0.05 s a step {_ci(a['test']['success_rate'])}, 1 s a step "
+                   f"{_ci(b['test']['success_rate'])}; the paper: {a['paper'] or '-'}.")
+  return ([f"The two readings of each ambiguous definition ({dev}):", "", *out, ""] if out else [])
 
 
 def section_sweeps(results: Path) -> list[str]:

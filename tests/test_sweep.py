@@ -62,8 +62,8 @@ def test_sweep_gives_each_setting_its_own_numbers(swept):
       v = np.asarray(metrics["train/success_rate"])[-1:]
       for k in range(2):
         want = float((v[:, k] * w[:, k]).sum() / w[:, k].sum()) if w[:, k].sum() else None
-        got = row["curves"][k][-1]["success_rate"]
-        assert (got is None and want is None) or abs(got - want) < 1e-6
+        got = row["curves"]["success_rate"][-1][k]
+        assert (got is None and want is None) or abs(got - want) < 1e-4  # the record keeps 4 decimals
       assert row["hparams"]["learning_rate"] == s.cfg.learning_rate
 
 
