@@ -3,10 +3,11 @@
 Every row is one training program of --seeds seeds (default 5) at ``--preset paper`` (SB3's numbers: 10 envs,
 rollout 1024, minibatch 128, 10 epochs; in the offices the paper's recurrent policy, 6 envs, rollout 512, on the
 physics tier with LiDAR) for 1 M env steps per seed, then --episodes test episodes per seed (deterministic policy).
-The rows: every scene x modality (grid, position, detector, image) at the project's readings (position: heading,
-offices: 0.05 s a step), plus the other readings of the paper's two ambiguous definitions:
+The rows: every scene x modality (grid, position, detector, image) at the project's default readings (position:
+appendix, offices: 0.05 s a step), plus the other readings of the paper's two ambiguous definitions:
 
-- ``<scene>-position-appendix``: the position baseline as its appendix defines it (sin/cos of x and y);
+- ``<scene>-position-heading``: the position baseline as its Baselines section defines it ([x, y, sin, cos of
+  the heading]);
 - ``<office>-<modality>-1s``: the office scenes at one simulated second per step (the movement-scheme appendix),
   physics timestep 0.05 s (20 substeps; ``python -m eden_jax.bench control-period`` measures its stability).
 
@@ -18,7 +19,7 @@ trains nothing and builds ``--out/paper_budget_<card>.json`` and its figures (``
 ``paper_budget_curves_<card>.png``: training success against env steps, log x;
 ``paper_budget_sample_efficiency_<card>.png``: the same beside the full-budget runs of fig_modalities.py) from
 the rows there.
-``--smoke``: two tiny rows on the CPU (about a minute).
+``--smoke``: two tiny rows on the CPU (open_room position, both readings; about half a minute).
 """
 
 from __future__ import annotations
@@ -62,7 +63,7 @@ def all_rows() -> dict[str, dict]:
     image = OFFICE_IMAGE if scene in OFFICES else {}
     for modality in MODALITIES:
       rows[f"{scene}-{modality}"] = {"scene": scene, "modality": modality, **(image if modality == "image" else {})}
-    rows[f"{scene}-position-appendix"] = {"scene": scene, "modality": "position", "position_encoding": "appendix"}
+    rows[f"{scene}-position-heading"] = {"scene": scene, "modality": "position", "position_encoding": "heading"}
     if scene in OFFICES:
       for modality in MODALITIES:
         rows[f"{scene}-{modality}-1s"] = {"scene": scene, "modality": modality, **ONE_SECOND,
@@ -154,18 +155,19 @@ def row_record(row_id: str, row: dict, run_dir: Path, wall_s: float | None) -> d
 
 
 def verdict(r: dict) -> str:
-  """Plain words: does this row reproduce the paper's finding for its cell?"""
+  """Plain words: does this row reproduce the paper's finding for its cell? Where the paper says the method fails
+  (complex_room position and detector, office_complex position): reproduces below 20 % mean test success (a
+  policy that never finds the way round a wall still reaches the goal from starts in its room), partly below
+  50 %. Elsewhere the paper's success (99 % in the open scenes, > 94 % in the complex ones): reproduces at a mean
+  there or above, partly when the interval across seeds reaches it or the mean is over 50 %."""
   m = r["test"]["success_rate"]["mean"]
   lo, hi = r["test"]["success_rate"]["ci95"]
   scene, mod = r["scene"], r["modality"]
   fails = (scene == "complex_room" and mod in ("position", "detector")) or (scene == "office_complex" and mod == "position")
-  if fails:  # the paper: this cell fails
-    return "reproduces" if hi < 0.2 else ("partly" if m < 0.5 else "does not")
-  if scene in ("open_room", "office_open"):
-    want = 0.99
-  else:
-    want = 0.94
-  return "reproduces" if m >= want or hi >= want else ("partly" if m >= 0.5 else "does not")
+  if fails:
+    return "reproduces" if m < 0.2 else ("partly" if m < 0.5 else "does not")
+  want = 0.99 if scene in ("open_room", "office_open") else 0.94
+  return "reproduces" if m >= want else ("partly" if hi >= want or m >= 0.5 else "does not")
 
 
 def collect(out: Path, dev: str) -> Path:
@@ -223,7 +225,8 @@ def plot_with_full_budget(record: dict, out: Path, dev: str) -> Path:
     ax.set_xscale("log")
     ax.set_title(scene)
     ax.set_xlabel("env steps per seed")
-    ax.legend(fontsize=6)
+    if ax.get_legend_handles_labels()[0]:
+      ax.legend(fontsize=6)
   axes[0, 0].set_ylabel("training success (mean over seeds)")
   fig.suptitle(f"solid: --preset paper ({dev}); dashed: the full-budget fast preset (its record's card)", fontsize=9)
   fig.tight_layout()
@@ -297,7 +300,7 @@ def main(argv=None) -> int:
     print(f"wrote {collect(args.out, dev)}")
     return 0
   if args.smoke:
-    args.rows, args.seeds, args.steps, args.episodes = ["open_room-position", "open_room-position-appendix"], 2, 2048, 20
+    args.rows, args.seeds, args.steps, args.episodes = ["open_room-position", "open_room-position-heading"], 2, 2048, 20
   chosen = args.rows or list(rows)
   unknown = [r for r in chosen if r not in rows]
   if unknown or args.seeds < 1 or args.steps < 1 or args.episodes < 1:

@@ -25,13 +25,13 @@ job() {  # job NAME COMMAND...: COMMAND under the time limit, its output in OUT/
 }
 
 pb="python experiments/paper_budget.py --resume --out runs/pb_results --rows"
-job mw_open $pb open_room-grid open_room-position open_room-position-appendix open_room-detector &
-job mw_complex $pb complex_room-grid complex_room-position complex_room-position-appendix complex_room-detector &
+job mw_open $pb open_room-grid open_room-position open_room-position-heading open_room-detector &
+job mw_complex $pb complex_room-grid complex_room-position complex_room-position-heading complex_room-detector &
 job mw_open_image $pb open_room-image &
 job mw_complex_image $pb complex_room-image &
 for s in office_open office_complex; do
   job "${s}_grid" $pb $s-grid $s-grid-1s &
-  job "${s}_position" $pb $s-position $s-position-appendix $s-position-1s &
+  job "${s}_position" $pb $s-position $s-position-heading $s-position-1s &
   job "${s}_detector" $pb $s-detector $s-detector-1s &
   job "${s}_image" $pb $s-image $s-image-1s &
 done

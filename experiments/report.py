@@ -384,8 +384,8 @@ def _readings_evidence(rows: list[dict], dev: str) -> list[str]:
   by = {r["row"]: r for r in rows}
   out = []
   for scene in SCENARIOS:
-    a, b = by.get(f"{scene}-position"), by.get(f"{scene}-position-appendix")
-    if a and b:
+    a, b = by.get(f"{scene}-position-heading"), by.get(f"{scene}-position")
+    if a and b and b.get("position_encoding") == "appendix":
       out.append(f"- {scene}, position: heading {_ci(a['test']['success_rate'])}, appendix "
                  f"{_ci(b['test']['success_rate'])}; the paper: {a['paper'] or '-'}.")
   for scene in ("office_open", "office_complex"):

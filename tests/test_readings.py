@@ -1,6 +1,7 @@
 """The paper's two ambiguous definitions as settings: the position baseline's encoding and the office control
 period. Each is checked against numbers evaluated by hand from the paper's formulas."""
 
+import json
 import math
 
 import jax
@@ -53,9 +54,21 @@ def test_records_name_the_readings():
   assert readings(preset("fast", scene="office_open", modality="grid", physics=False)) == {"control_period_s": 0.05}
 
 
+def test_default_reading_and_runs_written_before_it():
+  from eden_jax.ppo.config import TrainConfig
+
+  assert TrainConfig().position_encoding == "appendix" == SensorConfig().position_encoding
+  old = json.loads(preset("fast", modality="position").to_json())
+  del old["position_encoding"]  # a config.json written before the setting: the heading reading, the only one then
+  assert TrainConfig.from_json(json.dumps(old)).position_encoding == "heading"
+  old_grid = json.loads(preset("fast", modality="grid").to_json())
+  del old_grid["position_encoding"]
+  validate(TrainConfig.from_json(json.dumps(old_grid)))  # other modalities keep the default and stay valid
+
+
 def test_reading_settings_are_checked():
   with pytest.raises(ConfigError, match="position modality only"):
-    validate(preset("fast", modality="grid", position_encoding="appendix"))
+    validate(preset("fast", modality="grid", position_encoding="heading"))
   with pytest.raises(ConfigError, match="unknown position-encoding"):
     validate(preset("fast", modality="position", position_encoding="polar"))
   with pytest.raises(ConfigError, match="office"):

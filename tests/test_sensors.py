@@ -8,7 +8,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from eden_jax.envs import make_env
+from eden_jax.envs import SensorConfig, make_env
 
 TAN30 = math.tan(math.radians(30))
 CAM_H = 0.6
@@ -193,7 +193,7 @@ def test_detector_miss_rate():
 
 
 def test_position_and_velocity_observation():
-  env = make_env("open_room", modality="position", auto_reset=False)
+  env = make_env("open_room", modality="position", auto_reset=False, sensors=SensorConfig(position_encoding="heading"))
   pos = np.asarray(env.sensors.position(jnp.array([2.5, 7.5, 0.4])))
   np.testing.assert_allclose(pos, [-0.5, 0.5, math.sin(0.4), math.cos(0.4)], atol=1e-6)
   s = env.reset(jax.random.PRNGKey(0))

@@ -75,12 +75,13 @@ class SensorConfig:
   visual_extractor: str = "random_patches"
   """Image-feature extractor of the `visual` sensor (camera image -> vector; the paper's DINOv2 path):
   a name registered in eden_jax.networks.features (DINOv2 weights are not shipped)."""
-  position_encoding: str = "heading"
+  position_encoding: str = "appendix"
   """The position sensor, in one of the paper's two readings (both 4 numbers; `POSITION_ENCODINGS`):
-  heading (its Baselines section: "the raw [x, y] position of the agent, normalized by the scenario's maximum
-  bounds, ... alongside a sine and cosine encoding of the agent's orientation") or appendix (its RL-policies
-  appendix: "normalized with respect to environment bounds and encoded using sine and cosine, yielding a final
-  4-dimensional input vector", no orientation)."""
+  appendix (its RL-policies appendix: "normalized with respect to environment bounds and encoded using sine and
+  cosine, yielding a final 4-dimensional input vector", no orientation; the default, the reading that
+  reproduces the paper's position result at its budget: experiments/REPORT.md) or heading (its Baselines
+  section: "the raw [x, y] position of the agent, normalized by the scenario's maximum bounds, ... alongside a
+  sine and cosine encoding of the agent's orientation")."""
 
 
 class Sensors:

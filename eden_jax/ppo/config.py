@@ -53,13 +53,15 @@ class TrainConfig:
   Twist limits 1 m/s and pi/4 rad/s, 0.05 s per step; otherwise the kinematic MiniWorld tier."""
   odometry_noise: float = 0.0
   """Std of Gaussian noise on the velocity reading (physics tier)."""
-  position_encoding: str = "heading"
-  """The position modality in one of the paper's two readings: heading (its Baselines section: "The raw [x, y]
-  position of the agent, normalized by the scenario's maximum bounds, is provided as input alongside a sine and
-  cosine encoding of the agent's orientation": [x, y, sin theta, cos theta]) or appendix (its RL-policies
-  appendix: "The agent's current [x, y] position is normalized with respect to environment bounds and encoded
-  using sine and cosine, yielding a final 4-dimensional input vector": sin and cos of each of x and y, scaled
-  to [-pi/2, pi/2], no orientation)."""
+  position_encoding: str = "appendix"
+  """The position modality in one of the paper's two readings: appendix (its RL-policies appendix: "The agent's
+  current [x, y] position is normalized with respect to environment bounds and encoded using sine and cosine,
+  yielding a final 4-dimensional input vector": sin and cos of each of x and y, scaled to [-pi/2, pi/2], no
+  orientation) or heading (its Baselines section: "The raw [x, y] position of the agent, normalized by the
+  scenario's maximum bounds, is provided as input alongside a sine and cosine encoding of the agent's
+  orientation": [x, y, sin theta, cos theta]). appendix is the default: at the paper's budget it reproduces the
+  paper's failing position baseline in complex_room, heading solves it (experiments/REPORT.md). A run written
+  before this setting existed reads heading."""
   control_period: float = 0.0
   """Simulated seconds per env step in the office (gazebo-tier) scenes, both tiers; 0: the project's 0.05 s.
   The paper has two readings: its training section "a step size of 0.05 sim_seconds", its movement-scheme
@@ -207,7 +209,14 @@ class TrainConfig:
     if unknown:
       raise ConfigError(f"config.json has unknown fields {sorted(unknown)}")
     raw = {k: tuple(v) if isinstance(v, list) else v for k, v in raw.items()}
+    if raw.get("modality") == "position":
+      raw = {**LEGACY_POSITION, **raw}
     return cls(**raw)
+
+
+# A position run's config.json written before position_encoding existed was trained on the heading reading (the
+# only one then); the default became appendix since.
+LEGACY_POSITION = {"position_encoding": "heading"}
 
 
 class ConfigError(ValueError):
@@ -375,7 +384,7 @@ def validate(cfg: TrainConfig) -> None:
                       f"{cfg.odometry_noise}")
   if cfg.position_encoding not in POSITION_ENCODINGS:
     raise ConfigError(f"unknown position-encoding {cfg.position_encoding!r}; choose {' or '.join(POSITION_ENCODINGS)}")
-  if cfg.position_encoding != "heading" and cfg.modality != "position":
+  if cfg.position_encoding != TrainConfig.position_encoding and cfg.modality != "position":
     raise ConfigError(f"position-encoding applies to the position modality only, not to {cfg.modality!r}")
   if cfg.control_period < 0 or not cfg.physics_timestep > 0:
     raise ConfigError(f"control-period must be >= 0 (0: {DEFAULT_CONTROL_PERIOD} s) and physics-timestep > 0, got "

@@ -1,0 +1,96 @@
+"""experiments/paper_budget.py: its smoke rows, the record and report section built from them, and its
+sample-efficiency arithmetic against hand-made logs."""
+
+import importlib.util
+import json
+import math
+import sys
+from pathlib import Path
+
+import pytest
+
+EXPERIMENTS = Path(__file__).resolve().parent.parent / "experiments"
+
+
+def _script(name):
+  sys.path.insert(0, str(EXPERIMENTS))
+  spec = importlib.util.spec_from_file_location(name, EXPERIMENTS / f"{name}.py")
+  mod = importlib.util.module_from_spec(spec)
+  spec.loader.exec_module(mod)
+  return mod
+
+
+@pytest.fixture(scope="module")
+def pb():
+  return _script("paper_budget")
+
+
+@pytest.fixture(scope="module")
+def smoke(pb, tmp_path_factory):
+  out, work = tmp_path_factory.mktemp("pb_out"), tmp_path_factory.mktemp("pb_work")
+  assert pb.main(["--smoke", "--out", str(out), "--work", str(work)]) == 0
+  assert pb.main(["--collect", "--out", str(out)]) == 0
+  return out
+
+
+def test_smoke_rows_name_their_readings_and_build_the_record(smoke):
+  rec = json.loads(next(smoke.glob("paper_budget_*.json")).read_text())
+  rows = {r["row"]: r for r in rec["rows"]}
+  assert set(rows) == {"open_room-position", "open_room-position-heading"}
+  assert rows["open_room-position"]["position_encoding"] == "appendix"
+  assert rows["open_room-position-heading"]["position_encoding"] == "heading"
+  for r in rows.values():
+    assert r["preset"] == "paper" and len(r["seeds"]) == 2 and len(r["test"]["per_seed_success"]) == 2
+    assert r["verdict"] in ("reproduces", "partly", "does not")
+    assert sum(b["episodes"] for b in r["test"]["success_by_shortest_path"]) == 2 * 20
+  assert "open_room-grid" in rec["missing"]
+  for name in ("bars", "curves", "sample_efficiency"):
+    assert next(smoke.glob(f"paper_budget_{name}_*.png")).stat().st_size > 1000
+  report = _script("report")
+  text = report.build(smoke)
+  assert "At the paper's budget" in text and "open_room-position-heading" in text
+  assert "open_room, position: heading" in text  # the two readings side by side
+
+
+def _metrics(tmp_path, rows):
+  (tmp_path / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+  return tmp_path
+
+
+def test_steps_to_threshold_needs_enough_episodes(pb, tmp_path):
+  # Two seeds, one iteration per log point; seed 0 passes 95 % at step 20 but over 5 episodes only (too few), then
+  # at step 30 over 25; seed 1 never does. An evaluation row (no "iteration") is skipped.
+  rows = [
+      {"step": 10, "iteration": 1, "per_seed": {"train/success_rate": [0.5, 0.2], "train/episodes": [30, 30]}},
+      {"step": 20, "iteration": 2, "per_seed": {"train/success_rate": [1.0, 0.3], "train/episodes": [5, 30]}},
+      {"step": 30, "iteration": 3, "per_seed": {"train/success_rate": [0.96, 0.94], "train/episodes": [25, 30]}},
+      {"step": 30, "eval/success_rate": 1.0},
+  ]
+  assert pb.steps_to_threshold(_metrics(tmp_path, rows), 2) == [30, None]
+  # a log point of 4 iterations counts 4 x the mean episodes per iteration
+  rows = [{"step": 40, "iteration": 4, "per_seed": {"train/success_rate": [1.0], "train/episodes": [6]}}]
+  assert pb.steps_to_threshold(_metrics(tmp_path, rows), 1) == [None]  # 1 seed: the row's own value is read
+  rows = [{"step": 40, "iteration": 4, "train/success_rate": 1.0, "train/episodes": 6}]
+  assert pb.steps_to_threshold(_metrics(tmp_path, rows), 1) == [40]
+
+
+def test_median_counts_seeds_that_never_got_there_as_latest(pb):
+  assert pb.median_steps([10, 30, 20]) == 20
+  assert pb.median_steps([10, None, 20]) == 20
+  assert pb.median_steps([10, None, None]) is None
+  assert pb.median_steps([10, 20, None, 40]) == 30
+  assert pb.median_steps([10, None, None, 40]) is None
+  assert math.isclose(pb.median_steps([5, 15]), 10)
+
+
+def test_verdicts_follow_the_paper_claim(pb):
+  def row(scene, modality, mean, lo, hi):
+    return {"scene": scene, "modality": modality, "test": {"success_rate": {"mean": mean, "ci95": [lo, hi]}}}
+
+  assert pb.verdict(row("complex_room", "position", 0.11, 0.06, 0.16)) == "reproduces"  # the paper: it fails
+  assert pb.verdict(row("complex_room", "position", 0.99, 0.98, 0.99)) == "does not"
+  assert pb.verdict(row("complex_room", "position", 0.3, 0.2, 0.4)) == "partly"
+  assert pb.verdict(row("complex_room", "grid", 0.95, 0.94, 0.96)) == "reproduces"
+  assert pb.verdict(row("complex_room", "grid", 0.82, 0.5, 1.0)) == "partly"  # > 94 % only inside the interval
+  assert pb.verdict(row("complex_room", "grid", 0.4, 0.3, 0.5)) == "does not"
+  assert pb.verdict(row("open_room", "grid", 0.3, 0.2, 0.4)) == "does not"
