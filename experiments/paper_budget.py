@@ -9,7 +9,9 @@ appendix, offices: 0.05 s a step), plus the other readings of the paper's two am
 - ``<scene>-position-heading``: the position baseline as its Baselines section defines it ([x, y, sin, cos of
   the heading]);
 - ``<office>-<modality>-1s``: the office scenes at one simulated second per step (the movement-scheme appendix),
-  physics timestep 0.05 s (20 substeps; ``python -m eden_jax.bench control-period`` measures its stability).
+  physics timestep 0.05 s (20 substeps; ``python -m eden_jax.bench control-period`` measures its stability);
+- ``<office>-grid-kinematic`` and ``<office>-grid-kinematic-1s``: both periods on the kinematic tier (the
+  same recurrent PPO and LiDAR, no physics), the question at a CPU's cost.
 
 Each finished row writes ``--out/paper_budget_rows/<card>/<row>.json`` (test success per seed, the mean over seeds
 with a Student-t interval across seeds, normalized steps, SPL, success by shortest-path band pooled over seeds,
@@ -68,6 +70,10 @@ def all_rows() -> dict[str, dict]:
       for modality in MODALITIES:
         rows[f"{scene}-{modality}-1s"] = {"scene": scene, "modality": modality, **ONE_SECOND,
                                           **(image if modality == "image" else {})}
+      # The control period's two readings on the kinematic tier: the same question at a CPU's cost.
+      rows[f"{scene}-grid-kinematic"] = {"scene": scene, "modality": "grid", "physics": False}
+      rows[f"{scene}-grid-kinematic-1s"] = {"scene": scene, "modality": "grid", "physics": False,
+                                            "control_period": 1.0}
   return rows
 
 

@@ -372,10 +372,52 @@ def section_paper_budget(results: Path) -> list[str]:
                  f"{r['paper'] or '-'} | {r['verdict']} |")
     out.append("")
     out += _readings_evidence(rec["rows"], dev)
+    out += _defaults_and_differences(rec["rows"], dev)
     if rec.get("missing"):
       out += [f"Rows not run yet on {dev}: {', '.join(rec['missing'])}.", ""]
   if not out:
     out = ["Not run yet (`experiments/paper_budget.py`).", ""]
+  return out
+
+
+# What is known of a row's difference from the paper beyond its numbers (only shown where the row exists).
+_DIFFERENCE_NOTES = {
+    "complex_room-detector": "our detector is ideal (it reports the goal box whenever it is in view, no YOLO "
+                             "misses): its successes are the near starts (about 100 % within 2 m of the goal, 0 % "
+                             "beyond 8 m in its success by shortest-path band), not the way round the wall",
+    "complex_room-grid": "one seed in five stays in the goal's room (its success by shortest-path band falls to 0 "
+                         "beyond 8 m); the paper does not say how many seeds its figure has",
+    "open_room-position": "the appendix reading learns the open room, more slowly than the other inputs (median "
+                          "steps to 95 % training success in the sample-efficiency table)",
+}
+
+
+def _defaults_and_differences(rows: list[dict], dev: str) -> list[str]:
+  """Why the defaults of the two readings are what they are, and every row that does not reproduce the paper."""
+  by = {r["row"]: r for r in rows}
+  out = []
+  a, h = by.get("complex_room-position"), by.get("complex_room-position-heading")
+  if a and h and a.get("position_encoding") == "appendix":
+    out += [f"**Default readings.** The position modality defaults to the appendix reading "
+            f"(`--position-encoding appendix`): at the paper's budget it fails complex_room "
+            f"({_ci(a['test']['success_rate'])}) as the paper's position baseline does (\"0 successful episodes\"), "
+            f"while the heading reading solves it ({_ci(h['test']['success_rate'])}), so the paper's experiments "
+            "match the appendix's definition. Position records written before the setting are the heading "
+            "reading, as are the full-budget runs above."]
+  offices = [r for r in rows if r["scene"].startswith("office") and r.get("control_period_s")]
+  if not offices:
+    out += ["The office control period stays at 0.05 s a step until the office rows (both periods) are run: "
+            "no evidence yet chooses between the readings."]
+  out.append("")
+  diff = [r for r in rows if r.get("verdict") != "reproduces"]
+  if diff:
+    out += [f"**Where the rows differ from the paper** ({dev}):", ""]
+    for r in diff:
+      per = ", ".join(_pct(x) for x in r["test"]["per_seed_success"])
+      note = _DIFFERENCE_NOTES.get(r["row"])
+      out.append(f"- {r['row']} ({r['verdict']}): {_ci(r['test']['success_rate'])} (per seed {per}); the paper: "
+                 f"{r['paper'] or '-'}" + (f". {note[0].upper() + note[1:]}." if note else "."))
+    out.append("")
   return out
 
 
