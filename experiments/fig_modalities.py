@@ -340,9 +340,10 @@ def _run_record(run_dir: Path, scene: str, modality: str, dev: str, args, wall_s
   if len(per) != args.seeds or per[0]["episodes"] != args.episodes:
     raise SystemExit(f"{run_dir}: {len(per)} seeds x {per[0]['episodes']} test episodes, not the {args.seeds} x "
                      f"{args.episodes} asked for (--seeds, --episodes)")
+  reading = {"position_encoding": cfg.get("position_encoding", "heading")} if modality == "position" else {}
   return {
       "scene": scene, "modality": modality, "device": dev, "env_steps_per_seed": ev["env_steps_per_seed"],
-      "physics": cfg["physics"], "lidar": cfg["lidar"], "policy": cfg["policy"],
+      "physics": cfg["physics"], "lidar": cfg["lidar"], "policy": cfg["policy"], **reading,
       "wall_s": wall_s, "resumed": resume,
       "test": {"success_rate": mean_ci([s["success_rate"] for s in per], (0.0, 1.0)),
                "normalized_steps": mean_ci([s["normalized_steps"]["mean"] for s in per]),
