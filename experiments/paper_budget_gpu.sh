@@ -34,6 +34,7 @@ for s in office_open office_complex; do
   job "${s}_position" $pb $s-position $s-position-heading $s-position-1s &
   job "${s}_detector" $pb $s-detector $s-detector-1s &
   job "${s}_image" $pb $s-image $s-image-1s &
+  job "${s}_kinematic" $pb $s-grid-kinematic $s-grid-kinematic-1s &
 done
 job sweep_005s python -m eden_jax.sweep experiments/sweeps/office_complex_kinematic_005s.json --out runs/sweeps/kinematic_005s &
 job sweep_1s python -m eden_jax.sweep experiments/sweeps/office_complex_kinematic_1s.json --out runs/sweeps/kinematic_1s &
