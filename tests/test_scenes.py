@@ -112,3 +112,19 @@ def test_free_cells_are_collision_free_and_away_from_the_goal(scenes):
       for dy in (-0.025, 0.025):
         assert np.all(geometry.obstacle_distance(s, cells + [dx, dy]) >= s.agent_radius)
     assert np.all(np.linalg.norm(cells - s.goal_xy, axis=1) > s.success_radius)
+
+
+def test_a_scene_is_parsed_once_per_process_until_its_files_change(tmp_path):
+  assert load_scene("complex_room") is load_scene("complex_room")
+  path, table = _copy_scene(tmp_path)
+  path.write_text(json.dumps(table))
+  first = load_scene(path)
+  assert load_scene(path) is first
+  table["max_steps"] = 123  # the same path, other bytes: parsed again
+  path.write_text(json.dumps(table))
+  again = load_scene(path)
+  assert again is not first and again.max_steps == 123 and first.max_steps != 123
+  table["goal"]["centre"] = [2.0, 2.0]  # and a file that turns bad fails again, not from the cache
+  path.write_text(json.dumps(table))
+  with pytest.raises(SceneError, match="goal centre"):
+    load_scene(path)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import hashlib
 import json
 from pathlib import Path
 from typing import Any
@@ -217,14 +218,41 @@ def _objects(table: dict, model, data, json_path: Path, mjcf_path: Path):
           np.asarray(halves, np.float64).reshape(-1, 3))
 
 
+_LOADED: dict[tuple, Scene] = {}  # load_scene's cache: (json path, json bytes, MJCF bytes) -> Scene
+
+
 def load_scene(name_or_path: str | Path) -> Scene:
   """Loads and validates a scene by name (shipped) or by the path of its .json.
+
+  A process parses each scene once: later calls with the same files (the same path, the same bytes of the
+  table and of its MJCF) return the same `Scene`, which callers treat as read-only; a file changed on disk is
+  parsed again.
 
   Raises:
     SceneError: unknown name, missing or malformed file, or a table that
       disagrees with its MJCF; the message names the file and element.
   """
   json_path = _resolve(name_or_path)
+  key = _cache_key(json_path)
+  if key is not None and key in _LOADED:
+    return _LOADED[key]
+  scene = _parse_scene(json_path)
+  if key is not None:
+    _LOADED[key] = scene
+  return scene
+
+
+def _cache_key(json_path: Path) -> tuple | None:
+  """The files' identity for the cache, or None where they do not read (parsing then names the problem)."""
+  try:
+    raw = json_path.read_bytes()
+    mjcf = json_path.parent / str(json.loads(raw)["mjcf"])
+    return (str(json_path.resolve()), hashlib.sha256(raw).hexdigest(), hashlib.sha256(mjcf.read_bytes()).hexdigest())
+  except (OSError, ValueError, KeyError, TypeError):
+    return None
+
+
+def _parse_scene(json_path: Path) -> Scene:
   try:
     table = json.loads(json_path.read_text())
   except json.JSONDecodeError as e:
