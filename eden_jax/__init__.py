@@ -29,4 +29,13 @@ from eden_jax.envs import EnvConfig, make_env  # noqa: E402
 from eden_jax.scenes import list_scenes, load_scene  # noqa: E402
 
 __version__ = "0.1.0"
-__all__ = ["EnvConfig", "list_scenes", "load_scene", "make_env"]
+__all__ = ["EnvConfig", "list_scenes", "load_run", "load_scene", "make_env"]
+
+
+def __getattr__(name):
+  """`eden_jax.load_run` without importing the training stack at `import eden_jax`."""
+  if name == "load_run":
+    from eden_jax.runs import load_run
+
+    return load_run
+  raise AttributeError(f"module 'eden_jax' has no attribute {name!r}")

@@ -283,9 +283,8 @@ def _band_text(band: dict) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-  from eden_jax.ppo import checkpoint
-  from eden_jax.ppo.config import ConfigError, load_run_config
-  from eden_jax.train import build_trainer
+  from eden_jax.ppo.config import ConfigError
+  from eden_jax.runs import load_run
 
   p = argparse.ArgumentParser(prog="python -m eden_jax.evaluate", description=__doc__,
                               formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -304,16 +303,11 @@ def main(argv: list[str] | None = None) -> int:
       raise ConfigError(f"--episodes must be positive, got {args.episodes}")
     if not args.name or Path(args.name).name != args.name or args.name in (".", ".."):
       raise ConfigError(f"--name is a file name without a folder, got {args.name!r}")
-    cfg = load_run_config(args.run_dir)
-  except ConfigError as e:
+    run = load_run(args.run_dir)
+  except ConfigError as e:  # RunError included
     print(f"error: {e}", file=sys.stderr)
     return 2
-  trainer = build_trainer(cfg)
-  mngr = checkpoint.manager(args.run_dir)
-  step, state = checkpoint.restore(mngr, trainer.abstract_seeds(cfg.seeds))
-  if state is None:
-    print(f"error: {args.run_dir} has no checkpoint to evaluate", file=sys.stderr)
-    return 2
+  cfg, trainer, step, state = run.cfg, run.trainer, run.step, run.state
   key = eval_key(cfg.seed) if args.seed is None else jax.random.PRNGKey(args.seed)
   episodes = cfg.eval_episodes if args.episodes is None else args.episodes
   summaries, raws = evaluate_seeds(trainer, state, key, episodes, deterministic=not args.stochastic)

@@ -36,22 +36,19 @@ def episode_poses(run_dir: Path, episodes: int, seed: int = 0,
   """(poses [T_i, 3] per episode, success per episode, config) of the run's seed number `run_seed` (0 is the
   first of its --num-seeds), deterministic policy; `seed` draws the episodes' starts."""
   from eden_jax.evaluate import make_episode_runner
-  from eden_jax.ppo import checkpoint
   from eden_jax.ppo.config import load_run_config
-  from eden_jax.train import build_trainer
+  from eden_jax.runs import RunError, load_run
 
   cfg = load_run_config(run_dir)
-  trainer = build_trainer(cfg)
   if not 0 <= run_seed < cfg.num_seeds:
     raise RenderError(f"--run-seed {run_seed}: {run_dir} trained {cfg.num_seeds} seed(s), numbered 0 to "
                       f"{cfg.num_seeds - 1}")
-  # Every seed the checkpoint holds (a template of fewer seeds does not restore), then the one asked for.
-  step, state = checkpoint.restore(checkpoint.manager(run_dir),
-                                   trainer.abstract_seeds(cfg.seeds))
-  if state is None:
-    raise RenderError(f"{run_dir} has no checkpoint to render")
-  params = jax.tree.map(lambda x: x[run_seed], state.params)
-  normalizer = jax.tree.map(lambda x: x[run_seed], state.normalizer)
+  try:  # every seed the checkpoint holds (a template of fewer seeds does not restore), then the one asked for
+    run = load_run(run_dir)
+  except RunError as e:
+    raise RenderError(str(e)) from None
+  trainer, state = run.trainer, run.state
+  params, normalizer = run.seed_params(run_seed)
   enc = jax.tree.map(lambda x: x[run_seed], state.encoder.params) if trainer.online is not None else None
   runner = make_episode_runner(trainer, episodes, num_trajectories=episodes,
                                reader=trainer.online)

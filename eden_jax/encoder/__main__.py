@@ -43,20 +43,13 @@ def _on_gpu() -> bool:
 
 def _load_policy_run(run_dir: Path, encoder_sensors: bool = False):
   """(cfg, trainer, env steps, stacked state) of a finished training run."""
-  from eden_jax.ppo import checkpoint
-  from eden_jax.ppo.config import load_run_config
-  from eden_jax.train import build_trainer
+  from eden_jax.runs import RunError, load_run
 
-  cfg = load_run_config(run_dir)
-  trainer = build_trainer(cfg)
-  step, state = checkpoint.restore(checkpoint.manager(run_dir),
-                                   trainer.abstract_seeds(cfg.seeds))
-  if state is None:
-    raise UsageError(f"{run_dir} has no checkpoint")
-  if encoder_sensors:
-    # The same policy in an env that also reads the encoder's sensors (only params and normalizer are used).
-    trainer = build_trainer(cfg, encoder_sensors=True)
-  return cfg, trainer, step, state
+  try:  # with encoder_sensors the same policy in an env that also reads the encoder's sensors
+    run = load_run(run_dir, encoder_sensors=encoder_sensors)
+  except RunError as e:
+    raise UsageError(str(e)) from None
+  return run.cfg, run.trainer, run.step, run.state
 
 
 # -- collect ------------------------------------------------------------------------------

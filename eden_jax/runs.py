@@ -1,0 +1,98 @@
+"""A run directory, and `load_run`: the one way the tools open a finished or interrupted training run.
+
+A run directory holds config.json (the `TrainConfig`), metrics.jsonl, devices.jsonl (the card each stretch of
+training ran on), checkpoints/ (orbax: the whole training state of every seed) and, once evaluated, eval.json.
+`load_run(run_dir)` reads the config, builds the trainer (its env, networks and optimizer), restores the last
+checkpoint into a template of shapes (nothing is initialized or compiled for it) and hands back a `Run`, whose
+`policy(seed)` is the deterministic policy of one seed as a jitted function of one observation.
+
+    run = eden_jax.load_run("runs/complex_room-grid-20261223-101010")
+    act = run.policy()                        # seed 0's policy
+    state = run.env.reset(jax.random.PRNGKey(0))
+    action = act(state.obs)                   # [2]: linear and angular acceleration in [-1, 1]
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import jax
+
+from eden_jax.ppo.config import ConfigError, TrainConfig, load_run_config
+
+
+class RunError(ConfigError):
+  """A run directory that cannot be opened (no config.json, no checkpoint, or a seed it does not have)."""
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Run:
+  """A restored run: its folder, config, trainer (`trainer.env` is its env), the env steps a seed its checkpoint
+  has trained, and the stacked training state (leading axis: the seeds `cfg.seeds`)."""
+
+  run_dir: Path
+  cfg: TrainConfig
+  trainer: object
+  step: int
+  state: object
+
+  @property
+  def env(self):
+    """The run's env (auto-resetting, unbatched: vmap it)."""
+    return self.trainer.env
+
+  def seed_params(self, seed_index: int = 0) -> tuple:
+    """(policy params, observation normalizer) of the run's seed number `seed_index` (0 = its first)."""
+    if not 0 <= seed_index < self.cfg.num_seeds:
+      raise RunError(f"{self.run_dir} trained {self.cfg.num_seeds} seed(s), numbered 0 to "
+                     f"{self.cfg.num_seeds - 1}; not {seed_index}")
+    pick = lambda tree: jax.tree.map(lambda x: x[seed_index], tree)
+    return pick(self.state.params), pick(self.state.normalizer)
+
+  def policy(self, seed_index: int = 0, deterministic: bool = True):
+    """A jitted `(obs, key=None) -> action` for one env's observation: the mode of the seed's policy (or a
+    sample, with `deterministic=False` and a key). The recurrent policy needs its carry: use
+    `trainer.act` with `trainer.initial_policy_carry` instead (this raises for it); an online-encoder run's
+    policy reads the encoder's code, which `eden_jax.evaluate` steps beside it."""
+    if self.trainer.recurrent:
+      raise RunError("the recurrent policy carries an LSTM state between steps: call run.trainer.act(params, "
+                     "normalizer, carry, obs[None], start, key) with run.trainer.initial_policy_carry(1)")
+    params, normalizer = self.seed_params(seed_index)
+    trainer = self.trainer
+
+    @jax.jit
+    def act(obs, key=None):
+      key = jax.random.PRNGKey(0) if key is None else key
+      batched = jax.tree.map(lambda x: x[None], obs)
+      return trainer.policy(params, normalizer, batched, key, deterministic=deterministic)[0]
+
+    return act
+
+
+def load_run(run_dir: str | Path, *, encoder_sensors: bool = False) -> Run:
+  """The run in `run_dir`, restored from its last checkpoint.
+
+  `encoder_sensors`: the env also reads the grid-cell encoder's sensors (to drive a ground-truth policy with
+  an encoder in front of it).
+
+  Raises RunError (a ConfigError) for a folder without config.json or without a checkpoint, ConfigError for
+  an unreadable config, EncoderCheckpointError for an online run whose encoder-init does not fit.
+  """
+  from eden_jax.ppo import checkpoint
+  from eden_jax.train import build_trainer
+
+  run_dir = Path(run_dir)
+  try:
+    cfg = load_run_config(run_dir)
+  except ConfigError as e:
+    raise RunError(str(e)) from None
+  trainer = build_trainer(cfg)
+  step, state = checkpoint.restore(checkpoint.manager(run_dir), trainer.abstract_seeds(cfg.seeds))
+  if state is None:
+    raise RunError(f"{run_dir} has no checkpoint (checkpoints/ is empty or missing)")
+  if encoder_sensors:
+    # The checkpoint's env states hold the run's own sensors, so it restores into the run's trainer; the one
+    # handed back reads the encoder's sensors too (its policy's params and normalizer are the same).
+    trainer = build_trainer(cfg, encoder_sensors=True)
+  return Run(run_dir=run_dir, cfg=cfg, trainer=trainer, step=int(step), state=state)

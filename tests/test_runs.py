@@ -1,0 +1,77 @@
+"""load_run: a run directory opened the one way every tool opens it, its policy, its evaluation, its errors."""
+
+import json
+import tarfile
+from pathlib import Path
+
+import jax
+import numpy as np
+import pytest
+
+import eden_jax
+from eden_jax import evaluate, train
+from eden_jax.runs import RunError, load_run
+
+TINY = ["--num-envs", "8", "--rollout-length", "8", "--minibatch-size", "32", "--iterations-per-call", "2",
+        "--checkpoint-every", "1", "--eval-episodes", "8", "--max-steps", "50", "--total-steps", str(4 * 64),
+        "--num-seeds", "2"]
+ARCHIVES = Path(__file__).resolve().parent.parent / "experiments" / "runs"
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+  run = tmp_path_factory.mktemp("runs") / "tiny"
+  assert train.main(["--run-dir", str(run), *TINY]) == 0
+  return run
+
+
+def test_load_run_recomputes_the_runs_own_evaluation(tiny_run):
+  run = eden_jax.load_run(tiny_run)
+  stored = json.loads((tiny_run / "eval.json").read_text())
+  assert run.step == stored["env_steps_per_seed"] and run.cfg.num_seeds == 2
+  summaries, _ = evaluate.evaluate_seeds(run.trainer, run.state, evaluate.eval_key(run.cfg.seed),
+                                         run.cfg.eval_episodes)
+  for mine, theirs in zip(summaries, stored["per_seed"]):
+    assert mine["success_rate"] == theirs["success_rate"]
+    assert mine["mean_reward"]["mean"] == pytest.approx(theirs["mean_reward"]["mean"], abs=1e-6)
+
+
+def test_the_policy_of_one_seed_acts_on_one_observation(tiny_run):
+  run = load_run(tiny_run)
+  state = run.env.reset(jax.random.PRNGKey(3))
+  for seed in (0, 1):
+    act = run.policy(seed)
+    a = np.asarray(act(state.obs))
+    params, normalizer = run.seed_params(seed)
+    want = np.asarray(run.trainer.policy(params, normalizer, state.obs[None], jax.random.PRNGKey(0), True)[0])
+    assert a.shape == (2,) and np.all(np.abs(a) <= 1)
+    np.testing.assert_allclose(a, want, atol=1e-6)  # jitted on one observation: the batched policy's action
+  assert not np.array_equal(np.asarray(run.policy(0)(state.obs)), np.asarray(run.policy(1)(state.obs)))
+  with pytest.raises(RunError, match="numbered 0 to 1"):
+    run.policy(2)
+
+
+def test_bad_run_directories_are_named_errors(tmp_path, tiny_run):
+  with pytest.raises(RunError, match="no config.json"):
+    load_run(tmp_path)
+  empty = tmp_path / "empty"
+  empty.mkdir()
+  (empty / "config.json").write_text((tiny_run / "config.json").read_text())
+  with pytest.raises(RunError, match="no checkpoint"):
+    load_run(empty)
+  assert evaluate.main([str(empty)]) == 2
+
+
+def test_a_committed_run_from_before_the_settings_opens_and_drives(tmp_path):
+  # office_open position at 100 M on the H100 (1,000 test episodes: 100 %), written before position_encoding
+  # existed: it reads the heading reading, and its policy still reaches the goal.
+  with tarfile.open(ARCHIVES / "office_open-position_100M.tgz") as tar:
+    tar.extractall(tmp_path, filter="data")
+  run_dir = tmp_path / "office_open-position_100M"
+  stored = json.loads((run_dir / "eval.json").read_text())
+  assert stored["success_rate_mean_over_seeds"] > 0.99
+  run = load_run(run_dir)
+  assert run.cfg.position_encoding == "heading" and run.step == stored["env_steps_per_seed"]
+  summaries, _ = evaluate.evaluate_seeds(run.trainer, run.state, evaluate.eval_key(run.cfg.seed), 8)
+  assert summaries[0]["success_rate"] >= 6 / 8  # P(< 6 of 8) < 4e-6 even at its interval's low end, 99.6 %
+
