@@ -15,11 +15,58 @@ checkpoint into a template of shapes (nothing is initialized or compiled for it)
 from __future__ import annotations
 
 import dataclasses
+import json
+import os
 from pathlib import Path
 
 import jax
 
+from eden_jax.machine import cpu_model
 from eden_jax.ppo.config import ConfigError, TrainConfig, load_run_config
+
+
+CONFIG_FILE, METRICS_FILE, DEVICES_FILE = "config.json", "metrics.jsonl", "devices.jsonl"
+
+
+def note_devices(run_dir: Path, cfg: TrainConfig, from_step: int) -> None:
+  """Append where the training goes on from `from_step` (a run resumed on another machine gets a second line), so
+  that a result evaluated elsewhere can still name the card it was trained on."""
+  row = {"from_step": from_step, "device": jax.devices()[0].device_kind, "platform": jax.default_backend(),
+         "devices": cfg.devices or jax.device_count()}
+  if row["platform"] == "cpu":
+    row["cpu_count"] = os.cpu_count()
+    row["cpu_model"] = cpu_model()
+  with open(run_dir / DEVICES_FILE, "a") as f:
+    f.write(json.dumps(row) + "\n")
+
+
+def training_devices(run_dir: Path) -> list[dict]:
+  """The lines `note_devices` wrote into the run (empty for a run trained before they were written)."""
+  path = Path(run_dir) / DEVICES_FILE
+  return [json.loads(l) for l in path.read_text().splitlines() if l.strip()] if path.is_file() else []
+
+
+
+class MetricsLog:
+  """metrics.jsonl (one JSON object per log point) and TensorBoard scalars."""
+
+  def __init__(self, run_dir: Path, resume_step: int | None):
+    self.path = run_dir / METRICS_FILE
+    if resume_step is not None and self.path.exists():
+      # Drop log points written after the checkpoint we resume from: they will be redone.
+      keep = [l for l in self.path.read_text().splitlines() if l and json.loads(l)["step"] <= resume_step]
+      self.path.write_text("".join(l + "\n" for l in keep))
+    from tensorboardX import SummaryWriter
+
+    self.tb = SummaryWriter(str(run_dir / "tb"))
+
+  def write(self, step: int, values: dict) -> None:
+    with self.path.open("a") as f:
+      f.write(json.dumps({"step": step, **values}) + "\n")
+    for k, v in values.items():
+      if isinstance(v, (int, float)):
+        self.tb.add_scalar(k, v, step)
+    self.tb.flush()
 
 
 class RunError(ConfigError):

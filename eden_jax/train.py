@@ -18,8 +18,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
-import os
 import sys
 import time
 from pathlib import Path
@@ -29,10 +27,11 @@ import numpy as np
 
 from eden_jax import config_cli
 from eden_jax.interrupt import GracefulStop
-from eden_jax.machine import cpu_model
 from eden_jax.ppo.distribute import DistributeError
 from eden_jax.ppo.config import (ConfigError, TrainConfig, check_resume, load_run_config, preset,
                                  validate)
+# The run directory's files live in eden_jax.runs; training_devices stays importable from here for the scripts.
+from eden_jax.runs import CONFIG_FILE, MetricsLog, note_devices, training_devices  # noqa: F401
 
 
 def env_options(cfg: TrainConfig) -> dict:
@@ -60,27 +59,6 @@ def _devices_text(cfg: TrainConfig) -> str:
   n = cfg.devices or jax.device_count()
   kind = jax.devices()[0].device_kind
   return kind if n == 1 else f"{n} x {kind} (shard {cfg.shard})"
-
-
-DEVICES_FILE = "devices.jsonl"
-
-
-def _note_devices(run_dir: Path, cfg: TrainConfig, from_step: int) -> None:
-  """Append where the training goes on from `from_step` (a run resumed on another machine gets a second line), so
-  that a result evaluated elsewhere can still name the card it was trained on."""
-  row = {"from_step": from_step, "device": jax.devices()[0].device_kind, "platform": jax.default_backend(),
-         "devices": cfg.devices or jax.device_count()}
-  if row["platform"] == "cpu":
-    row["cpu_count"] = os.cpu_count()
-    row["cpu_model"] = cpu_model()
-  with open(run_dir / DEVICES_FILE, "a") as f:
-    f.write(json.dumps(row) + "\n")
-
-
-def training_devices(run_dir: Path) -> list[dict]:
-  """The lines `_note_devices` wrote into the run (empty for a run trained before they were written)."""
-  path = Path(run_dir) / DEVICES_FILE
-  return [json.loads(l) for l in path.read_text().splitlines() if l.strip()] if path.is_file() else []
 
 
 def build_trainer(cfg: TrainConfig, encoder_sensors: bool = False):
@@ -129,28 +107,6 @@ def parse_config(argv: list[str] | None) -> tuple[TrainConfig, bool]:
   return cfg, bool(args.resume)
 
 
-class MetricsLog:
-  """metrics.jsonl (one JSON object per log point) and TensorBoard scalars."""
-
-  def __init__(self, run_dir: Path, resume_step: int | None):
-    self.path = run_dir / "metrics.jsonl"
-    if resume_step is not None and self.path.exists():
-      # Drop log points written after the checkpoint we resume from: they will be redone.
-      keep = [l for l in self.path.read_text().splitlines() if l and json.loads(l)["step"] <= resume_step]
-      self.path.write_text("".join(l + "\n" for l in keep))
-    from tensorboardX import SummaryWriter
-
-    self.tb = SummaryWriter(str(run_dir / "tb"))
-
-  def write(self, step: int, values: dict) -> None:
-    with self.path.open("a") as f:
-      f.write(json.dumps({"step": step, **values}) + "\n")
-    for k, v in values.items():
-      if isinstance(v, (int, float)):
-        self.tb.add_scalar(k, v, step)
-    self.tb.flush()
-
-
 def _chunk_summary(metrics: dict, num_seeds: int) -> dict:
   """Means over the chunk's iterations (and seeds) of each metric; per-seed lists for train/*."""
   out = {}
@@ -195,7 +151,7 @@ def train(cfg: TrainConfig, resuming: bool) -> int:
     return 2
   run_dir = Path(cfg.run_dir)
   run_dir.mkdir(parents=True, exist_ok=True)
-  (run_dir / "config.json").write_text(cfg.to_json() + "\n")
+  (run_dir / CONFIG_FILE).write_text(cfg.to_json() + "\n")
   seeds = cfg.seeds
   mngr = checkpoint.manager(run_dir)
   start_step, state = 0, None
@@ -228,7 +184,7 @@ def train(cfg: TrainConfig, resuming: bool) -> int:
              disable=None,
              desc="train", file=sys.stdout)
   if it < total_iters:
-    _note_devices(run_dir, cfg, it * batch)
+    note_devices(run_dir, cfg, it * batch)
   calls = 0
   last_saved = start_step if resuming else None
   eval_key = evaluate.eval_key(cfg.seed)

@@ -11,7 +11,7 @@ import pytest
 
 from eden_jax.envs import SensorConfig, make_env
 from eden_jax.ppo.config import ConfigError, preset, validate
-from eden_jax.scenes import geometry, load_scene
+from eden_jax.scenes import geometry
 from eden_jax.train import build_trainer, env_options
 
 S = math.sqrt(0.5)

@@ -1,7 +1,6 @@
 """The sweep: settings x seeds in one program give each setting's own numbers, the held-out evaluation picks,
 and a bad sweep file is refused before anything compiles."""
 
-import dataclasses
 import json
 import subprocess
 import sys
