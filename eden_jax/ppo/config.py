@@ -242,7 +242,6 @@ GAZEBO_FAST = dict(gamma=0.998)
 
 
 DEFAULT_CONTROL_PERIOD = 0.05  # s per env step in the office scenes unless control-period says otherwise
-POSITION_ENCODINGS = ("heading", "appendix")  # eden_jax.envs.sensors has the same two
 
 PRESETS = ("fast", "paper", "budget")
 SEED_LOOPS = ("vmap", "map")
@@ -382,6 +381,8 @@ def validate(cfg: TrainConfig) -> None:
   if cfg.odometry_noise < 0 or (cfg.odometry_noise and not cfg.physics):
     raise ConfigError(f"odometry-noise must be >= 0 and applies to the physics tier only (--physics), got "
                       f"{cfg.odometry_noise}")
+  from eden_jax.envs.sensors import POSITION_ENCODINGS
+
   if cfg.position_encoding not in POSITION_ENCODINGS:
     raise ConfigError(f"unknown position-encoding {cfg.position_encoding!r}; choose {' or '.join(POSITION_ENCODINGS)}")
   if cfg.position_encoding != TrainConfig.position_encoding and cfg.modality != "position":

@@ -94,7 +94,9 @@ class Trainer:
     object.__setattr__(self, "dist", dist)
     updates = self.cfg.total_iterations * self.cfg.epochs * (self.cfg.batch_size // self.cfg.minibatch_size)
     # Adam at a unit step size (annealed or not); `_apply` scales its updates by the program's learning rate
-    # (`HParams`), which is then a number the compiled program reads, not a constant baked into it.
+    # (`HParams`), which is then a number the compiled program reads, not a constant baked into it. Not
+    # optax.inject_hyperparams: it adds the rate to the optimizer state, whose new tree would no longer
+    # restore any checkpoint written before; scaling the updates keeps the state as it was.
     tx = optax.chain(optax.clip_by_global_norm(self.cfg.max_grad_norm),
                      optax.adam(step_size(1.0, self.cfg.anneal_lr, updates), eps=1e-5))
     object.__setattr__(self, "tx", tx)
