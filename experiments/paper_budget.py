@@ -17,7 +17,7 @@ Each finished row writes ``--out/paper_budget_rows/<card>/<row>.json`` (test suc
 with a Student-t interval across seeds, normalized steps, SPL, success by shortest-path band pooled over seeds,
 env steps to 95 % training success per seed, reward and success curves); rows run in several processes side by
 side (``--rows`` picks which) and a later call with ``--resume`` continues rows cut by a time limit. ``--collect``
-trains nothing and builds ``--out/paper_budget_<card>.json`` and its figures (``paper_budget_bars_<card>.png``,
+trains nothing and builds, for each card with rows, ``--out/paper_budget_<card>.json`` and its figures (``paper_budget_bars_<card>.png``,
 ``paper_budget_curves_<card>.png``: training success against env steps, log x;
 ``paper_budget_sample_efficiency_<card>.png``: the same beside the full-budget runs of fig_modalities.py) from
 the rows there.
@@ -302,8 +302,13 @@ def main(argv=None) -> int:
     print("\n".join(rows))
     return 0
   dev = device_tag()
-  if args.collect:
-    print(f"wrote {collect(args.out, dev)}")
+  if args.collect:  # one record per card whose rows are in --out (rows of this machine's card need not exist)
+    cards = sorted(d.name for d in (args.out / "paper_budget_rows").iterdir() if d.is_dir()) \
+      if (args.out / "paper_budget_rows").is_dir() else []
+    if not cards:
+      p.error(f"no rows in {args.out / 'paper_budget_rows'} to collect")
+    for card in cards:
+      print(f"wrote {collect(args.out, card)}")
     return 0
   if args.smoke:
     args.rows, args.seeds, args.steps, args.episodes = ["open_room-position", "open_room-position-heading"], 2, 2048, 20

@@ -20,6 +20,7 @@ nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
 job() {  # job NAME COMMAND...: COMMAND under the time limit, its output in OUT/logs/NAME.log
   local name=$1
   shift
+  if [[ -n ${JOBS:-} && " $JOBS " != *" $name "* ]]; then return 0; fi  # JOBS="a b": run only those
   timeout -s TERM -k 20 "$secs" "$@" >> "$out/logs/$name.log" 2>&1
   echo "$name: exit $? at ${SECONDS}s" >> "$out/logs/exits.txt"
 }
@@ -54,3 +55,5 @@ for r in runs/paper_budget/*/; do  # progress of rows still running: their logs
 done
 cat "$out/logs/exits.txt"
 grep -h "test success\|best setting" "$out"/logs/*.log
+tar czf "$out.tgz" -C "$out" . && rm -rf "$out" && mkdir -p "$out" && mv "$out.tgz" "$out/all.tgz"  # the machine returns 8 files at most
+

@@ -375,6 +375,12 @@ def section_paper_budget(results: Path) -> list[str]:
     out += _defaults_and_differences(rec["rows"], dev)
     if rec.get("missing"):
       out += [f"Rows not run yet on {dev}: {', '.join(rec['missing'])}.", ""]
+    cut = results / f"progress_paper_budget_{dev}.json"
+    if cut.is_file():  # rows a GPU session's time cut: how far they got and how fast, the reason they are owed
+      c = json.loads(cut.read_text())
+      out += [f"Rows cut by the session's time on {dev} (`{cut.name}`; {c['what'].split(': ', 1)[0]}): " + "; ".join(
+          f"{k} {v['steps_reached_per_seed'] / 1e6:.2f} M of {v['of'] / 1e6:.2f} M at {v['env_steps_per_s_per_seed']:,.0f}"
+          f" env steps/s a seed" for k, v in c["rows"].items()) + ". " + c["what"].split("; ", 1)[1] + ".", ""]
   if not out:
     out = ["Not run yet (`experiments/paper_budget.py`).", ""]
   return out
