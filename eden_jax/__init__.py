@@ -29,13 +29,20 @@ from eden_jax.envs import EnvConfig, make_env  # noqa: E402
 from eden_jax.scenes import list_scenes, load_scene  # noqa: E402
 
 __version__ = "0.1.0"
-__all__ = ["EnvConfig", "list_scenes", "load_run", "load_scene", "make_env"]
+__all__ = ["EnvConfig", "TrainResult", "evaluate", "list_scenes", "load_run", "load_scene", "make_env", "preset",
+           "train"]
+
+# The API (eden_jax.api), imported on first use so that `import eden_jax` stays the env's cost. `train` and
+# `evaluate` are the CLIs' modules, callable as the API's functions.
+_API = {"preset": "eden_jax.api", "load_run": "eden_jax.api", "TrainResult": "eden_jax.api",
+        "ConfigError": "eden_jax.api", "RunError": "eden_jax.api", "train": None, "evaluate": None}
 
 
 def __getattr__(name):
-  """`eden_jax.load_run` without importing the training stack at `import eden_jax`."""
-  if name == "load_run":
-    from eden_jax.runs import load_run
+  if name in _API:
+    import importlib
 
-    return load_run
+    if _API[name] is None:
+      return importlib.import_module(f"eden_jax.{name}")
+    return getattr(importlib.import_module(_API[name]), name)
   raise AttributeError(f"module 'eden_jax' has no attribute {name!r}")

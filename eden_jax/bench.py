@@ -269,7 +269,7 @@ def bench_train(preset_name: str, scene: str, modality: str, num_seeds: int, ite
                 overrides: dict) -> dict:
   """Env steps per wall-second of the whole training loop (rollout + GAE + PPO epochs), compile apart."""
   from eden_jax.ppo.config import preset, validate
-  from eden_jax.train import build_trainer
+  from eden_jax.ppo.build import build_trainer
 
   platform = "cpu" if jax.default_backend() == "cpu" else "gpu"
   cfg = preset(preset_name, platform, scene=scene, modality=modality, num_seeds=num_seeds,

@@ -69,3 +69,11 @@ def given(args: argparse.Namespace, cls) -> dict:
     if v is not None:
       out[f.name] = tuple(v) if isinstance(v, list) else v
   return out
+
+
+def parse_fields(cls, flags: list[str] | tuple[str, ...], prog: str = "--train-args") -> dict:
+  """The fields of `cls` that a list of its flags gives (an experiment script's pass-through options, e.g.
+  ``["--num-envs", "64", "--lidar"]`` -> ``{"num_envs": 64, "lidar": True}``); a bad flag exits as argparse does."""
+  p = argparse.ArgumentParser(prog=prog, add_help=False)
+  add_fields(p, cls)
+  return given(p.parse_args(list(flags)), cls)

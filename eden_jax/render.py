@@ -35,7 +35,7 @@ def episode_poses(run_dir: Path, episodes: int, seed: int = 0,
                   run_seed: int = 0) -> tuple[list[np.ndarray], list[bool], object]:
   """(poses [T_i, 3] per episode, success per episode, config) of the run's seed number `run_seed` (0 is the
   first of its --num-seeds), deterministic policy; `seed` draws the episodes' starts."""
-  from eden_jax.evaluate import make_episode_runner
+  from eden_jax.evaluation import make_episode_runner
   from eden_jax.ppo.config import load_run_config
   from eden_jax.runs import RunError, load_run
 

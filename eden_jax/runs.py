@@ -10,6 +10,7 @@ checkpoint into a template of shapes (nothing is initialized or compiled for it)
     act = run.policy()                        # seed 0's policy
     state = run.env.reset(jax.random.PRNGKey(0))
     action = act(state.obs)                   # [2]: linear and angular acceleration in [-1, 1]
+    # a recurrent policy: action, carry = act(state.obs, carry), from carry = run.initial_carry()
 """
 
 from __future__ import annotations
@@ -47,15 +48,24 @@ def training_devices(run_dir: Path) -> list[dict]:
 
 
 
+def truncate_log(path: Path, step: int) -> list[dict]:
+  """Drop the lines of the JSON-lines log `path` written after `step` (a resume from the checkpoint at `step`
+  redoes them); the lines kept."""
+  if not path.exists():
+    return []
+  keep = [json.loads(l) for l in path.read_text().splitlines() if l]
+  keep = [r for r in keep if r["step"] <= step]
+  path.write_text("".join(json.dumps(r) + "\n" for r in keep))
+  return keep
+
+
 class MetricsLog:
   """metrics.jsonl (one JSON object per log point) and TensorBoard scalars."""
 
   def __init__(self, run_dir: Path, resume_step: int | None):
     self.path = run_dir / METRICS_FILE
-    if resume_step is not None and self.path.exists():
-      # Drop log points written after the checkpoint we resume from: they will be redone.
-      keep = [l for l in self.path.read_text().splitlines() if l and json.loads(l)["step"] <= resume_step]
-      self.path.write_text("".join(l + "\n" for l in keep))
+    if resume_step is not None:  # log points written after the checkpoint we resume from will be redone
+      truncate_log(self.path, resume_step)
     from tensorboardX import SummaryWriter
 
     self.tb = SummaryWriter(str(run_dir / "tb"))
@@ -97,22 +107,37 @@ class Run:
     pick = lambda tree: jax.tree.map(lambda x: x[seed_index], tree)
     return pick(self.state.params), pick(self.state.normalizer)
 
+  def initial_carry(self):
+    """The recurrent policy's LSTM carry at an episode's start, for one env (None for a policy without one)."""
+    carry = self.trainer.initial_policy_carry(1)
+    return None if carry is None else jax.tree.map(lambda x: x[0], carry)
+
   def policy(self, seed_index: int = 0, deterministic: bool = True):
     """A jitted `(obs, key=None) -> action` for one env's observation: the mode of the seed's policy (or a
-    sample, with `deterministic=False` and a key). The recurrent policy needs its carry: use
-    `trainer.act` with `trainer.initial_policy_carry` instead (this raises for it); an online-encoder run's
-    policy reads the encoder's code, which `eden_jax.evaluate` steps beside it."""
-    if self.trainer.recurrent:
-      raise RunError("the recurrent policy carries an LSTM state between steps: call run.trainer.act(params, "
-                     "normalizer, carry, obs[None], start, key) with run.trainer.initial_policy_carry(1)")
+    sample, with `deterministic=False` and a key); batch it with `jax.vmap`. The recurrent policy carries its
+    LSTM state: `(obs, carry, key=None) -> (action, carry)`, starting each episode from `initial_carry()`.
+    An online-encoder run's policy reads the encoder's code, which `eden_jax.evaluate` steps beside it."""
     params, normalizer = self.seed_params(seed_index)
     trainer = self.trainer
+    one = lambda tree: jax.tree.map(lambda x: x[None], tree)
+    first = lambda tree: jax.tree.map(lambda x: x[0], tree)
+    start = jax.numpy.zeros((1,))  # the carry given is the episode's: `initial_carry()` at its start
+
+    def key_or_default(key):
+      return jax.random.PRNGKey(0) if key is None else key
+
+    if trainer.recurrent:
+      @jax.jit
+      def act_recurrent(obs, carry, key=None):
+        carry, action = trainer.act(params, normalizer, one(carry), one(obs), start, key_or_default(key),
+                                    deterministic)
+        return action[0], first(carry)
+
+      return act_recurrent
 
     @jax.jit
     def act(obs, key=None):
-      key = jax.random.PRNGKey(0) if key is None else key
-      batched = jax.tree.map(lambda x: x[None], obs)
-      return trainer.policy(params, normalizer, batched, key, deterministic=deterministic)[0]
+      return trainer.policy(params, normalizer, one(obs), key_or_default(key), deterministic=deterministic)[0]
 
     return act
 
@@ -127,7 +152,7 @@ def load_run(run_dir: str | Path, *, encoder_sensors: bool = False) -> Run:
   an unreadable config, EncoderCheckpointError for an online run whose encoder-init does not fit.
   """
   from eden_jax.ppo import checkpoint
-  from eden_jax.train import build_trainer
+  from eden_jax.ppo.build import build_trainer
 
   run_dir = Path(run_dir)
   try:

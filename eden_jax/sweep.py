@@ -19,7 +19,7 @@ setting's numbers are those of that setting trained alone with `--num-seeds`.
 After training, each member is evaluated twice with the deterministic policy, from starts that training
 never drew: `selection_episodes` starts from a selection stream, which picks the best setting (the highest
 mean selection success over seeds, then the highest mean selection return), and `test_episodes` from the
-test stream of `eden_jax.evaluate` (the starts `train` evaluates on), which reports it. Training success never
+test stream of `eden_jax.evaluation` (the starts `train` evaluates on), which reports it. Training success never
 picks. The record, `sweep.json` in the output folder, holds each setting's training curve per seed, both
 evaluations and the choice; `sweep.png` draws selection against test success and the best settings' curves.
 
@@ -194,7 +194,7 @@ def _train_group(group: list[Setting], folder: Path, stop, log) -> tuple[object,
 
   from eden_jax.ppo import checkpoint
   from eden_jax.ppo.hparams import HParams
-  from eden_jax.train import build_trainer
+  from eden_jax.ppo.build import build_trainer
 
   cfg0 = group[0].cfg
   seeds = cfg0.num_seeds
@@ -247,11 +247,11 @@ def _train_group(group: list[Setting], folder: Path, stop, log) -> tuple[object,
 def _evaluate_group(trainer, state, group: list[Setting], selection_episodes: int, test_episodes: int):
   """Per member: (selection summaries, test summaries), each from its own starts; every member's episodes run
   in one vmapped program (member m, seed k = m mod seeds, takes the key fold_in(stream key, k), as seed k of a
-  setting trained alone does in `eden_jax.evaluate.evaluate_seeds`)."""
+  setting trained alone does in `eden_jax.evaluation.evaluate_seeds`)."""
   import jax
   import jax.numpy as jnp
 
-  from eden_jax import evaluate
+  from eden_jax import evaluation as evaluate
 
   env = trainer.env.unwrapped
   seeds = group[0].cfg.num_seeds
@@ -343,7 +343,7 @@ def run_sweep(spec: dict, out_dir: Path, log=print) -> dict:
       "groups": len(groups), "wall_seconds": time.perf_counter() - t_start,
       "selection": f"deterministic policy, {spec.get('selection_episodes', 500)} starts a seed from "
                    f"PRNGKey(seed + {SELECTION_SEED_OFFSET}); picks by mean selection success, then return",
-      "test": f"deterministic policy, {spec.get('test_episodes', 1000)} starts a seed from eden_jax.evaluate's "
+      "test": f"deterministic policy, {spec.get('test_episodes', 1000)} starts a seed from eden_jax.evaluation's "
               "eval_key, the starts train evaluates on",
       "settings": [r for r in rows if r is not None],
   }

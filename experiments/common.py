@@ -4,6 +4,7 @@ figure's scenarios, modalities and budgets, and the paper's findings that result
 from __future__ import annotations
 
 import os
+import sys
 import shutil
 from pathlib import Path
 
@@ -58,8 +59,28 @@ def prepare_run(run_dir: Path, resume: bool) -> bool:
   return False
 
 
+def train_run(run_dir: Path, resume: bool, train_args=(), **fields) -> int:
+  """Train the config `eden_jax.preset(**fields)` in `run_dir` (or resume the run there), with the CLI's progress
+  bar and summary (`eden_jax.train.train`); `train_args`: the script's pass-through training flags, applied on
+  top (on a resume, only what a resume may change). The exit code: 2 for a config that cannot run."""
+  from eden_jax import api, config_cli, train
+  from eden_jax.ppo.config import TrainConfig
+
+  extra = config_cli.parse_fields(TrainConfig, train_args)
+  try:
+    if resume:
+      cfg = api.resume_config(run_dir, **extra)
+    else:
+      fields = {**fields, **extra, "run_dir": str(run_dir)}
+      cfg = api.preset(fields.pop("preset", "fast"), **fields)
+  except api.ConfigError as e:
+    print(f"error: {e}", file=sys.stderr)
+    return 2
+  return train.train(cfg, resume)
+
+
 def training_failure(scene: str, modality: str, rc: int) -> str:
-  """What an experiment script says when `eden_jax.train.main` returned `rc` != 0 (130: stopped by a signal, its
+  """What an experiment script says when `train_run` returned `rc` != 0 (130: stopped by a signal, its
   checkpoint kept)."""
   why = "stopped by a signal: run it again with --resume to go on from its checkpoint" if rc == 130 else \
       f"training failed with exit code {rc}"

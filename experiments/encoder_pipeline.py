@@ -34,10 +34,13 @@ from smoke_flags import compile_fast_if_smoke, fast_compile_env  # noqa: E402
 compile_fast_if_smoke(__name__)  # before JAX starts
 
 import jax  # noqa: E402
-from common import device_tag, this_machine  # noqa: E402
+from common import device_tag, this_machine, train_run  # noqa: E402
 
-from eden_jax import train  # noqa: E402
-from eden_jax.encoder import __main__ as encoder_cli  # noqa: E402
+import eden_jax  # noqa: E402
+from eden_jax import config_cli, encoder_cli  # noqa: E402
+from eden_jax.ppo.build import build_trainer  # noqa: E402
+from eden_jax.ppo.config import TrainConfig  # noqa: E402
+from eden_jax.runs import training_devices  # noqa: E402
 from eden_jax.ppo.config import scene_tier  # noqa: E402
 
 RESULTS = Path(__file__).parent / "results"
@@ -114,8 +117,9 @@ def main(argv=None) -> int:
     timing[name] = time.perf_counter() - t0
 
   gt, data, enc, online = args.gt_run or work / "gt", work / "data.npz", work / "encoder", work / "online"
-  online_train = ["--scene", scene, "--modality", "grid", "--encoder", "online", "--encoder-arch", arch,
-                  "--run-dir", str(online), *online_opts, *args.online_args]
+  online_train = dict(scene=scene, modality="grid", encoder="online", encoder_arch=arch,
+                      **config_cli.parse_fields(TrainConfig, [*online_opts, *args.online_args], "--online-args"))
+  eden_jax.preset(run_dir=str(online), **online_train)  # a bad option stops here, before any stage runs (ConfigError)
   online_analyze = ["analyze", "--encoder", str(online / "encoder"), *analyze_opts]
   beside = None
   if args.smoke and "online" not in args.skip and jax.default_backend() == "cpu":
@@ -125,12 +129,13 @@ def main(argv=None) -> int:
     # core). On a GPU, and in full runs, the stages go one after the other: two processes would each take most of
     # the card's memory.
     beside = _Beside(online.parent / "online.log",
-                     [[sys.executable, "-c", _ONLINE_STAGE, json.dumps(online_train), json.dumps(online_analyze)]],
+                     [[sys.executable, "-c", _ONLINE_STAGE, json.dumps({**online_train, "run_dir": str(online)}),
+                       json.dumps(online_analyze)]],
                      env=fast_compile_env(os.environ))  # -O0 there too, though JAX may have started here already
 
   def chain():
-    stage("gt", lambda: _check(train.main(["--scene", scene, "--modality", "grid", "--run-dir", str(gt), *gt_opts,
-                                           *args.gt_args.split()]), "ground-truth policy"))
+    stage("gt", lambda: _check(train_run(gt, False, [*gt_opts, *args.gt_args.split()], scene=scene, modality="grid"),
+                               "ground-truth policy"))
     stage("collect", lambda: _check(encoder_cli.main(["collect", "--scene", scene, "--out", str(data), "--policy",
                                                       str(gt), *collect_opts, *args.collect_args.split()]), "collect"))
     stage("train", lambda: _check(encoder_cli.main(["train", "--scene", scene, "--dataset", str(data), "--out",
@@ -152,7 +157,7 @@ def main(argv=None) -> int:
     _check(beside.wait(), "online training or analysis")
     timing["online"] = beside.seconds
   else:
-    stage("online", lambda: (_check(train.main(online_train), "online training"),
+    stage("online", lambda: (_check(train_run(online, False, **online_train), "online training"),
                              _check(encoder_cli.main(online_analyze), "online analysis")))
 
   record = collate(scene, gt, enc, online, timing, args.smoke)
@@ -184,12 +189,15 @@ def main(argv=None) -> int:
   return 0
 
 
-# The online stage as one command: train, then analyze its encoder (argv: the two option lists as JSON).
+# The online stage as one command: train, then analyze its encoder (argv: the config's fields and the analysis's
+# options, as JSON).
 _ONLINE_STAGE = ("import json, sys\n"
-                 "from eden_jax import train\n"
-                 "from eden_jax.encoder.__main__ import main as encoder_main\n"
-                 "train_args, analyze_args = map(json.loads, sys.argv[1:])\n"
-                 "sys.exit(train.main(train_args) or encoder_main(analyze_args))\n")
+                 "from eden_jax import api, train\n"
+                 "from eden_jax.encoder_cli import main as encoder_main\n"
+                 "fields, analyze_args = map(json.loads, sys.argv[1:])\n"
+                 "fields = {k: tuple(v) if isinstance(v, list) else v for k, v in fields.items()}\n"
+                 "cfg = api.preset(fields.pop('preset', 'fast'), **fields)\n"
+                 "sys.exit(train.train(cfg, False) or encoder_main(analyze_args))\n")
 
 
 class _Beside:
@@ -271,11 +279,11 @@ def collate(scene: str, gt: Path, enc: Path, online: Path, timing: dict, smoke: 
   if (gt / "config.json").is_file():
     cfg = load_run_config(gt)
     # Counted from the parameters' shapes: a finished figure pair comes back without its checkpoints.
-    shapes = jax.eval_shape(train.build_trainer(cfg).init, jax.random.PRNGKey(cfg.seed))
+    shapes = jax.eval_shape(build_trainer(cfg).init, jax.random.PRNGKey(cfg.seed))
     record["parameters_policy"] = count_params(shapes.params)
     record["ground_truth_policy"] = _eval_part(_json(gt / "eval.json"))
     # A policy trained elsewhere (--gt-run, e.g. on a GPU) names its cards: every segment of its devices.jsonl.
-    record["policy_trained_on"] = sorted({d["device"] for d in train.training_devices(gt)}) or None
+    record["policy_trained_on"] = sorted({d["device"] for d in training_devices(gt)}) or None
   if (enc / "encoder.json").is_file():
     _, params, rec = load_encoder(enc)
     record["parameters_encoder"] = count_params(params)

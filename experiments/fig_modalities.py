@@ -48,9 +48,7 @@ from smoke_flags import compile_fast_if_smoke  # noqa: E402
 compile_fast_if_smoke(__name__)  # before JAX starts
 
 from common import (BUDGET, FIGURE_SEEDS, MODALITIES, MODALITY_FIGURE, SCENARIOS, device_tag,  # noqa: E402
-                    paper_finding, prepare_run, training_failure)
-
-from eden_jax import train  # noqa: E402
+                    paper_finding, prepare_run, train_run, training_failure)
 
 SMALL_BUDGET = 1e7  # budgets up to this many env steps (the offices' 1 M) train with --preset budget
 def _t95(n: int) -> float:
@@ -426,11 +424,11 @@ def main(argv=None) -> int:
     p.error("--seeds and --episodes must be positive")
   if args.from_runs and (args.resume or args.train_args or args.steps):
     p.error("--from-runs trains nothing: --resume, --steps and --train-args do not apply to it")
-  extra: list[str] = []
+  extra: dict = {}
   if args.smoke:
     args.scenarios, args.modalities, args.seeds, args.episodes = ["open_room"], ["grid", "detector"], 2, 50
     budget = {s: 16_384 for s in SCENARIOS}
-    extra = ["--num-envs", "16", "--rollout-length", "16", "--minibatch-size", "128", "--iterations-per-call", "16"]
+    extra = {"num_envs": 16, "rollout_length": 16, "minibatch_size": 128, "iterations_per_call": 16}
   dev = _trained_on(args.work, args.scenarios, args.modalities) if args.from_runs else device_tag()
   args.out.mkdir(parents=True, exist_ok=True)
   record = {"device": dev, "seeds": args.seeds, "episodes": args.episodes, "smoke": args.smoke, "runs": []}
@@ -444,12 +442,9 @@ def main(argv=None) -> int:
         continue
       resume = prepare_run(run_dir, args.resume)
       t0 = time.perf_counter()
-      sizes = [] if args.smoke or budget[scene] > SMALL_BUDGET else ["--preset", "budget"]  # --train-args win
-      opts = ["--resume", str(run_dir), *args.train_args] if resume else [
-          "--scene", scene, "--modality", modality, "--num-seeds", str(args.seeds), "--total-steps",
-          str(int(budget[scene])), "--eval-episodes", str(args.episodes), "--run-dir", str(run_dir), *extra,
-          *sizes, *args.train_args]
-      rc = train.main(opts)
+      sizes = {} if args.smoke or budget[scene] > SMALL_BUDGET else {"preset": "budget"}  # --train-args win
+      rc = train_run(run_dir, resume, args.train_args, scene=scene, modality=modality, num_seeds=args.seeds,
+                     total_steps=int(budget[scene]), eval_episodes=args.episodes, **extra, **sizes)
       if rc != 0:
         print(training_failure(scene, modality, rc), file=sys.stderr)
         return rc

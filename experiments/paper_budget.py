@@ -27,7 +27,6 @@ the rows there.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import math
 import sys
@@ -78,15 +77,11 @@ def all_rows() -> dict[str, dict]:
 
 
 def row_config(row: dict, seeds: int, steps: int, episodes: int, run_dir: Path, smoke: bool):
-  from eden_jax.ppo.config import preset, validate
-  import jax
+  import eden_jax
 
-  platform = "cpu" if jax.default_backend() == "cpu" else "gpu"
   extra = dict(num_envs=8, rollout_length=64, minibatch_size=128, epochs=2, iterations_per_call=4) if smoke else {}
-  cfg = preset("paper", platform, **row, num_seeds=seeds, total_steps=steps, eval_episodes=episodes,
-               run_dir=str(run_dir), **extra)
-  validate(cfg)
-  return cfg
+  return eden_jax.preset("paper", **row, num_seeds=seeds, total_steps=steps, eval_episodes=episodes,
+                         run_dir=str(run_dir), **extra)
 
 
 def steps_to_threshold(run_dir: Path, seeds: int, threshold: float = SUCCESS_THRESHOLD,
@@ -317,7 +312,7 @@ def main(argv=None) -> int:
   if unknown or args.seeds < 1 or args.steps < 1 or args.episodes < 1:
     p.error(f"unknown row(s) {unknown} (see --list)" if unknown else "--seeds, --steps and --episodes must be positive")
   from eden_jax.ppo.config import ConfigError
-  from eden_jax import train
+  from eden_jax import api, train
 
   configs = {}
   try:  # every row's config checked before the first one trains
@@ -336,9 +331,7 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     cfg = configs[r]
     if resume:
-      from eden_jax.ppo.config import check_resume, load_run_config
-
-      cfg = dataclasses.replace(check_resume(load_run_config(run_dir), {}), run_dir=str(run_dir))
+      cfg = api.resume_config(run_dir)
     print(f"== {r}", flush=True)
     rc = train.train(cfg, resume)
     if rc != 0:

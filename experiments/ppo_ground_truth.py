@@ -38,9 +38,10 @@ from smoke_flags import compile_fast_if_smoke  # noqa: E402
 
 compile_fast_if_smoke(__name__)  # before JAX starts
 
-from common import device_tag, prepare_run, training_failure  # noqa: E402
+from common import device_tag, prepare_run, train_run, training_failure  # noqa: E402
 
-from eden_jax import evaluate, train  # noqa: E402
+import eden_jax  # noqa: E402
+from eden_jax.runs import training_devices  # noqa: E402
 
 
 def _floats(xs):
@@ -79,7 +80,7 @@ def train_speed(run_dir: Path) -> tuple[float | None, list[dict]]:
   devices.jsonl: a resumed run's segments may have run on other cards, or side by side with other runs)."""
   rows = [json.loads(l) for l in (run_dir / "metrics.jsonl").read_text().splitlines() if l.strip()]
   rows = [r for r in rows if r.get("perf/sps")]
-  segments = train.training_devices(run_dir)
+  segments = training_devices(run_dir)
   ends = [s["from_step"] for s in segments[1:]] + [float("inf")]
   out = [{**seg, "median_train_sps": _median([r["perf/sps"] for r in rows if seg["from_step"] < r["step"] <= end])}
          for seg, end in zip(segments, ends)]
@@ -123,17 +124,15 @@ def main(argv=None) -> int:
       run_dir = args.work / f"{scene}-{modality}{args.tag}"
       resume = prepare_run(run_dir, args.resume)
       steps = 20_000 if args.smoke else budget[scene]
-      extra = ["--num-envs", "16", "--rollout-length", "16", "--minibatch-size", "128", "--eval-episodes", "50",
-               "--iterations-per-call", "5"] if args.smoke else []
+      extra = dict(num_envs=16, rollout_length=16, minibatch_size=128, eval_episodes=50,
+                   iterations_per_call=5) if args.smoke else {}
       if args.smoke and modality == "image":
-        extra += ["--image-size", "36"]  # the smallest the CNN takes: a CPU-sized check
+        extra["image_size"] = 36  # the smallest the CNN takes: a CPU-sized check
       t0 = time.perf_counter()
       if resume:
         print(f"{scene}/{modality}: resuming {run_dir}", flush=True)
-        rc = train.main(["--resume", str(run_dir)])
-      else:
-        rc = train.main(["--scene", scene, "--modality", modality, "--num-seeds", str(args.num_seeds),
-                         "--total-steps", str(steps), "--run-dir", str(run_dir), *extra, *args.train_args])
+      rc = train_run(run_dir, resume, () if resume else args.train_args, scene=scene, modality=modality,
+                     num_seeds=args.num_seeds, total_steps=steps, **extra)
       wall = time.perf_counter() - t0
       if rc != 0:
         print(training_failure(scene, modality, rc), file=sys.stderr)
@@ -159,11 +158,7 @@ def main(argv=None) -> int:
       print(f"{stem}: success per seed {[round(s['success_rate'], 4) for s in record['per_seed']]}, "
             f"{record['env_steps_per_seed']:,} steps/seed, {wall:.0f} s", flush=True)
       if args.also_stochastic:
-        rc = evaluate.main([str(run_dir), "--stochastic", "--name", "eval_stochastic"])
-        if rc != 0:
-          print(f"error: the stochastic evaluation of {run_dir} failed (exit {rc})", file=sys.stderr)
-          return rc
-        sampled = json.loads((run_dir / "eval_stochastic.json").read_text())
+        sampled = eden_jax.evaluate(eden_jax.load_run(run_dir), stochastic=True, name="eval_stochastic")
         drop = ("resumed", "wall_s_incl_compile_and_eval")  # of the training call, not of this evaluation
         record = {**{k: v for k, v in record.items() if k not in drop}, **sampled,
                   "evaluation": f"sampled actions; the checkpoint and test starts of {stem}.json"}

@@ -10,7 +10,7 @@ import pytest
 from eden_jax import train
 from eden_jax.analysis.encoder_report import darken, heading_error, step_in_episode, steps_since_landmark
 from eden_jax.analysis.rate_maps import rate_maps
-from eden_jax.encoder import __main__ as cli
+from eden_jax import encoder_cli as cli
 from eden_jax.encoder.store import EncoderCheckpointError, load_encoder, save_encoder
 from eden_jax.encoder.supervised import sample_batch
 from eden_jax.networks.grid_encoder import GAZEBO_ENCODER, MINIWORLD_ENCODER, init_encoder

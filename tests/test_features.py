@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from eden_jax.envs import SensorConfig, make_env
-from eden_jax.networks import features
+from eden_jax.envs import visual_features as features
 from eden_jax.ppo.config import ConfigError, preset, validate
 
 

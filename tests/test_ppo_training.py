@@ -10,7 +10,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from eden_jax import evaluate, machine, train
+from eden_jax import api, evaluate, evaluation, machine, train
 from eden_jax.envs import make_env
 from eden_jax.ppo import checkpoint
 from eden_jax.ppo.config import preset
@@ -159,7 +159,7 @@ def test_resume_equals_a_straight_run(tmp_path, tiny_trainer, capsys, monkeypatc
   # evaluate it; the earlier evaluation is left as it was.
   def interrupted(*args, **kwargs):
     raise KeyboardInterrupt
-  monkeypatch.setattr(evaluate, "evaluate_seeds", interrupted)
+  monkeypatch.setattr(evaluation, "evaluate_seeds", interrupted)
   assert train.main(["--resume", str(split)]) == 130
   assert (f"interrupted in the test episodes; training is complete and checkpointed at step {8 * batch:,}. "
           f"Evaluate with: python -m eden_jax.train --resume {split}") in capsys.readouterr().err
@@ -247,7 +247,7 @@ def test_cli_help_and_exit_code_without_traceback():
 
 
 def test_non_finite_loss_stops_and_keeps_the_last_good_checkpoint(tmp_path, monkeypatch, capsys):
-  real = train.build_trainer
+  real = api.build_trainer
 
   class Poisoned(Trainer):
     def iteration(self, ts, hp=None):
@@ -255,7 +255,7 @@ def test_non_finite_loss_stops_and_keeps_the_last_good_checkpoint(tmp_path, monk
       m["loss/total"] = jnp.where(ts.iteration >= 4, jnp.nan, m["loss/total"])
       return new, m
 
-  monkeypatch.setattr(train, "build_trainer", lambda cfg: Poisoned(real(cfg).env, cfg))
+  monkeypatch.setattr(api, "build_trainer", lambda cfg: Poisoned(real(cfg).env, cfg))
   run = tmp_path / "run"
   assert train.main(["--run-dir", str(run), "--total-steps", str(20 * 64), *TINY]) == 3
   err = capsys.readouterr().err

@@ -43,7 +43,7 @@ def collect(scene: str, num_windows: int, length: int, key: jax.Array, policy=No
   a recurrent one, `policy(carry, obs, start, key) -> (carry, action)`, `start` [n] marking episode starts.
   It sees the env's observation of `modality` (+ LiDAR): the input of the policy that drives it; None means
   uniformly random accelerations (the paper's random agent). `env_options`: more `make_env` options (the
-  run's sensor settings, the physics tier's robot: `eden_jax.train.env_options`); `max_steps` None: the
+  run's sensor settings, the physics tier's robot: `eden_jax.ppo.build.env_options`); `max_steps` None: the
   scene's.
   """
   if num_windows <= 0 or length <= 0:

@@ -51,7 +51,7 @@ from eden_jax.networks.grid_encoder import (GAZEBO_ENCODER, MINIWORLD_ENCODER, G
 
 ARCHITECTURES = {"miniworld": MINIWORLD_ENCODER, "gazebo": GAZEBO_ENCODER}
 # The encoder's input (TrainConfig.encoder_input), in this order: landmark features (tags or objects) + velocity,
-# or image features of the camera (the paper's DINO path, eden_jax.networks.features) + velocity.
+# or image features of the camera (the paper's DINO path, eden_jax.envs.visual_features) + velocity.
 ENCODER_INPUTS = {"landmarks": ("landmarks", "velocity"), "visual": ("visual", "velocity")}
 ENCODER_SENSORS = ENCODER_INPUTS["landmarks"]
 

@@ -9,7 +9,7 @@ inside it (`starts`). Sequences are padded to max_length and the loss
 one compiled step serves every length.
 
 All of this is pure and jitted; `fit` (the loop with logging, checkpoints and
-resume) lives in `eden_jax.encoder.__main__`.
+resume) lives in `eden_jax.encoder_cli`.
 """
 
 from __future__ import annotations

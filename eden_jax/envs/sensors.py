@@ -28,7 +28,7 @@ from mujoco import mjx
 from eden_jax import gridcode
 from eden_jax.envs.camera import Camera, CameraConfig
 from eden_jax.envs.raycast import BoxCaster
-from eden_jax.networks import features
+from eden_jax.envs import visual_features as features
 from eden_jax.scenes import GROUP_GOAL, GROUP_OBSTACLE, Scene
 
 # Observation pieces and their sizes (landmark size depends on the scene).
@@ -74,7 +74,7 @@ class SensorConfig:
   """The egocentric RGB camera (the image modality)."""
   visual_extractor: str = "random_patches"
   """Image-feature extractor of the `visual` sensor (camera image -> vector; the paper's DINOv2 path):
-  a name registered in eden_jax.networks.features (DINOv2 weights are not shipped)."""
+  a name registered in eden_jax.envs.visual_features (DINOv2 weights are not shipped)."""
   position_encoding: str = "appendix"
   """The position sensor, in one of the paper's two readings (both 4 numbers; `POSITION_ENCODINGS`):
   appendix (its RL-policies appendix: "normalized with respect to environment bounds and encoded using sine and

@@ -1,4 +1,5 @@
-"""Orbax checkpoints of a whole TrainState (all seeds) plus the config that made it.
+"""Orbax checkpoints of a whole training state (a TrainState of all seeds, or the supervised encoder's) plus the
+config that made it, in a run directory's checkpoints/.
 
 Saves are synchronous and orbax writes each step to a temporary folder that is
 renamed when complete, so a run killed at any moment leaves the previous
@@ -17,21 +18,25 @@ from eden_jax.ppo.config import TrainConfig
 
 
 def manager(run_dir: str | Path) -> ocp.CheckpointManager:
+  """The checkpoints of the run in `run_dir` (its checkpoints/ folder, created when missing; two kept)."""
   return ocp.CheckpointManager(
       Path(run_dir).absolute() / "checkpoints",
       options=ocp.CheckpointManagerOptions(max_to_keep=2, create=True, enable_async_checkpointing=False),
   )
 
 
-def save(mngr: ocp.CheckpointManager, env_steps: int, state, cfg: TrainConfig) -> None:
-  """Checkpoint `state` under the number of env steps per seed it has trained."""
+def save(mngr: ocp.CheckpointManager, env_steps: int, state, cfg: TrainConfig | None = None) -> None:
+  """Checkpoint `state` under the number of env steps per seed it has trained (or the updates it has made),
+  with `cfg` beside it when given."""
   # Save host copies: the caller's device buffers are donated to the next training call. Whole arrays, so
   # that the checkpoint restores on any device count. With several hosts no process holds every shard:
   # orbax writes the sharded arrays, coordinating the processes, once (the save is synchronous).
   if jax.process_count() == 1:
     state = jax.device_get(state)
-  mngr.save(env_steps, args=ocp.args.Composite(state=ocp.args.StandardSave(state),
-                                               config=ocp.args.JsonSave(json.loads(cfg.to_json()))))
+  parts = {"state": ocp.args.StandardSave(state)}
+  if cfg is not None:
+    parts["config"] = ocp.args.JsonSave(json.loads(cfg.to_json()))
+  mngr.save(env_steps, args=ocp.args.Composite(**parts))
 
 
 def restore(mngr: ocp.CheckpointManager, like, step: int | None = None):

@@ -150,7 +150,7 @@ class TrainConfig:
   codes)."""
   encoder_input: str = "landmarks"
   """What the encoder reads besides velocity: landmarks (the tag or object-landmark features) or visual (image
-  features of the camera: the paper's DINO path, eden_jax.networks.features; --visual-extractor)."""
+  features of the camera: the paper's DINO path, eden_jax.envs.visual_features; --visual-extractor)."""
   visual_extractor: str = "random_patches"
   """The image-feature extractor of --encoder-input visual (random_patches: offline, no weights; DINOv2 must
   be registered by the user, see the README)."""
@@ -441,7 +441,7 @@ def _validate_encoder(cfg: TrainConfig) -> None:
   if cfg.encoder_input not in ENCODER_INPUTS:
     raise ConfigError(f"unknown encoder-input {cfg.encoder_input!r}; choose {', '.join(ENCODER_INPUTS)}")
   if cfg.encoder_input == "visual":
-    from eden_jax.networks import features
+    from eden_jax.envs import visual_features as features
 
     try:
       features.make(cfg.visual_extractor)

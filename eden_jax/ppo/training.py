@@ -30,17 +30,14 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 from brax.training.acme import running_statistics
-from brax.training.distribution import NormalTanhDistribution
 
 from eden_jax.encoder.online import EncoderState, OnlineEncoder, step_size
 from eden_jax.envs.wrappers import AutoReset
 from eden_jax.masked_rows import map_masked_rows
-from eden_jax.networks import make_actor_critic
-from eden_jax.networks.cnn import ImageActorCritic
-from eden_jax.networks import recurrent
 from eden_jax.ppo.config import TrainConfig
 from eden_jax.ppo.hparams import HParams
 from eden_jax.ppo.losses import compute_gae, explained_variance, ppo_loss
+from eden_jax.ppo.policies import make_policy
 
 # Env metrics counted per step when the env reports them (the physics tier's Twist clipping and unstable steps).
 _EVENTS = ("twist_clipped", "physics_nonfinite")
@@ -75,23 +72,16 @@ class Trainer:
     online = OnlineEncoder(self.env, self.cfg, self.encoder_params) if self.cfg.encoder == "online" else None
     object.__setattr__(self, "online", online)
     object.__setattr__(self, "explore_envs", self.cfg.encoder_explore_envs if online is not None else 0)
-    images = isinstance(self.env.observation_size, dict)
+    images = self.cfg.modality == "image"  # observations {"image": uint8, "vector": ...}
     object.__setattr__(self, "images", images)
     if images and self.cfg.policy == "mlp" and isinstance(self.env, AutoReset) and self.env.terminal_obs:
       # The terminal image is read only for truncated episodes (`_rollout`), not rendered every step.
       object.__setattr__(self, "env", self.env.deferred())
-    object.__setattr__(self, "recurrent", self.cfg.policy == "recurrent")
-    if self.recurrent:
-      net = recurrent.RecurrentActorCritic(self.env.action_size)
-      dist = NormalTanhDistribution(event_size=self.env.action_size)
-    elif images:
-      net = ImageActorCritic(self.env.action_size, dtype=jnp.dtype(self.cfg.cnn_dtype),
-                             space_to_depth=self.cfg.cnn_space_to_depth, kernel_grad=self.cfg.cnn_kernel_grad)
-      dist = NormalTanhDistribution(event_size=self.env.action_size)
-    else:
-      net, dist = make_actor_critic(self.env.action_size, self.cfg.hidden)
-    object.__setattr__(self, "net", net)
+    family, dist = make_policy(self.cfg, self.env.action_size)  # eden_jax.ppo.policies
+    object.__setattr__(self, "family", family)
+    object.__setattr__(self, "net", family.net)
     object.__setattr__(self, "dist", dist)
+    object.__setattr__(self, "recurrent", family.sequences)  # a policy with memory, trained on whole sequences
     updates = self.cfg.total_iterations * self.cfg.epochs * (self.cfg.batch_size // self.cfg.minibatch_size)
     # Adam at a unit step size (annealed or not); `_apply` scales its updates by the program's learning rate
     # (`HParams`), which is then a number the compiled program reads, not a constant baked into it. Not
@@ -137,16 +127,12 @@ class Trainer:
 
   def initial_policy_carry(self, n: int):
     """The policy's carry for `n` envs (None for a policy without memory)."""
-    return recurrent.initial_carry(n) if self.recurrent else None
+    return self.family.initial_carry(n)
 
   def act(self, params, normalizer, carry, obs, start, key, deterministic: bool = False):
     """(carry, actions in [-1, 1]) for a batch of observations [B, ...]; `start` [B] marks episode starts
     (the recurrent policy's carry is reset there); the mode when deterministic."""
-    obs_n = self.normalize(normalizer, obs)
-    if self.recurrent:
-      carry, logits, _ = recurrent.step(self.net, params, carry, obs_n, start)
-    else:
-      logits, _ = self.net.apply(params, obs_n)
+    carry, logits, _ = self.family.step(params, carry, self.normalize(normalizer, obs), start)
     return carry, self.dist.mode(logits) if deterministic else self.dist.sample(logits, key)
 
   # -- state ---------------------------------------------------------------------------
@@ -156,10 +142,7 @@ class Trainer:
     k_net, k_env, k_run = jax.random.split(key, 3)
     envs = self.cfg.num_envs + self.explore_envs  # the policy's, then the random agent's (encoder_explore_envs)
     env_state = jax.vmap(self.env.reset)(jax.random.split(k_env, envs))
-    if self.recurrent:
-      params = self.net.init(k_net, recurrent.initial_carry(1), env_state.obs[None, :1], jnp.zeros((1, 1)))
-    else:
-      params = self.net.init(k_net, jax.tree.map(lambda x: x[:1], env_state.obs))
+    params = self.family.init(k_net, env_state.obs)
     obs_size = self._vector(env_state.obs).shape[-1]
     encoder = None if self.online is None else self.online.init(jax.random.fold_in(key, 7), env_state)
     return TrainState(
@@ -209,13 +192,10 @@ class Trainer:
           extra["gt_obs"] = obs
           extra["mix_weight"] = jnp.broadcast_to(w_env, start.shape)
         obs = online.mix(obs, pred, w_env)
-      if self.recurrent:
-        start = (env_state.info["steps"] == 0).astype(jnp.float32)
-        pol_carry, logits, value = recurrent.step(self.net, ts.params, pol_carry,
-                                                  self.normalize(ts.normalizer, obs), start)
+      start = (env_state.info["steps"] == 0).astype(jnp.float32)  # resets a recurrent policy's memory
+      pol_carry, logits, value = self.family.step(ts.params, pol_carry, self.normalize(ts.normalizer, obs), start)
+      if self.family.sequences:
         extra["start"] = start
-      else:
-        logits, value = self.net.apply(ts.params, self.normalize(ts.normalizer, obs))
       if self.explore_envs:
         k, k_explore = jax.random.split(k)
       raw = self.dist.sample_no_postprocessing(logits, k)
@@ -233,8 +213,8 @@ class Trainer:
       if self.recurrent:
         # The value of the observation the transition reached, read with the carry that saw this step.
         extra["value"] = value
-        extra["next_value"] = recurrent.step(self.net, ts.params, pol_carry, self.normalize(ts.normalizer, terminal_obs),
-                                             jnp.zeros_like(done))[2]
+        extra["next_value"] = self.family.step(ts.params, pol_carry, self.normalize(ts.normalizer, terminal_obs),
+                                               jnp.zeros_like(done))[2]
         terminal_obs = None
       elif self.images:
         # Images: the values come from the rollout's own forward passes, so that no second image
@@ -332,14 +312,13 @@ class Trainer:
 
     encoder, enc_metrics = None, {}
     if online is not None and cfg.encoder_rl_grad:
-      params, opt_state, enc_params, enc_opt, loss_metrics = self._joint_update(ts, traj, batch, normalizer, w,
-                                                                                 loss_fn, k_sgd, lr)
+      params, opt_state, enc_params, enc_opt, loss_metrics = self._joint_update(ts, traj, batch, normalizer, loss_fn,
+                                                                                 k_sgd, lr)
       encoder = EncoderState(params=enc_params, opt_state=enc_opt, carry=enc_carry)
-    elif self.recurrent:
-      params, opt_state, loss_metrics = self._sequence_update(ts, {**batch, "start": traj["start"]}, loss_fn, k_sgd,
-                                                                lr)
     else:
-      params, opt_state, loss_metrics = self._ppo_update(ts, batch, loss_fn, k_sgd, lr)
+      if self.family.sequences:
+        batch["start"] = traj["start"]
+      params, opt_state, loss_metrics = self._policy_update(ts, batch, loss_fn, k_sgd, lr)
       if online is not None:
         enc_params, enc_opt, enc_metrics = online.update(ts.encoder, ts.encoder.carry, full_traj,
                                                          jax.random.fold_in(k_sgd, 1))
@@ -383,73 +362,70 @@ class Trainer:
     spec = NamedSharding(p["mesh"], PartitionSpec(*([None] * axis), AXIS))
     return jax.tree.map(lambda x: jax.lax.with_sharding_constraint(x, spec), tree)
 
-  def _ppo_update(self, ts: TrainState, batch: dict, loss_fn, key, lr):
-    """epochs x minibatches of shuffled transitions through the PPO loss."""
+  def _minibatch_epochs(self, learner, data: dict, key, step_fn, carry0=None):
+    """The one update loop: `epochs` passes over shuffled minibatches of `data`, `step_fn(learner, minibatch,
+    c0, key) -> (learner, metrics)` on each; `learner` is what the steps update (params and optimizer states).
+
+    How the minibatches are cut is the policy's: without `carry0`, transitions (`data` [T, B, ...] flattened,
+    `minibatch_size` rows each); with it (a recurrent policy or the encoder: their carries at the rollout's
+    start, [B, ...]), whole env sequences ([T, envs_per_mb, ...], `minibatch_size // rollout_length` envs
+    each, `c0` their carries)."""
     cfg = self.cfg
-    batch = jax.tree.map(lambda x: x.reshape((cfg.batch_size,) + x.shape[2:]), batch)
-    n_mb = cfg.batch_size // cfg.minibatch_size
-    grad_fn = jax.grad(lambda p, b, k: loss_fn(p, batch=b, key=k), has_aux=True)
-
-    def sgd_step(carry, mb):
-      params, opt_state, key = carry
-      key, k = jax.random.split(key)
-      grads, metrics = grad_fn(params, mb, k)
-      params, opt_state = self._apply(grads, opt_state, params, lr)
-      metrics["loss/grad_norm"] = optax.tree_utils.tree_norm(grads)
-      return (params, opt_state, key), metrics
-
-    def epoch(carry, k):
-      k_perm, k_loss = jax.random.split(k)
-      perm = jax.random.permutation(k_perm, cfg.batch_size)
-      mbs = jax.tree.map(lambda x: x[perm].reshape((n_mb, cfg.minibatch_size) + x.shape[1:]), batch)
-      mbs = self._rows_sharded(mbs, 1)
-      params, opt_state = carry
-      (params, opt_state, _), metrics = jax.lax.scan(sgd_step, (params, opt_state, k_loss), mbs)
-      return (params, opt_state), metrics
-
-    (params, opt_state), metrics = jax.lax.scan(epoch, (ts.params, ts.opt_state), jax.random.split(key, cfg.epochs))
-    return params, opt_state, metrics
-
-  def _sequence_update(self, ts: TrainState, batch: dict, loss_fn, key, lr):
-    """PPO on minibatches of whole env sequences [T, envs], the recurrent policy unrolled from the carries it
-    had when the rollout began (backpropagation through the rollout, resets where episodes start)."""
-    cfg = self.cfg
-    envs_per_mb = cfg.minibatch_size // cfg.rollout_length
-    n_mb = cfg.num_envs // envs_per_mb
-    grad_fn = jax.grad(lambda p, mb, c0, k: loss_fn(
-        p, apply_fn=lambda q, obs: self.net.apply(q, c0, obs, mb["start"])[1:], batch=mb, key=k), has_aux=True)
+    sequences = carry0 is not None
+    if sequences:
+      envs_per_mb = cfg.minibatch_size // cfg.rollout_length
+      n_mb = cfg.num_envs // envs_per_mb
+    else:
+      data = jax.tree.map(lambda x: x.reshape((cfg.batch_size,) + x.shape[2:]), data)
+      n_mb = cfg.batch_size // cfg.minibatch_size
 
     def sgd_step(carry, xs):
-      params, opt_state, key = carry
+      learner, key = carry
       mb, c0 = xs
       key, k = jax.random.split(key)
+      learner, metrics = step_fn(learner, mb, c0, k)
+      return (learner, key), metrics
+
+    def epoch(learner, k):
+      k_perm, k_loss = jax.random.split(k)
+      if sequences:
+        perm = jax.random.permutation(k_perm, cfg.num_envs).reshape(n_mb, envs_per_mb)
+        mbs = jax.tree.map(lambda x: jnp.moveaxis(x[:, perm], 1, 0), data)  # [n_mb, T, envs_per_mb, ...]
+        c0s = jax.tree.map(lambda c: c[perm], carry0)
+        mbs, c0s = self._rows_sharded(mbs, 2), self._rows_sharded(c0s, 1)
+      else:
+        perm = jax.random.permutation(k_perm, cfg.batch_size)
+        mbs = jax.tree.map(lambda x: x[perm].reshape((n_mb, cfg.minibatch_size) + x.shape[1:]), data)
+        mbs, c0s = self._rows_sharded(mbs, 1), None
+      (learner, _), metrics = jax.lax.scan(sgd_step, (learner, k_loss), (mbs, c0s))
+      return learner, metrics
+
+    return jax.lax.scan(epoch, learner, jax.random.split(key, cfg.epochs))
+
+  def _policy_update(self, ts: TrainState, batch: dict, loss_fn, key, lr):
+    """PPO on the policy alone: transitions for a feed-forward policy; for the recurrent one whole env
+    sequences, unrolled from the carries it had when the rollout began (backpropagation through the rollout,
+    resets where episodes start)."""
+    loss = lambda p, mb, c0, k: loss_fn(p, apply_fn=self.family.loss_apply(mb, c0), batch=mb, key=k)
+    grad_fn = jax.grad(loss, has_aux=True)
+
+    def step(learner, mb, c0, k):
+      params, opt_state = learner
       grads, metrics = grad_fn(params, mb, c0, k)
       params, opt_state = self._apply(grads, opt_state, params, lr)
       metrics["loss/grad_norm"] = optax.tree_utils.tree_norm(grads)
-      return (params, opt_state, key), metrics
-
-    def epoch(carry, k):
-      k_perm, k_loss = jax.random.split(k)
-      perm = jax.random.permutation(k_perm, cfg.num_envs).reshape(n_mb, envs_per_mb)
-      mbs = jax.tree.map(lambda x: jnp.moveaxis(x[:, perm], 1, 0), batch)  # [n_mb, T, envs_per_mb, ...]
-      c0s = jax.tree.map(lambda c: c[perm], ts.policy_carry)
-      mbs, c0s = self._rows_sharded(mbs, 2), self._rows_sharded(c0s, 1)
-      params, opt_state = carry
-      (params, opt_state, _), metrics = jax.lax.scan(sgd_step, (params, opt_state, k_loss), (mbs, c0s))
       return (params, opt_state), metrics
 
-    (params, opt_state), metrics = jax.lax.scan(epoch, (ts.params, ts.opt_state), jax.random.split(key, cfg.epochs))
+    carry0 = ts.policy_carry if self.family.sequences else None
+    (params, opt_state), metrics = self._minibatch_epochs((ts.params, ts.opt_state), batch, key, step, carry0)
     return params, opt_state, metrics
 
-  def _joint_update(self, ts: TrainState, traj: dict, batch: dict, normalizer, w, loss_fn, key, lr):
+  def _joint_update(self, ts: TrainState, traj: dict, batch: dict, normalizer, loss_fn, key, lr):
     """PPO + encoder MSE on minibatches of whole env sequences, the policy's input recomputed by the encoder."""
     cfg, online = self.cfg, self.online
-    envs_per_mb = cfg.minibatch_size // cfg.rollout_length
-    n_mb = cfg.num_envs // envs_per_mb
     seqs = {**{k: v for k, v in batch.items() if k != "obs"}, "gt_obs": traj["gt_obs"],
             "mix_weight": traj["mix_weight"],
             "inputs": traj["enc_input"], "starts": traj["start"], "targets": traj["target"]}
-    carry0 = ts.encoder.carry
 
     def total_loss(joint, mb, c0, k):
       policy_params, enc_params = joint
@@ -463,28 +439,17 @@ class Trainer:
 
     grad_fn = jax.grad(total_loss, has_aux=True)
 
-    def sgd_step(carry, xs):
-      (pp, po, ep, eo), key = carry
-      mb, c0 = xs
-      key, k = jax.random.split(key)
+    def step(learner, mb, c0, k):
+      pp, po, ep, eo = learner
       (g_p, g_e), metrics = grad_fn((pp, ep), mb, c0, k)
       pp_new, po = self._apply(g_p, po, pp, lr)
       ue, eo = online.tx.update(g_e, eo, ep)
       metrics["loss/grad_norm"] = optax.tree_utils.tree_norm(g_p)
       metrics["encoder/grad_norm"] = optax.tree_utils.tree_norm(g_e)
-      return ((pp_new, po, optax.apply_updates(ep, ue), eo), key), metrics
-
-    def epoch(carry, k):
-      k_perm, k_loss = jax.random.split(k)
-      perm = jax.random.permutation(k_perm, cfg.num_envs).reshape(n_mb, envs_per_mb)
-      mbs = jax.tree.map(lambda x: jnp.moveaxis(x[:, perm], 1, 0), seqs)  # [n_mb, T, envs_per_mb, ...]
-      c0s = jax.tree.map(lambda c: c[perm], carry0)
-      mbs, c0s = self._rows_sharded(mbs, 2), self._rows_sharded(c0s, 1)
-      (state, _), metrics = jax.lax.scan(sgd_step, (carry, k_loss), (mbs, c0s))
-      return state, metrics
+      return (pp_new, po, optax.apply_updates(ep, ue), eo), metrics
 
     init = (ts.params, ts.opt_state, ts.encoder.params, ts.encoder.opt_state)
-    (pp, po, ep, eo), metrics = jax.lax.scan(epoch, init, jax.random.split(key, cfg.epochs))
+    (pp, po, ep, eo), metrics = self._minibatch_epochs(init, seqs, key, step, ts.encoder.carry)
     return pp, po, ep, eo, metrics
 
   # -- many iterations, many seeds -------------------------------------------------------

@@ -1,5 +1,8 @@
 """Image-feature extractors: the paper's DINO path (image -> vector), applied to the ray-cast camera.
 
+A part of the sensors (fixed functions of the image, nothing trained), so it lives with the envs: the env reads
+an extractor by its registered name, and the layers above it (networks, encoder, ppo) never reach down past it.
+
 The paper's Gazebo encoder reads 384-d DINOv2 features of the camera image.
 DINOv2's weights are not shipped with eden_jax and nothing is downloaded at
 run time, so the extractor is an interface: a name in a registry, mapped to a
@@ -19,7 +22,7 @@ Plugging in DINOv2 (or any model): convert its weights to a JAX pytree
 yourself (e.g. from the official PyTorch checkpoint into a Flax ViT-S/14),
 keep them on disk, and register a factory before building the env::
 
-    from eden_jax.networks import features
+    from eden_jax.envs import visual_features as features
 
     def dinov2(size=384):
       params = load_my_converted_dinov2("dinov2_vits14.msgpack")
@@ -95,5 +98,5 @@ def make(name: str) -> Extractor:
   """The extractor registered as `name`; ValueError naming the registered ones otherwise."""
   if name not in _REGISTRY:
     raise ValueError(f"unknown image-feature extractor {name!r}; registered: {', '.join(sorted(_REGISTRY))} "
-                     "(DINOv2 is not shipped: see eden_jax.networks.features on registering it)")
+                     "(DINOv2 is not shipped: see eden_jax.envs.visual_features on registering it)")
   return _REGISTRY[name]()

@@ -1,0 +1,2 @@
+"""PPO for EDEN: the config (`config`), the jitted trainer (`training`), its losses, hyper-parameters as program
+arguments (`hparams`), checkpoints, the device layout (`distribute`) and `build` (a config's env and trainer)."""
