@@ -34,7 +34,6 @@ import argparse
 import dataclasses
 import itertools
 import json
-import math
 import sys
 import time
 from pathlib import Path
@@ -85,19 +84,6 @@ def _check_fields(where: str, d: dict) -> None:
                      "'test_episodes')")
 
 
-def _check_value(where: str, name: str, value) -> None:
-  """The checks a sweep's users most often need, with the entry named (validate checks the rest)."""
-  if name in ("learning_rate", "entropy_coef", "vf_coef", "gae_lambda", "clip_eps"):
-    if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
-      raise SweepError(f"{where}: {name} must be a number, got {value!r}")
-  if name == "learning_rate" and not value > 0:
-    raise SweepError(f"{where}: learning_rate must be positive, got {value}")
-  if name == "gamma" and not (isinstance(value, (int, float)) and 0 < value <= 1):
-    raise SweepError(f"{where}: gamma must lie in (0, 1], got {value!r}")
-  if name in ("entropy_coef", "vf_coef") and value < 0:
-    raise SweepError(f"{where}: {name} must be >= 0, got {value}")
-
-
 def settings_of(spec: dict, platform: str = "cpu") -> list[Setting]:
   """Every setting of a sweep file's contents, validated (SweepError / ConfigError) before anything compiles."""
   if not isinstance(spec, dict):
@@ -119,8 +105,6 @@ def settings_of(spec: dict, platform: str = "cpu") -> list[Setting]:
   for name, values in grid.items():
     if not isinstance(values, list) or not values:
       raise SweepError(f"grid.{name} must be a non-empty list of values, got {values!r}")
-    for v in values:
-      _check_value(f"grid.{name}", name, v)
   explicit = spec.get("settings", [{}])
   if not isinstance(explicit, list) or not explicit:
     raise SweepError("settings must be a non-empty list of objects")
@@ -128,10 +112,6 @@ def settings_of(spec: dict, platform: str = "cpu") -> list[Setting]:
     _check_fields(f"settings[{i}]", s)
     if "preset" in s:
       raise SweepError(f"settings[{i}] sets preset: a sweep has one preset, in base")
-    for name, v in s.items():
-      _check_value(f"settings[{i}]", name, v)
-  for name, v in base.items():
-    _check_value("base", name, v)
   names = list(grid)
   out = []
   for extra in explicit:

@@ -38,6 +38,9 @@ from common import device_tag, this_machine, train_run  # noqa: E402
 
 import eden_jax  # noqa: E402
 from eden_jax import config_cli, encoder_cli  # noqa: E402
+from eden_jax.api import ConfigError, NonFiniteLoss, TrainingStopped  # noqa: E402
+from eden_jax.encoder.dataset import DatasetError  # noqa: E402
+from eden_jax.encoder.store import EncoderCheckpointError  # noqa: E402
 from eden_jax.ppo.build import build_trainer  # noqa: E402
 from eden_jax.ppo.config import TrainConfig  # noqa: E402
 from eden_jax.runs import training_devices  # noqa: E402
@@ -91,20 +94,23 @@ def main(argv=None) -> int:
                        f"the pipeline needs a grid run of {scene}")
     args.skip.append("gt")
   if args.smoke:
-    small = ["--num-envs", "16", "--rollout-length", "16", "--minibatch-size", "128", "--eval-episodes", "50"]
-    gt_opts = ["--total-steps", "8192", *small]
-    collect_opts = ["--windows", "64", "--length", "100", "--max-steps", "100"]
-    train_opts = ["--steps", "40", "--batch", "8", "--steps-per-call", "20"]
-    eval_opts = ["--episodes", "50"]
-    analyze_opts = ["--windows", "16", "--length", "100", "--darkness-after", "50"]
-    online_opts = ["--total-steps", "8192", "--num-seeds", "2", *small]
+    small = dict(num_envs=16, rollout_length=16, minibatch_size=128, eval_episodes=50)
+    gt_opts = dict(total_steps=8192, **small)
+    collect_opts = dict(windows=64, length=100, max_steps=100)
+    train_opts = dict(steps=40, batch=8, steps_per_call=20)
+    eval_opts = dict(episodes=50)
+    analyze_opts = dict(windows=16, length=100, darkness_after=50)
+    online_opts = dict(total_steps=8192, num_seeds=2, **small)
   else:
-    gt_opts = ["--total-steps", str(args.gt_steps)]
-    collect_opts = []
-    train_opts = ["--max-minutes", str(args.encoder_minutes)]
-    eval_opts = []
-    analyze_opts = []
-    online_opts = ["--total-steps", str(args.online_steps), "--num-seeds", str(args.online_seeds)]
+    gt_opts = dict(total_steps=args.gt_steps)
+    collect_opts = {}
+    train_opts = dict(max_minutes=args.encoder_minutes)
+    eval_opts = {}
+    analyze_opts = {}
+    online_opts = dict(total_steps=args.online_steps, num_seeds=args.online_seeds)
+  # The pass-through options, as the encoder CLI's flags: keyword arguments of the pipeline's functions.
+  collect_opts.update(encoder_cli.kwargs_of("collect", args.collect_args.split()))
+  train_opts.update(encoder_cli.kwargs_of("train", args.train_args.split()))
   timing = {}
 
   def stage(name, fn):
@@ -117,10 +123,9 @@ def main(argv=None) -> int:
     timing[name] = time.perf_counter() - t0
 
   gt, data, enc, online = args.gt_run or work / "gt", work / "data.npz", work / "encoder", work / "online"
-  online_train = dict(scene=scene, modality="grid", encoder="online", encoder_arch=arch,
-                      **config_cli.parse_fields(TrainConfig, [*online_opts, *args.online_args], "--online-args"))
+  online_train = dict(scene=scene, modality="grid", encoder="online", encoder_arch=arch, **online_opts,
+                      **config_cli.parse_fields(TrainConfig, args.online_args, "--online-args"))
   eden_jax.preset(run_dir=str(online), **online_train)  # a bad option stops here, before any stage runs (ConfigError)
-  online_analyze = ["analyze", "--encoder", str(online / "encoder"), *analyze_opts]
   beside = None
   if args.smoke and "online" not in args.skip and jax.default_backend() == "cpu":
     # The smoke's online stage does not read the chain's outputs, and on a CPU both are mostly compiling (one
@@ -130,24 +135,23 @@ def main(argv=None) -> int:
     # the card's memory.
     beside = _Beside(online.parent / "online.log",
                      [[sys.executable, "-c", _ONLINE_STAGE, json.dumps({**online_train, "run_dir": str(online)}),
-                       json.dumps(online_analyze)]],
+                       json.dumps(analyze_opts)]],
                      env=fast_compile_env(os.environ))  # -O0 there too, though JAX may have started here already
 
   def chain():
-    stage("gt", lambda: _check(train_run(gt, False, [*gt_opts, *args.gt_args.split()], scene=scene, modality="grid"),
+    stage("gt", lambda: _check(train_run(gt, False, args.gt_args.split(), scene=scene, modality="grid", **gt_opts),
                                "ground-truth policy"))
-    stage("collect", lambda: _check(encoder_cli.main(["collect", "--scene", scene, "--out", str(data), "--policy",
-                                                      str(gt), *collect_opts, *args.collect_args.split()]), "collect"))
-    stage("train", lambda: _check(encoder_cli.main(["train", "--scene", scene, "--dataset", str(data), "--out",
-                                                    str(enc), "--arch", arch, *train_opts, *args.train_args.split()]),
-                                    "encoder training"))
-    stage("dropin", lambda: (_check(encoder_cli.main(["evaluate", "--run", str(gt), "--encoder", str(enc),
-                                                      *eval_opts]), "drop-in evaluation"),
-                             _check(encoder_cli.main(["analyze", "--encoder", str(enc), *analyze_opts]),
-                                    "analysis")))
+    stage("collect", lambda: eden_jax.collect_dataset(scene, data, policy=gt, **collect_opts))
+    stage("train", lambda: eden_jax.train_encoder(data, enc, scene=scene, arch=arch, **train_opts))
+    stage("dropin", lambda: (eden_jax.evaluate_dropin(gt, enc, **eval_opts),
+                             eden_jax.analyze_encoder(enc, **analyze_opts)))
 
   try:
     chain()
+  except (ConfigError, DatasetError, EncoderCheckpointError, NonFiniteLoss, TrainingStopped) as e:
+    if beside is not None:
+      beside.stop()
+    raise SystemExit(f"error: {e}") from None
   except BaseException:  # a failed stage or ^C: the online processes beside it end too
     if beside is not None:
       beside.stop()
@@ -158,7 +162,7 @@ def main(argv=None) -> int:
     timing["online"] = beside.seconds
   else:
     stage("online", lambda: (_check(train_run(online, False, **online_train), "online training"),
-                             _check(encoder_cli.main(online_analyze), "online analysis")))
+                             eden_jax.analyze_encoder(online / "encoder", **analyze_opts)))
 
   record = collate(scene, gt, enc, online, timing, args.smoke)
   device = _record_device(timing, _json(enc / "dropin_eval.json"))
@@ -190,14 +194,15 @@ def main(argv=None) -> int:
 
 
 # The online stage as one command: train, then analyze its encoder (argv: the config's fields and the analysis's
-# options, as JSON).
+# keyword arguments, as JSON).
 _ONLINE_STAGE = ("import json, sys\n"
-                 "from eden_jax import api, train\n"
-                 "from eden_jax.encoder_cli import main as encoder_main\n"
-                 "fields, analyze_args = map(json.loads, sys.argv[1:])\n"
+                 "import eden_jax\n"
+                 "from eden_jax import train\n"
+                 "fields, analyze = map(json.loads, sys.argv[1:])\n"
                  "fields = {k: tuple(v) if isinstance(v, list) else v for k, v in fields.items()}\n"
-                 "cfg = api.preset(fields.pop('preset', 'fast'), **fields)\n"
-                 "sys.exit(train.train(cfg, False) or encoder_main(analyze_args))\n")
+                 "rc = train.train(eden_jax.preset(**fields), False)\n"
+                 "rc or eden_jax.analyze_encoder(fields['run_dir'] + '/encoder', **analyze)\n"
+                 "sys.exit(rc)\n")
 
 
 class _Beside:

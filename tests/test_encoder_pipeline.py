@@ -10,7 +10,9 @@ import pytest
 from eden_jax import train
 from eden_jax.analysis.encoder_report import darken, heading_error, step_in_episode, steps_since_landmark
 from eden_jax.analysis.rate_maps import rate_maps
+import eden_jax
 from eden_jax import encoder_cli as cli
+from eden_jax import encoder_pipeline as pipeline
 from eden_jax.encoder.store import EncoderCheckpointError, load_encoder, save_encoder
 from eden_jax.encoder.supervised import sample_batch
 from eden_jax.networks.grid_encoder import GAZEBO_ENCODER, MINIWORLD_ENCODER, init_encoder
@@ -120,6 +122,9 @@ def test_the_pipeline_commands_end_to_end(tmp_path, capsys):
   rec = json.loads((enc / "dropin_eval.json").read_text())
   assert rec["per_seed"][0]["episodes"] == 8 and rec["per_seed"][0]["code_mse"] > 0
   assert rec["code_read_by_policy"].startswith("encoder")
+  # The CLI is a shell over the Python API: the same call there gives the same record.
+  again = eden_jax.evaluate_dropin(run, enc, episodes=8, out=tmp_path / "api")
+  assert again["per_seed"] == rec["per_seed"] and (tmp_path / "api" / "dropin_eval.json").is_file()
   assert cli.main(["analyze", "--encoder", str(enc), "--windows", "8", "--length", "30", "--darkness-after",
                    "10"]) == 0
   for name in ("heatmaps", "gridness", "decoding", "darkness"):
@@ -143,9 +148,12 @@ def test_collect_without_a_length_records_windows_of_max_steps(tmp_path, capsys)
     assert json.loads(str(f["meta"]))["length"] == 12 and f["inputs"].shape[:2] == (4, 12)
   capsys.readouterr()
   assert cli.main(["collect", "--scene", "open_room", "--out", str(data), "--length", "-1"]) == 2
-  assert "--length must be positive" in capsys.readouterr().err
+  assert "length must be positive, got -1" in capsys.readouterr().err
   assert cli.main(["analyze", "--encoder", str(tmp_path / "enc"), "--length", "0"]) == 2  # no default there
-  assert "--length must be positive" in capsys.readouterr().err
+  assert "length must be positive, got 0" in capsys.readouterr().err
+  # The same named error from the Python API.
+  with pytest.raises(pipeline.PipelineError, match="windows must be positive, got -3"):
+    eden_jax.collect_dataset("open_room", data, windows=-3)
 
 
 def test_darkness_zeroes_landmarks_from_a_step_on_and_keeps_velocity():

@@ -3,7 +3,6 @@
 import jax
 import jax.numpy as jnp
 import numpy as np
-import pytest
 
 from eden_jax.networks.grid_encoder import count_params
 from eden_jax.networks.recurrent import RecurrentActorCritic, initial_carry, step

@@ -91,11 +91,13 @@ def test_a_sweep_resumes_and_refuses_another_spec(swept, tmp_path):
 
 BAD = [
     ({**SPEC, "grid": {"learnig_rate": [1e-3]}}, "unknown field"),
-    ({**SPEC, "grid": {"learning_rate": [-1e-3]}}, "learning_rate must be positive"),
+    ({**SPEC, "grid": {"learning_rate": [-1e-3]}}, "learning-rate must be positive, got -0.001"),
     ({**SPEC, "settings": [{"gamma": 0.0}]}, "gamma must lie in (0, 1]"),
     ({**SPEC, "settings": [{"gamma": 1.5}]}, "gamma must lie in (0, 1]"),
     ({**SPEC, "seeds": 0}, "seeds must be a positive integer"),
     ({**SPEC, "sweeps": 3}, "unknown sweep key"),
+    ({**SPEC, "grid": {"entropy_coef": [0.01, -0.5]}}, "entropy-coef must be >= 0, got -0.5"),
+    ({**SPEC, "settings": [{"learning_rate": "fast"}]}, "learning-rate must be a number, got 'fast'"),
     ({**SPEC, "base": {**TINY, "minibatch_size": 30}}, "does not divide"),
 ]
 

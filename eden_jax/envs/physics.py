@@ -48,6 +48,11 @@ from eden_jax.scenes import GROUP_OBSTACLE, Scene, geometry
 ROBOT_BODY, CHASSIS = "robot", "chassis"
 
 
+# Simulated seconds per env step in the office scenes, both tiers, unless a run's control-period says otherwise:
+# the paper's training section ("a step size of 0.05 sim_seconds"); its movement-scheme appendix reads one second.
+DEFAULT_CONTROL_PERIOD = 0.05
+
+
 @dataclasses.dataclass(frozen=True)
 class RobotConfig:
   """The simulated base (defaults: a Clearpath Jackal's size, mass and speed limits)."""
@@ -64,7 +69,7 @@ class RobotConfig:
   """Linear speed at normalized |v| = 1 (m/s)."""
   w_max: float = math.pi / 4
   """Yaw rate at normalized |w| = 1 (rad/s)."""
-  control_dt: float = 0.05
+  control_dt: float = DEFAULT_CONTROL_PERIOD
   """Simulated seconds per env step."""
   substeps: int = 5
   """Physics steps per env step (timestep = control_dt / substeps)."""

@@ -11,7 +11,10 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 from pathlib import Path
+
+from eden_jax.envs.physics import DEFAULT_CONTROL_PERIOD  # s per env step in the office scenes by default
 
 
 @dataclasses.dataclass(frozen=True)
@@ -241,7 +244,6 @@ GAZEBO_PAPER = dict(policy="recurrent", encoder_arch="gazebo", num_envs=6)  # th
 GAZEBO_FAST = dict(gamma=0.998)
 
 
-DEFAULT_CONTROL_PERIOD = 0.05  # s per env step in the office scenes unless control-period says otherwise
 
 PRESETS = ("fast", "paper", "budget")
 SEED_LOOPS = ("vmap", "map")
@@ -354,11 +356,19 @@ def validate(cfg: TrainConfig) -> None:
         f"minibatch-size {cfg.minibatch_size} does not divide the batch num-envs x rollout-length = "
         f"{cfg.num_envs} x {cfg.rollout_length} = {cfg.batch_size}"
     )
-  for name in ("learning_rate", "gamma", "gae_lambda", "clip_eps", "max_grad_norm"):
+  for name in ("learning_rate", "entropy_coef", "vf_coef", "gamma", "gae_lambda", "clip_eps", "max_grad_norm"):
+    v = getattr(cfg, name)
+    if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v):
+      raise ConfigError(f"{name.replace('_', '-')} must be a number, got {v!r}")
+  for name in ("learning_rate", "clip_eps", "max_grad_norm"):
     if not getattr(cfg, name) > 0:
       raise ConfigError(f"{name.replace('_', '-')} must be positive, got {getattr(cfg, name)}")
-  if cfg.gamma > 1 or cfg.gae_lambda > 1:
-    raise ConfigError(f"gamma and gae-lambda must be <= 1, got {cfg.gamma}, {cfg.gae_lambda}")
+  for name in ("entropy_coef", "vf_coef"):
+    if getattr(cfg, name) < 0:
+      raise ConfigError(f"{name.replace('_', '-')} must be >= 0, got {getattr(cfg, name)}")
+  for name in ("gamma", "gae_lambda"):
+    if not 0 < getattr(cfg, name) <= 1:
+      raise ConfigError(f"{name.replace('_', '-')} must lie in (0, 1], got {getattr(cfg, name)}")
   if cfg.modality not in MODALITIES or cfg.modality == "landmarks":
     raise ConfigError(f"unknown modality {cfg.modality!r} for a policy; choose grid, position, detector or image")
   if cfg.modality != "image" and cfg.image_size != 96:
