@@ -315,7 +315,7 @@ def section_speed(results: Path) -> list[str]:
           out.append(f"| `--smoke` (a CPU check; aim: about a minute) | experiments/{script}.py, XLA {level} | "
                      f"{lo if lo == hi else f'{lo}-{hi}'} s wall | {dev(r)} |")
       elif r.get("bench") == "online_encoder_cost":
-        settings = r.get("settings") or [  # session 3's one-setting files
+        settings = r.get("settings") or [  # the earliest records' one-setting files
             {**{k: r["online"]["config"][k] for k in ("encoder_envs", "encoder_epochs", "encoder_minibatches")},
              "time_per_env_step_ratio_online_over_ground_truth": r["time_per_env_step_ratio_online_over_ground_truth"]}]
         for row in settings:

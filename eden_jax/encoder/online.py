@@ -33,9 +33,9 @@ by the encoder after reading that state's landmarks. Only truncated episodes
 bootstrap from the env's pre-reset observation, whose code part mixes the
 ground truth with the encoder's prediction of the step before (the landmarks
 of that pose are not read: it would cost a second landmark sensor reading
-every step). Until session 8 every step bootstrapped that way: the critic saw
-each step's code one step stale, blind to the progress the code showed, and
-the policy degraded as w grew (NOTES.md, issue 4).
+every step). Bootstrapping every step that way showed the critic each step's
+code one step stale, blind to the progress the code showed, and the policy
+degraded as w grew.
 """
 
 from __future__ import annotations
