@@ -30,11 +30,12 @@ from eden_jax.scenes import list_scenes, load_scene  # noqa: E402
 
 __version__ = "0.1.0"
 __all__ = ["EnvConfig", "TrainResult", "analyze_encoder", "collect_dataset", "evaluate", "evaluate_dropin",
-           "list_scenes", "load_run", "load_scene", "make_env", "preset", "train", "train_encoder"]
+           "list_scenes", "load_run", "load_scene", "make_env", "preset", "resume_config", "train", "train_encoder"]
 
 # The API (eden_jax.api), imported on first use so that `import eden_jax` stays the env's cost. `train` and
 # `evaluate` are the CLIs' modules, callable as the API's functions.
 _API = {"preset": "eden_jax.api", "load_run": "eden_jax.api", "TrainResult": "eden_jax.api",
+        "resume_config": "eden_jax.api",
         "ConfigError": "eden_jax.api", "RunError": "eden_jax.api", "train": None, "evaluate": None,
         **{n: "eden_jax.encoder_pipeline" for n in ("collect_dataset", "train_encoder", "evaluate_dropin",
                                                     "analyze_encoder")}}

@@ -12,7 +12,7 @@
 Errors are named and carry the message the CLI prints: `ConfigError` (a bad field, named as its flag),
 `RunError` (a run directory that cannot be opened), `EncoderCheckpointError`, `DistributeError`,
 `NonFiniteLoss` (the last good checkpoint is kept) and `TrainingStopped` (a signal or Ctrl-C: what was trained is
-checkpointed and `train(load_run_config(run_dir), resume=True)` goes on).
+checkpointed and `train(resume_config(run_dir), resume=True)` goes on).
 """
 
 from __future__ import annotations

@@ -110,3 +110,16 @@ def test_the_recurrent_policy_carries_its_state(tmp_path):
                                 deterministic=True)
   np.testing.assert_allclose(a2, want[0], rtol=1e-6, atol=1e-6)
   assert api.TrainResult is eden_jax.TrainResult
+
+
+def test_resume_through_the_api_goes_on_from_the_checkpoint(result, tmp_path):
+  import shutil
+
+  res, _ = result
+  run_dir = tmp_path / "copy"
+  shutil.copytree(res.run_dir, run_dir)
+  more = eden_jax.train(eden_jax.resume_config(run_dir, total_steps=512), resume=True)
+  assert more.run.step == 512 and [r["step"] for r in _rows(run_dir)][:2] == [128, 256]
+  assert [r["step"] for r in _rows(run_dir) if "loss/total" in r] == [128, 256, 384, 512]
+  with pytest.raises(eden_jax.ConfigError, match="cannot resume with a different config"):
+    eden_jax.resume_config(run_dir, num_envs=16)
