@@ -1,7 +1,7 @@
 """The goal-reaching navigation env (MiniWorld tier): kinematic arc motion, MJX collision.
 
 One env per call, batched by `jax.vmap`; `reset` and `step` are pure and
-jittable. Episode rules (paper, DESIGN.md):
+jittable. Episode rules (paper, docs/design.md):
 
 * action = [linear, angular] acceleration, clipped to [-1, 1]; a non-finite
   entry counts as 0 and is reported in ``metrics['nonfinite_action']``;

@@ -55,7 +55,7 @@ def _ray_model(scene: Scene) -> tuple[mjx.Model, mjx.Data, BoxCaster | None]:
 
 @dataclasses.dataclass(frozen=True)
 class SensorConfig:
-  """Sensor settings (defaults: DESIGN.md)."""
+  """Sensor settings (defaults: docs/design.md)."""
 
   lidar_beams: int = 36
   """LiDAR beams, evenly spaced over 360 degrees starting straight ahead, counter-clockwise."""

@@ -5,7 +5,7 @@ changing the layout (``python -m eden_jax.scenes.generate_miniworld``). The
 loader (`eden_jax.scenes.load_scene`) never calls it: it reads the files and
 checks the table against the MJCF, so hand-written scenes work the same way.
 
-Layout (DESIGN.md): a 10 m x 10 m arena, origin at the lower-left corner, x
+Layout (docs/design.md): a 10 m x 10 m arena, origin at the lower-left corner, x
 right, y up, walls 1.5 m high. Goal box (half-size 0.25 m) centred at
 (7.5, 2.5). `complex_room` adds interior walls on x = 5 and y = 5 with three
 1.2 m doors: D1 on x = 5 in the upper half, D2 on y = 5 in the left half, D3 on
