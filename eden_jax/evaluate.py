@@ -33,11 +33,7 @@ def main(argv: list[str] | None = None) -> int:
                  help="seed of the evaluation starts (default: the run's own, which recomputes the eval.json "
                       "that the end of training wrote)")
   args = p.parse_args(argv)
-  try:
-    if args.episodes is not None and args.episodes <= 0:
-      raise api.ConfigError(f"--episodes must be positive, got {args.episodes}")
-    if not args.name or Path(args.name).name != args.name or args.name in (".", ".."):
-      raise api.ConfigError(f"--name is a file name without a folder, got {args.name!r}")
+  try:  # the API checks --episodes and --name
     record = api.evaluate(api.load_run(args.run_dir), episodes=args.episodes, seed=args.seed,
                           stochastic=args.stochastic, name=args.name)
   except api.ConfigError as e:  # RunError included

@@ -39,10 +39,7 @@ def parse_config(argv: list[str] | None) -> tuple[TrainConfig, bool]:
   given = config_cli.given(args, TrainConfig)
   if args.resume:
     return api.resume_config(args.resume, **given), True
-  cfg = api.preset(given.pop("preset", "fast"), **given)  # an unknown name raises ConfigError
-  if not cfg.run_dir:
-    cfg = api.dataclasses.replace(cfg, run_dir=api.default_run_dir(cfg))
-  return cfg, False
+  return api.preset(given.pop("preset", "fast"), **given), False  # api.train names an empty run-dir
 
 
 def train(cfg: TrainConfig, resuming: bool) -> int:

@@ -130,7 +130,7 @@ def main(argv=None) -> int:
   if args.smoke and "online" not in args.skip and jax.default_backend() == "cpu":
     # The smoke's online stage does not read the chain's outputs, and on a CPU both are mostly compiling (one
     # core each): it runs in a process of its own beside gt -> dropin (83 -> 68 s on a 2-core CPU, both cores then
-    # busy; NOTES), its training and analysis in one (a second process would import and start JAX again, ~5 s of a
+    # busy), its training and analysis in one (a second process would import and start JAX again, ~5 s of a
     # core). On a GPU, and in full runs, the stages go one after the other: two processes would each take most of
     # the card's memory.
     beside = _Beside(online.parent / "online.log",
