@@ -8,7 +8,8 @@
 # process stopped by SIGTERM before SECONDS (it finishes the call in flight and checkpoints). Calling it again on
 # the same warm machine goes on where it stopped (runs/ is kept there): rows with --resume, sweeps by themselves.
 # Copies each finished row's record, the sweep records and every log into OUT; `paper_budget.py --collect` builds
-# the record and figures from the rows once they are brought back into experiments/results/.
+# the record and figures from the rows once they are brought back into experiments/results/. JOBS="names" runs only
+# those jobs; ROWS="row ids" runs only those rows, one process each.
 set -uo pipefail
 secs=$1
 out=$2
@@ -26,6 +27,9 @@ job() {  # job NAME COMMAND...: COMMAND under the time limit, its output in OUT/
 }
 
 pb="python experiments/paper_budget.py --resume --out runs/pb_results --rows"
+if [[ -n ${ROWS:-} ]]; then  # ROWS="a b": only those rows, one process each (no sweeps, no bench)
+  for r in $ROWS; do job "$r" $pb "$r" & done
+else
 job mw_open $pb open_room-grid open_room-position open_room-position-heading open_room-detector &
 job mw_complex $pb complex_room-grid complex_room-position complex_room-position-heading complex_room-detector &
 job mw_open_image $pb open_room-image &
@@ -41,6 +45,7 @@ job sweep_005s python -m eden_jax.sweep experiments/sweeps/office_complex_kinema
 job sweep_1s python -m eden_jax.sweep experiments/sweeps/office_complex_kinematic_1s.json --out runs/sweeps/kinematic_1s &
 [[ -f runs/pb_results/bench_control_period.json ]] || job bench_cp python -m eden_jax.bench control-period \
   --num-envs 256 --steps 50 --out runs/pb_results/bench_control_period.json &
+fi
 wait
 cp -r runs/pb_results "$out/"
 for d in runs/sweeps/*/; do
