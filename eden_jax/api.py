@@ -73,13 +73,10 @@ def _platform() -> str:
 
 def preset(name: str = "fast", **overrides) -> TrainConfig:
   """The config of preset `name` (fast, paper, budget) for this machine's platform (`platform="cpu"|"gpu"`
-  overrides it), with `overrides` (TrainConfig fields; `preset=` names the preset too) on top. Validated: a bad
+  overrides it), with `overrides` (flat names, as the flags without dashes: ``num_envs=64``, ``encoder="online"``,
+  ``encoder_mix=(0.1, 0.4)``; `preset=` names the preset too) on top. Validated: a bad
   field is a ConfigError naming it."""
   platform = overrides.pop("platform", None) or _platform()
-  unknown = sorted(set(overrides) - {f.name for f in dataclasses.fields(TrainConfig)})
-  if unknown:
-    raise ConfigError(f"unknown config field(s) {', '.join(unknown)}; the fields are TrainConfig's "
-                      "(`python -m eden_jax.train --help` lists them as flags)")
   cfg = _preset(overrides.pop("preset", name), platform, **overrides)
   validate(cfg)
   return cfg
@@ -92,28 +89,29 @@ def resume_config(run_dir: str | Path, **changes) -> TrainConfig:
     stored = load_run_config(Path(run_dir))
   except ConfigError as e:
     raise RunError(str(e)) from None
-  cfg = dataclasses.replace(check_resume(stored, changes), run_dir=str(Path(run_dir)))
+  cfg = check_resume(stored, changes).override(run_dir=str(Path(run_dir)))
   validate(cfg)
   return cfg
 
 
 def default_run_dir(cfg: TrainConfig) -> str:
   """runs/<scene>-<modality>-<date>-<time>: where a run without --run-dir goes."""
-  return str(Path("runs") / f"{Path(cfg.scene).stem}-{cfg.modality}-{time.strftime('%Y%m%d-%H%M%S')}")
+  return str(Path("runs") / f"{Path(cfg.env.scene).stem}-{cfg.env.modality}-{time.strftime('%Y%m%d-%H%M%S')}")
 
 
 def describe(cfg: TrainConfig) -> str:
   """One line on what `train(cfg)` will train, and where."""
-  online = f" + online encoder ({cfg.encoder_input})" if cfg.encoder == "online" else ""
-  if cfg.encoder == "online" and cfg.encoder_explore_envs:
-    online += f" + {cfg.encoder_explore_envs} random-agent envs for it"
-  online += f", {cfg.policy} policy on MJX physics" if cfg.physics else ""
-  n = cfg.devices or jax.device_count()
+  online = f" + online encoder ({cfg.online_encoder.input})" if cfg.online_encoder is not None else ""
+  if cfg.online_encoder is not None and cfg.online_encoder.explore_envs:
+    online += f" + {cfg.online_encoder.explore_envs} random-agent envs for it"
+  online += f", {cfg.network.policy} policy on MJX physics" if cfg.env.physics else ""
+  n = cfg.run.devices or jax.device_count()
   kind = jax.devices()[0].device_kind
-  where = kind if n == 1 else f"{n} x {kind} (shard {cfg.shard})"
-  return (f"run {cfg.run_dir}: {cfg.scene} / {cfg.modality}{' + lidar' if cfg.lidar else ''}{online}, preset "
-          f"{cfg.preset}, {cfg.num_seeds} seed(s) x {cfg.num_envs} envs, {cfg.total_iterations} iterations of "
-          f"{cfg.batch_size:,} steps, on {where}")
+  where = kind if n == 1 else f"{n} x {kind} (shard {cfg.run.shard})"
+  env, ppo = cfg.env, cfg.ppo
+  return (f"run {cfg.run.run_dir}: {env.scene} / {env.modality}{' + lidar' if env.lidar else ''}{online}, preset "
+          f"{cfg.preset}, {ppo.num_seeds} seed(s) x {ppo.num_envs} envs, {ppo.total_iterations} iterations of "
+          f"{cfg.ppo.batch_size:,} steps, on {where}")
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -162,8 +160,8 @@ def save_online_encoder(trainer, state, path: Path, step: int) -> None:
 
   cfg = trainer.cfg
   params = jax.tree.map(lambda x: x[0], state.encoder.params)
-  save_encoder(path, params, trainer.online.module.cfg, trainer.online.input_size, cfg.scene,
-               trained_by="online", run_dir=str(cfg.run_dir), env_steps=step, seed=cfg.seed)
+  save_encoder(path, params, trainer.online.module.cfg, trainer.online.input_size, cfg.env.scene,
+               trained_by="online", run_dir=str(cfg.run.run_dir), env_steps=step, seed=cfg.ppo.seed)
 
 
 def _eval_row(record: dict) -> dict:
@@ -183,14 +181,14 @@ def train(config: TrainConfig, *, progress_fn: Callable[[int, dict], None] | Non
   config.json, metrics.jsonl, tb/, checkpoints/, devices.jsonl, eval.json and eval_trajectories.png.
   """
   cfg = config
-  if not cfg.run_dir:
-    cfg = dataclasses.replace(cfg, run_dir=default_run_dir(cfg))
+  if not cfg.run.run_dir:
+    cfg = cfg.override(run_dir=default_run_dir(cfg))
   validate(cfg)
   trainer = build_trainer(cfg)
-  run_dir = Path(cfg.run_dir)
+  run_dir = Path(cfg.run.run_dir)
   run_dir.mkdir(parents=True, exist_ok=True)
   (run_dir / CONFIG_FILE).write_text(cfg.to_json() + "\n")
-  seeds = cfg.seeds
+  seeds = cfg.ppo.seeds
   mngr = checkpoint.manager(run_dir)
   start_step, state = 0, None
   if resume:  # into a template of shapes: the fresh init is built only when there is nothing to restore
@@ -200,24 +198,24 @@ def train(config: TrainConfig, *, progress_fn: Callable[[int, dict], None] | Non
       start_step = 0
   if state is None:
     state = trainer.init_seeds(seeds)
-  state = trainer.distribute(state, cfg.devices, cfg.shard)  # DistributeError for a layout it cannot take
+  state = trainer.distribute(state, cfg.run.devices, cfg.run.shard)  # DistributeError for a layout it cannot take
   log = MetricsLog(run_dir, start_step if resume else None)
   if start_fn is not None:
     start_fn(describe(cfg))
 
-  batch, total_iters = cfg.batch_size, cfg.total_iterations
+  batch, total_iters = cfg.ppo.batch_size, cfg.ppo.total_iterations
   it = int(np.asarray(state.iteration)[0])
   if it < total_iters:
     note_devices(run_dir, cfg, it * batch)
   calls, row = 0, {}
   last_saved = start_step if resume else None
-  eval_key = evaluation.eval_key(cfg.seed)
+  eval_key = evaluation.eval_key(cfg.ppo.seed)
   stop = GracefulStop("training")
-  program = min(cfg.iterations_per_call, total_iters)  # one program: a shorter last call runs in it too
+  program = min(cfg.run.iterations_per_call, total_iters)  # one program: a shorter last call runs in it too
   try:
     with stop:  # a signal ends the loop after the call in flight (eden_jax.interrupt)
       while it < total_iters and not stop.requested:
-        k = min(cfg.iterations_per_call, total_iters - it)
+        k = min(cfg.run.iterations_per_call, total_iters - it)
         compile_s = trainer.compile(state, program)
         t0 = time.perf_counter()
         new_state, metrics = trainer.run(state, k, program)
@@ -234,18 +232,18 @@ def train(config: TrainConfig, *, progress_fn: Callable[[int, dict], None] | Non
         it += k
         calls += 1
         step = it * batch
-        row = _chunk_summary(metrics, cfg.num_seeds)
-        row.update({"iteration": it, "perf/sps": k * batch * cfg.num_seeds / elapsed,
+        row = _chunk_summary(metrics, cfg.ppo.num_seeds)
+        row.update({"iteration": it, "perf/sps": k * batch * cfg.ppo.num_seeds / elapsed,
                     "perf/sps_per_seed": k * batch / elapsed})
         if compile_s:
           row["perf/compile_s"] = compile_s
-        if cfg.eval_every and calls % cfg.eval_every == 0 and it < total_iters:
-          summaries, _ = evaluation.evaluate_seeds(trainer, state, eval_key, cfg.eval_episodes)
+        if cfg.run.eval_every and calls % cfg.run.eval_every == 0 and it < total_iters:
+          summaries, _ = evaluation.evaluate_seeds(trainer, state, eval_key, cfg.run.eval_episodes)
           row.update(_eval_row(evaluation.eval_record(cfg, summaries, step, True)))
         log.write(step, row)
         if progress_fn is not None:
           progress_fn(step, row)
-        if calls % cfg.checkpoint_every == 0 or it >= total_iters:
+        if calls % cfg.run.checkpoint_every == 0 or it >= total_iters:
           checkpoint.save(mngr, step, state, cfg)
           last_saved = step
   except KeyboardInterrupt:
@@ -261,7 +259,7 @@ def train(config: TrainConfig, *, progress_fn: Callable[[int, dict], None] | Non
   if trainer.online is not None:
     save_online_encoder(trainer, state, run_dir / "encoder", it * batch)
   try:
-    summaries, raws = evaluation.evaluate_seeds(trainer, state, eval_key, cfg.eval_episodes)
+    summaries, raws = evaluation.evaluate_seeds(trainer, state, eval_key, cfg.run.eval_episodes)
   except KeyboardInterrupt:  # the training is safe in its checkpoint; only the test episodes are lost
     raise TrainingStopped(f"interrupted in the test episodes; training is complete and checkpointed at step "
                           f"{it * batch:,}. Evaluate with: python -m eden_jax.train --resume {run_dir}",
@@ -285,8 +283,8 @@ def evaluate(run: Run | str | Path, episodes: int | None = None, seed: int | Non
   if name is not None and (not name or Path(name).name != name or name in (".", "..")):
     raise ConfigError(f"name is a file name without a folder, got {name!r}")
   cfg = run.cfg
-  key = evaluation.eval_key(cfg.seed) if seed is None else jax.random.PRNGKey(seed)
-  episodes = cfg.eval_episodes if episodes is None else episodes
+  key = evaluation.eval_key(cfg.ppo.seed) if seed is None else jax.random.PRNGKey(seed)
+  episodes = cfg.run.eval_episodes if episodes is None else episodes
   summaries, raws = evaluation.evaluate_seeds(run.trainer, run.state, key, episodes, deterministic=not stochastic)
   record = evaluation.eval_record(cfg, summaries, run.step, not stochastic)
   if name is not None:

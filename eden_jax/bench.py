@@ -233,21 +233,21 @@ def network_flops_per_env_step(cfg, obs_size: int, action_size: int = 2) -> dict
   epoch one forward and backward pass (backward = 2 forwards); a FLOP is 2
   multiply-adds.
   """
-  if cfg.modality == "image":
+  if cfg.env.modality == "image":
     from eden_jax.networks.cnn import CONVS, PROJECTION
 
-    side, ch, macs = cfg.image_size, 3, 0
+    side, ch, macs = cfg.env.image_size, 3, 0
     for feat, k, s in CONVS:
       side = (side - k) // s + 1
       macs += side * side * feat * k * k * ch
       ch = feat
     macs += side * side * ch * PROJECTION + (PROJECTION + obs_size) * (2 * action_size + 1)
   else:
-    widths = [obs_size, *cfg.hidden]
+    widths = [obs_size, *cfg.network.hidden]
     macs = sum(a * b for a, b in zip(widths, widths[1:])) + widths[-1] * (2 * action_size + 1)
   forward = 2 * macs
   # Vectors: rollout, values, terminal values; images reuse the rollout's value (eden_jax.ppo.training).
-  per_step = forward * ((2 if cfg.modality == "image" else 3) + 3 * cfg.epochs)
+  per_step = forward * ((2 if cfg.env.modality == "image" else 3) + 3 * cfg.ppo.epochs)
   return {"forward_flops_per_sample": forward, "network_flops_per_env_step": per_step}
 
 
@@ -276,7 +276,7 @@ def bench_train(preset_name: str, scene: str, modality: str, num_seeds: int, ite
                iterations_per_call=iterations, **overrides)
   validate(cfg)
   trainer = build_trainer(cfg)
-  state = trainer.distribute(trainer.init_seeds(range(num_seeds)), cfg.devices, cfg.shard)
+  state = trainer.distribute(trainer.init_seeds(range(num_seeds)), cfg.run.devices, cfg.run.shard)
   compile_s = trainer.compile(state, iterations)
   state, m = trainer.run(state, iterations)  # warm-up
   jax.block_until_ready(m)
@@ -288,7 +288,7 @@ def bench_train(preset_name: str, scene: str, modality: str, num_seeds: int, ite
     times.append(time.perf_counter() - t0)
   med = sorted(times)[len(times) // 2]
   rollout_s = _rollout_seconds(trainer, state, iterations, repeats)
-  steps = iterations * cfg.batch_size * num_seeds
+  steps = iterations * cfg.ppo.batch_size * num_seeds
   sps = steps / med
   size = trainer.env.observation_size
   net = network_flops_per_env_step(cfg, size["vector"] if isinstance(size, dict) else size)
@@ -298,7 +298,7 @@ def bench_train(preset_name: str, scene: str, modality: str, num_seeds: int, ite
       "scene": scene,
       "modality": modality,
       "num_seeds": num_seeds,
-      "config": json.loads(cfg.to_json()),
+      "config": cfg.flat(),  # flat names, as the flags
       "iterations_per_call": iterations,
       "env_steps_per_call": steps,
       "compile_s": round(compile_s, 3),
@@ -349,7 +349,7 @@ def bench_scale(preset_name: str, scene: str, modality: str, device_counts: list
     over = {**overrides, "devices": n, "shard": layout}
     seeds = 1
     if scaling == "weak" and layout == "envs":
-      over.update(num_envs=base.num_envs * n, minibatch_size=base.minibatch_size * n)
+      over.update(num_envs=base.ppo.num_envs * n, minibatch_size=base.ppo.minibatch_size * n)
     elif scaling == "weak":
       seeds = n
     elif layout == "seeds":

@@ -43,31 +43,45 @@ def _base(tp):
   return tp, False
 
 
+def options(cls) -> list[tuple[str, object, str]]:
+  """(name, annotation, doc) of each option of `cls`: its fields, or for a config tree (a class with
+  `flat_fields()`, e.g. `TrainConfig`) its flat names."""
+  if hasattr(cls, "flat_fields"):
+    return [(f.name, f.type, f.doc) for f in cls.flat_fields()]
+  docs, hints = field_docs(cls), typing.get_type_hints(cls)
+  return [(f.name, hints[f.name], docs.get(f.name, "")) for f in dataclasses.fields(cls)]
+
+
 def add_fields(parser: argparse.ArgumentParser, cls, skip: tuple[str, ...] = ()) -> None:
-  """Adds `--field-name` for every field of `cls` (defaults: None = not given)."""
-  docs = field_docs(cls)
-  hints = typing.get_type_hints(cls)
-  for f in dataclasses.fields(cls):
-    if f.name in skip:
+  """Adds `--field-name` for every option of `cls` (defaults: None = not given); a config tree's options come
+  in one group per section (its `SECTION_TITLES`)."""
+  titles = getattr(cls, "SECTION_TITLES", None)
+  groups: dict = {}
+  sections = {f.name: f.section for f in cls.flat_fields()} if titles else {}
+  for name, annotation, help_ in options(cls):
+    if name in skip:
       continue
-    flag = "--" + f.name.replace("_", "-")
-    tp, is_tuple = _base(hints[f.name])
-    help_ = docs.get(f.name, "")
+    target = parser
+    if titles:
+      title = titles[sections[name]]
+      target = groups.get(title) or groups.setdefault(title, parser.add_argument_group(title))
+    flag = "--" + name.replace("_", "-")
+    tp, is_tuple = _base(annotation)
     if tp is bool:
-      parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=None, help=help_)
+      target.add_argument(flag, action=argparse.BooleanOptionalAction, default=None, help=help_)
     elif is_tuple:
-      parser.add_argument(flag, type=tp, nargs="+", default=None, metavar=f.name.upper(), help=help_)
+      target.add_argument(flag, type=tp, nargs="+", default=None, metavar=name.upper(), help=help_)
     else:
-      parser.add_argument(flag, type=tp, default=None, metavar=f.name.upper(), help=help_)
+      target.add_argument(flag, type=tp, default=None, metavar=name.upper(), help=help_)
 
 
 def given(args: argparse.Namespace, cls) -> dict:
-  """The fields of `cls` given explicitly on the command line, tuples as tuples."""
+  """The options of `cls` given explicitly on the command line, tuples as tuples."""
   out = {}
-  for f in dataclasses.fields(cls):
-    v = getattr(args, f.name, None)
+  for name, _, _ in options(cls):
+    v = getattr(args, name, None)
     if v is not None:
-      out[f.name] = tuple(v) if isinstance(v, list) else v
+      out[name] = tuple(v) if isinstance(v, list) else v
   return out
 
 

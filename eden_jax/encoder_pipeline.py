@@ -85,8 +85,8 @@ def collect_dataset(scene: str, out: str | Path, *, windows: int = 0, length: in
   t0 = time.perf_counter()
   if policy:
     cfg, trainer, step, state = _load_policy_run(Path(policy))
-    if Path(cfg.scene).stem != Path(scene).stem:
-      raise PipelineError(f"policy {policy} was trained in {cfg.scene!r}, not in {scene!r}")
+    if Path(cfg.env.scene).stem != Path(scene).stem:
+      raise PipelineError(f"policy {policy} was trained in {cfg.env.scene!r}, not in {scene!r}")
     params = jax.tree.map(lambda x: x[0], state.params)
     normalizer = jax.tree.map(lambda x: x[0], state.normalizer)
     options = env_options(cfg)
@@ -97,7 +97,7 @@ def collect_dataset(scene: str, out: str | Path, *, windows: int = 0, length: in
       act, carry = (lambda obs, k: trainer.policy(params, normalizer, obs, k)), None
     n_pol = n // 2
     parts["policy"] = collect(scene, n_pol, length, jax.random.fold_in(key, 1), act,
-                              max_steps=max_steps, batch=batch, modality=cfg.modality, lidar=cfg.lidar,
+                              max_steps=max_steps, batch=batch, modality=cfg.env.modality, lidar=cfg.env.lidar,
                               policy_carry=carry, env_options=options)
     n -= n_pol
   else:
@@ -251,11 +251,11 @@ def evaluate_dropin(run: str | Path, encoder: str | Path, *, episodes: int = 100
 
   _check_counts(("episodes",), episodes=episodes)
   cfg, trainer, step, state = _load_policy_run(Path(run), encoder_sensors=True)
-  if cfg.modality != "grid":
-    raise PipelineError(f"run {run} reads the {cfg.modality!r} modality; the encoder replaces the grid code")
+  if cfg.env.modality != "grid":
+    raise PipelineError(f"run {run} reads the {cfg.env.modality!r} modality; the encoder replaces the grid code")
   module, params, record = load_encoder(encoder, *encoder_sizes(trainer.env))
-  if Path(record.get("scene", "")).stem != Path(cfg.scene).stem:
-    raise PipelineError(f"encoder {encoder} was trained in {record.get('scene')!r}, the policy in {cfg.scene!r}")
+  if Path(record.get("scene", "")).stem != Path(cfg.env.scene).stem:
+    raise PipelineError(f"encoder {encoder} was trained in {record.get('scene')!r}, the policy in {cfg.env.scene!r}")
   reader = EncoderReader(trainer.env, module)
   key = jax.random.PRNGKey(seed)
   out = Path(out or encoder)

@@ -211,12 +211,12 @@ def readings(cfg) -> dict:
   """The run's reading of each of the paper's ambiguous definitions that applies to it (position encoding,
   office control period), for its records."""
   out = {}
-  if cfg.modality == "position":
-    out["position_encoding"] = cfg.position_encoding
-  if load_scene(cfg.scene).tier == "gazebo":
-    out["control_period_s"] = cfg.control_period_s
-    if cfg.physics:
-      out["physics_timestep_s"] = cfg.physics_timestep
+  if cfg.env.modality == "position":
+    out["position_encoding"] = cfg.env.position_encoding
+  if load_scene(cfg.env.scene).tier == "gazebo":
+    out["control_period_s"] = cfg.env.control_period_s
+    if cfg.env.physics:
+      out["physics_timestep_s"] = cfg.env.physics_timestep
   return out
 
 
@@ -228,15 +228,15 @@ def eval_record(cfg, summaries: list[dict], step: int, deterministic: bool, enco
   """
   rates = [s["success_rate"] for s in summaries]
   return {
-      "scene": cfg.scene,
-      "modality": cfg.modality,
-      "code_read_by_policy": encoder or ("online encoder" if cfg.encoder == "online" else "ground truth"),
-      "lidar": cfg.lidar,
+      "scene": cfg.env.scene,
+      "modality": cfg.env.modality,
+      "code_read_by_policy": encoder or ("online encoder" if cfg.online_encoder is not None else "ground truth"),
+      "lidar": cfg.env.lidar,
       **readings(cfg),
       "env_steps_per_seed": step,
       "deterministic": deterministic,
       "device": jax.devices()[0].device_kind,
-      "seeds": [cfg.seed + i for i in range(len(summaries))],
+      "seeds": [cfg.ppo.seed + i for i in range(len(summaries))],
       "success_rate_mean_over_seeds": float(np.mean(rates)),
       "success_rate_min_over_seeds": float(np.min(rates)),
       "per_seed": summaries,
@@ -256,8 +256,9 @@ def save_eval(run_dir: Path, cfg, record: dict, raws: list[dict], name: str = "e
     last = int(alive.sum()) + 1  # poses while alive plus the final one
     paths.append(raw["trajectory"][:last, j, :2])
     oks.append(bool(raw["success"][j] > 0))
-  plot_trajectories(load_scene(cfg.scene), paths, oks, run_dir / f"{name}_trajectories.png",
-                    title=f"{cfg.scene}, {cfg.modality}: seed {cfg.seed}, {record['env_steps_per_seed']:,} steps, "
+  plot_trajectories(load_scene(cfg.env.scene), paths, oks, run_dir / f"{name}_trajectories.png",
+                    title=f"{cfg.env.scene}, {cfg.env.modality}: seed {cfg.ppo.seed}, "
+                          f"{record['env_steps_per_seed']:,} steps, "
                           f"success {record['per_seed'][0]['success_rate']:.1%}")
 
 

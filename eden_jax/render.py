@@ -40,9 +40,9 @@ def episode_poses(run_dir: Path, episodes: int, seed: int = 0,
   from eden_jax.runs import RunError, load_run
 
   cfg = load_run_config(run_dir)
-  if not 0 <= run_seed < cfg.num_seeds:
-    raise RenderError(f"--run-seed {run_seed}: {run_dir} trained {cfg.num_seeds} seed(s), numbered 0 to "
-                      f"{cfg.num_seeds - 1}")
+  if not 0 <= run_seed < cfg.ppo.num_seeds:
+    raise RenderError(f"--run-seed {run_seed}: {run_dir} trained {cfg.ppo.num_seeds} seed(s), numbered 0 to "
+                      f"{cfg.ppo.num_seeds - 1}")
   try:  # every seed the checkpoint holds (a template of fewer seeds does not restore), then the one asked for
     run = load_run(run_dir)
   except RunError as e:
@@ -169,7 +169,7 @@ def main(argv: list[str] | None = None) -> int:
     if out.suffix not in (".gif", ".mp4"):
       raise ConfigError(f"--out {out} must end in .gif or .mp4")
     poses, oks, cfg = episode_poses(args.run_dir, args.episodes, args.seed, args.run_seed)
-    scene = load_scene(cfg.scene)
+    scene = load_scene(cfg.env.scene)
     cells = gridcode.make_grid_cells(gridcode.GridCodeConfig(max_spacing=scene.grid_max_spacing))  # the env's
     frames = render_frames(scene, poses, args.size, not args.no_grid_code, args.every, cells)
     write_video(frames, out, args.fps)

@@ -33,7 +33,7 @@ def note_devices(run_dir: Path, cfg: TrainConfig, from_step: int) -> None:
   """Append where the training goes on from `from_step` (a run resumed on another machine gets a second line), so
   that a result evaluated elsewhere can still name the card it was trained on."""
   row = {"from_step": from_step, "device": jax.devices()[0].device_kind, "platform": jax.default_backend(),
-         "devices": cfg.devices or jax.device_count()}
+         "devices": cfg.run.devices or jax.device_count()}
   if row["platform"] == "cpu":
     row["cpu_count"] = os.cpu_count()
     row["cpu_model"] = cpu_model()
@@ -86,7 +86,7 @@ class RunError(ConfigError):
 @dataclasses.dataclass(frozen=True, eq=False)
 class Run:
   """A restored run: its folder, config, trainer (`trainer.env` is its env), the env steps a seed its checkpoint
-  has trained, and the stacked training state (leading axis: the seeds `cfg.seeds`)."""
+  has trained, and the stacked training state (leading axis: the seeds `cfg.ppo.seeds`)."""
 
   run_dir: Path
   cfg: TrainConfig
@@ -101,9 +101,9 @@ class Run:
 
   def seed_params(self, seed_index: int = 0) -> tuple:
     """(policy params, observation normalizer) of the run's seed number `seed_index` (0 = its first)."""
-    if not 0 <= seed_index < self.cfg.num_seeds:
-      raise RunError(f"{self.run_dir} trained {self.cfg.num_seeds} seed(s), numbered 0 to "
-                     f"{self.cfg.num_seeds - 1}; not {seed_index}")
+    if not 0 <= seed_index < self.cfg.ppo.num_seeds:
+      raise RunError(f"{self.run_dir} trained {self.cfg.ppo.num_seeds} seed(s), numbered 0 to "
+                     f"{self.cfg.ppo.num_seeds - 1}; not {seed_index}")
     pick = lambda tree: jax.tree.map(lambda x: x[seed_index], tree)
     return pick(self.state.params), pick(self.state.normalizer)
 
@@ -160,7 +160,7 @@ def load_run(run_dir: str | Path, *, encoder_sensors: bool = False) -> Run:
   except ConfigError as e:
     raise RunError(str(e)) from None
   trainer = build_trainer(cfg)
-  step, state = checkpoint.restore(checkpoint.manager(run_dir), trainer.abstract_seeds(cfg.seeds))
+  step, state = checkpoint.restore(checkpoint.manager(run_dir), trainer.abstract_seeds(cfg.ppo.seeds))
   if state is None:
     raise RunError(f"{run_dir} has no checkpoint (checkpoints/ is empty or missing)")
   if encoder_sensors:

@@ -64,12 +64,12 @@ class Setting:
   @property
   def group_key(self) -> tuple:
     """What must be equal for settings to share a program: every field but the sweepable ones."""
-    d = dataclasses.asdict(self.cfg)
+    d = self.cfg.flat()
     return tuple((k, d[k]) for k in sorted(d) if k not in SWEEPABLE)
 
 
 def _fields() -> set[str]:
-  return {f.name for f in dataclasses.fields(TrainConfig)}
+  return {f.name for f in TrainConfig.flat_fields()}
 
 
 def _check_fields(where: str, d: dict) -> None:
@@ -127,7 +127,7 @@ def settings_of(spec: dict, platform: str = "cpu") -> list[Setting]:
       except (ConfigError, TypeError) as e:
         raise SweepError(f"{where}: {e}") from None
       out.append(Setting(len(out), overrides, cfg))
-  if any(s.cfg.encoder == "online" for s in out):
+  if any(s.cfg.online_encoder is not None for s in out):
     raise SweepError("a sweep trains policies on the ground-truth code (encoder none): the online encoder's "
                      "own schedule and update are not swept")
   return out
@@ -177,11 +177,11 @@ def _train_group(group: list[Setting], folder: Path, stop, log) -> tuple[object,
   from eden_jax.ppo.build import build_trainer
 
   cfg0 = group[0].cfg
-  seeds = cfg0.num_seeds
+  seeds = cfg0.ppo.num_seeds
   members = len(group) * seeds
-  gcfg = dataclasses.replace(cfg0, num_seeds=members, run_dir=str(folder))
+  gcfg = cfg0.override(num_seeds=members, run_dir=str(folder))
   trainer = build_trainer(gcfg)
-  member_seeds = [cfg0.seed + k for _ in group for k in range(seeds)]
+  member_seeds = [cfg0.ppo.seed + k for _ in group for k in range(seeds)]
   hparams = HParams.stack([s.cfg for s in group for _ in range(seeds)])
   folder.mkdir(parents=True, exist_ok=True)
   (folder / "config.json").write_text(gcfg.to_json() + "\n")
@@ -195,11 +195,11 @@ def _train_group(group: list[Setting], folder: Path, stop, log) -> tuple[object,
   rows = [r for r in rows if r["step"] <= step]
   curves_path.write_text("".join(json.dumps(r) + "\n" for r in rows))
   state = trainer.distribute(state, 1, "envs")
-  it, total = int(np.asarray(state.iteration)[0]), gcfg.total_iterations
-  program = min(gcfg.iterations_per_call, total)
+  it, total = int(np.asarray(state.iteration)[0]), gcfg.ppo.total_iterations
+  program = min(gcfg.run.iterations_per_call, total)
   calls = 0
   while it < total and not stop.requested:
-    k = min(gcfg.iterations_per_call, total - it)
+    k = min(gcfg.run.iterations_per_call, total - it)
     compile_s = trainer.compile(state, program)
     t0 = time.perf_counter()
     state, metrics = trainer.run(state, k, program, hparams)
@@ -207,17 +207,17 @@ def _train_group(group: list[Setting], folder: Path, stop, log) -> tuple[object,
     elapsed = time.perf_counter() - t0
     it += k
     calls += 1
-    row = {"step": it * gcfg.batch_size, "sps": k * gcfg.batch_size * members / elapsed,
+    row = {"step": it * gcfg.ppo.batch_size, "sps": k * gcfg.ppo.batch_size * members / elapsed,
            "members": [_curve_point(metrics, m) for m in range(members)]}
     if compile_s:
       row["compile_s"] = compile_s
     with curves_path.open("a") as f:
       f.write(json.dumps(row) + "\n")
     rows.append(row)
-    if calls % gcfg.checkpoint_every == 0 or it >= total:
+    if calls % gcfg.run.checkpoint_every == 0 or it >= total:
       checkpoint.save(mngr, row["step"], state, gcfg)
     if calls == 1 or it >= total or calls % 10 == 0:
-      log(f"  {row['step']:,} of {total * gcfg.batch_size:,} steps, {row['sps']:,.0f} env steps/s")
+      log(f"  {row['step']:,} of {total * gcfg.ppo.batch_size:,} steps, {row['sps']:,.0f} env steps/s")
   if stop.requested and rows and mngr.latest_step() != rows[-1]["step"]:
     checkpoint.save(mngr, rows[-1]["step"], state, gcfg)
   curves = {m: [{"step": r["step"], **r["members"][m]} for r in rows] for m in range(members)}
@@ -234,8 +234,8 @@ def _evaluate_group(trainer, state, group: list[Setting], selection_episodes: in
   from eden_jax import evaluation as evaluate
 
   env = trainer.env.unwrapped
-  seeds = group[0].cfg.num_seeds
-  seed0 = group[0].cfg.seed
+  seeds = group[0].cfg.ppo.num_seeds
+  seed0 = group[0].cfg.ppo.seed
   members = len(group) * seeds
   out = []
   for episodes, key in ((selection_episodes, selection_key(seed0)), (test_episodes, evaluate.eval_key(seed0))):
@@ -280,8 +280,8 @@ def run_sweep(spec: dict, out_dir: Path, log=print) -> dict:
   out_dir.mkdir(parents=True, exist_ok=True)
   stored.write_text(json.dumps(spec, indent=1) + "\n")
   groups = groups_of(settings)
-  log(f"sweep: {len(settings)} settings x {settings[0].cfg.num_seeds} seeds in {len(groups)} program(s), "
-      f"{settings[0].cfg.total_steps:,} env steps each, on {jax.devices()[0].device_kind}")
+  log(f"sweep: {len(settings)} settings x {settings[0].cfg.ppo.num_seeds} seeds in {len(groups)} program(s), "
+      f"{settings[0].cfg.ppo.total_steps:,} env steps each, on {jax.devices()[0].device_kind}")
   rows: list[dict | None] = [None] * len(settings)
   stop = GracefulStop("the sweep")
   t_start = time.perf_counter()
@@ -297,13 +297,13 @@ def run_sweep(spec: dict, out_dir: Path, log=print) -> dict:
         break
       selection, test = _evaluate_group(trainer, state, group, spec.get("selection_episodes", 500),
                                         spec.get("test_episodes", 1000))
-      seeds = group[0].cfg.num_seeds
+      seeds = group[0].cfg.ppo.num_seeds
       for j, s in enumerate(group):
         ms = range(j * seeds, (j + 1) * seeds)
         rows[s.index] = {
             "index": s.index, "group": g, "overrides": s.overrides,
-            "hparams": {k: getattr(s.cfg, k) for k in SWEEPABLE},
-            "seeds": s.cfg.seeds,
+            "hparams": {k: getattr(s.cfg.ppo, k) for k in SWEEPABLE},
+            "seeds": s.cfg.ppo.seeds,
             "diverged": [not all(p["loss_finite"] for p in curves[m]) for m in ms],
             "curves": _compact([curves[m] for m in ms]),
             "selection": {"success_rate": [selection[m]["success_rate"] for m in ms],
@@ -319,7 +319,7 @@ def run_sweep(spec: dict, out_dir: Path, log=print) -> dict:
   done = all(r is not None for r in rows)
   record = {
       "spec": spec, "complete": done, "device": jax.devices()[0].device_kind, "platform": jax.default_backend(),
-      "base_config": json.loads(settings[0].cfg.to_json()),
+      "base_config": settings[0].cfg.flat(),  # flat names, as the flags
       "groups": len(groups), "wall_seconds": time.perf_counter() - t_start,
       "selection": f"deterministic policy, {spec.get('selection_episodes', 500)} starts a seed from "
                    f"PRNGKey(seed + {SELECTION_SEED_OFFSET}); picks by mean selection success, then return",

@@ -2,9 +2,10 @@
 
 With no options: the `fast` preset sized for this machine, open_room, the
 ground-truth grid code; on 2 CPU cores that is about a minute of training
-followed by a 1,000-episode evaluation. Every option is a field of
-`eden_jax.ppo.config.TrainConfig`; `--preset` picks the defaults the other
-options override. A shell over `eden_jax.train(eden_jax.preset(...))`. The run directory gets config.json, metrics.jsonl,
+followed by a 1,000-episode evaluation. Every option is a field of a
+section of `eden_jax.ppo.config.TrainConfig` (grouped below by section);
+`--preset` picks the defaults the other options override. A shell over
+`eden_jax.train(eden_jax.preset(...))`. The run directory gets config.json, metrics.jsonl,
 TensorBoard events (tb/), orbax checkpoints (checkpoints/), devices.jsonl
 (the card each training segment ran on), eval.json and eval_trajectories.png.
 `--resume RUN_DIR` continues a run from its last checkpoint (only the length
@@ -52,7 +53,7 @@ def train(cfg: TrainConfig, resuming: bool) -> int:
     nonlocal bar
     print(text, flush=True)
     # disable=None: a bar on a terminal, none in logs.
-    bar = tqdm(total=cfg.total_iterations * cfg.batch_size, unit="step", unit_scale=True, dynamic_ncols=True,
+    bar = tqdm(total=cfg.ppo.total_iterations * cfg.ppo.batch_size, unit="step", unit_scale=True, dynamic_ncols=True,
                disable=None, desc="train", file=sys.stdout)
 
   def progress(step: int, row: dict) -> None:

@@ -39,6 +39,7 @@ from common import device_tag, this_machine, train_run  # noqa: E402
 import eden_jax  # noqa: E402
 from eden_jax import config_cli, encoder_cli  # noqa: E402
 from eden_jax.api import ConfigError, NonFiniteLoss, TrainingStopped  # noqa: E402
+from eden_jax.ppo.config import load_run_config  # noqa: E402
 from eden_jax.encoder.dataset import DatasetError  # noqa: E402
 from eden_jax.encoder.store import EncoderCheckpointError  # noqa: E402
 from eden_jax.ppo.build import build_trainer  # noqa: E402
@@ -88,7 +89,7 @@ def main(argv=None) -> int:
       raise SystemExit("--gt-args are options of the gt stage's training, and --gt-run skips that stage: give one")
     if not (args.gt_run / "config.json").is_file():
       raise SystemExit(f"--gt-run {args.gt_run}: no config.json there (not a run directory)")
-    gt_cfg = json.loads((args.gt_run / "config.json").read_text())
+    gt_cfg = load_run_config(args.gt_run).flat()
     if (gt_cfg.get("scene"), gt_cfg.get("modality")) != (scene, "grid"):
       raise SystemExit(f"--gt-run {args.gt_run} is a {gt_cfg.get('scene')}/{gt_cfg.get('modality')} run; "
                        f"the pipeline needs a grid run of {scene}")
@@ -284,7 +285,7 @@ def collate(scene: str, gt: Path, enc: Path, online: Path, timing: dict, smoke: 
   if (gt / "config.json").is_file():
     cfg = load_run_config(gt)
     # Counted from the parameters' shapes: a finished figure pair comes back without its checkpoints.
-    shapes = jax.eval_shape(build_trainer(cfg).init, jax.random.PRNGKey(cfg.seed))
+    shapes = jax.eval_shape(build_trainer(cfg).init, jax.random.PRNGKey(cfg.ppo.seed))
     record["parameters_policy"] = count_params(shapes.params)
     record["ground_truth_policy"] = _eval_part(_json(gt / "eval.json"))
     # A policy trained elsewhere (--gt-run, e.g. on a GPU) names its cards: every segment of its devices.jsonl.
@@ -302,7 +303,7 @@ def collate(scene: str, gt: Path, enc: Path, online: Path, timing: dict, smoke: 
   record["dropin_analysis"] = _json(enc / "analysis" / "summary.json")
   record["online"] = _eval_part(_json(online / "eval.json"))
   if record["online"] is not None:
-    record["online"]["config"] = _json(online / "config.json")
+    record["online"]["config"] = load_run_config(online).flat()  # flat names, as the flags
     curve = [json.loads(l) for l in (online / "metrics.jsonl").read_text().splitlines() if l]
     record["online"]["curve"] = [{k: r.get(k) for k in ("step", "train/success_rate", "encoder/rollout_mse",
                                                           "encoder/mix", "perf/sps")} for r in curve if "iteration" in r]

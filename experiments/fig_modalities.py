@@ -333,7 +333,9 @@ def _write_figures(record: dict, out: Path, dev: str) -> None:
 def _run_record(run_dir: Path, scene: str, modality: str, dev: str, args, wall_s, resume) -> dict:
   """One (scenario, modality)'s entry of the record, from its finished run folder."""
   ev = json.loads((run_dir / "eval.json").read_text())
-  cfg = json.loads((run_dir / "config.json").read_text())
+  from eden_jax.ppo.config import load_run_config
+
+  cfg = load_run_config(run_dir).flat()
   per = ev["per_seed"]
   if len(per) != args.seeds or per[0]["episodes"] != args.episodes:
     raise SystemExit(f"{run_dir}: {len(per)} seeds x {per[0]['episodes']} test episodes, not the {args.seeds} x "

@@ -133,15 +133,15 @@ def row_record(row_id: str, row: dict, run_dir: Path, wall_s: float | None) -> d
   cfg = load_run_config(run_dir)
   ev = json.loads((run_dir / "eval.json").read_text())
   per = ev["per_seed"]
-  c = curves(run_dir, cfg.num_seeds)
-  to95 = steps_to_threshold(run_dir, cfg.num_seeds)
+  c = curves(run_dir, cfg.ppo.num_seeds)
+  to95 = steps_to_threshold(run_dir, cfg.ppo.num_seeds)
   devices = [json.loads(l) for l in (run_dir / "devices.jsonl").read_text().splitlines() if l.strip()]
   return {
-      "row": row_id, "scene": cfg.scene, "modality": cfg.modality, **readings(cfg),
-      "preset": cfg.preset, "policy": cfg.policy, "physics": cfg.physics, "lidar": cfg.lidar,
-      "num_envs": cfg.num_envs, "rollout_length": cfg.rollout_length, "minibatch_size": cfg.minibatch_size,
-      "epochs": cfg.epochs, "gamma": cfg.gamma, "max_steps": cfg.max_steps or None,
-      "seeds": cfg.seeds, "episodes_per_seed": per[0]["episodes"], "env_steps_per_seed": ev["env_steps_per_seed"],
+      "row": row_id, "scene": cfg.env.scene, "modality": cfg.env.modality, **readings(cfg),
+      "preset": cfg.preset, "policy": cfg.network.policy, "physics": cfg.env.physics, "lidar": cfg.env.lidar,
+      "num_envs": cfg.ppo.num_envs, "rollout_length": cfg.ppo.rollout_length, "minibatch_size": cfg.ppo.minibatch_size,
+      "epochs": cfg.ppo.epochs, "gamma": cfg.ppo.gamma, "max_steps": cfg.env.max_steps or None,
+      "seeds": cfg.ppo.seeds, "episodes_per_seed": per[0]["episodes"], "env_steps_per_seed": ev["env_steps_per_seed"],
       "cards": sorted({device_tag(d) for d in devices}), "wall_s": wall_s,
       "test": {"success_rate": mean_ci([s["success_rate"] for s in per], (0.0, 1.0)),
                "per_seed_success": [s["success_rate"] for s in per],
@@ -150,7 +150,7 @@ def row_record(row_id: str, row: dict, run_dir: Path, wall_s: float | None) -> d
                "mean_reward": mean_ci([s["mean_reward"]["mean"] for s in per]),
                "success_by_shortest_path": pooled_bands(per)},
       "steps_to_95_train_success": {"per_seed": to95, "median": median_steps(to95)},
-      "paper": paper_finding(cfg.scene, cfg.modality),
+      "paper": paper_finding(cfg.env.scene, cfg.env.modality),
       "curves": c,
   }
 

@@ -41,6 +41,7 @@ compile_fast_if_smoke(__name__)  # before JAX starts
 from common import device_tag, prepare_run, train_run, training_failure  # noqa: E402
 
 import eden_jax  # noqa: E402
+from eden_jax.ppo.config import load_run_config  # noqa: E402
 from eden_jax.runs import training_devices  # noqa: E402
 
 
@@ -138,7 +139,7 @@ def main(argv=None) -> int:
         print(training_failure(scene, modality, rc), file=sys.stderr)
         return rc
       record = json.loads((run_dir / "eval.json").read_text())
-      cfg = json.loads((run_dir / "config.json").read_text())
+      cfg = load_run_config(run_dir).flat()
       median_sps, segments = train_speed(run_dir)
       record.update({"resumed": resume, "wall_s_incl_compile_and_eval": wall,  # a resumed run: this part only
                      "env_steps_total": record["env_steps_per_seed"] * args.num_seeds,

@@ -53,8 +53,8 @@ def _preset_value(name: str | None, field: str, scene: str | None = None):
   from eden_jax.ppo.config import PRESETS, TrainConfig, preset
 
   if name not in PRESETS:
-    return getattr(TrainConfig(), field)
-  return getattr(preset(name, scene=scene or TrainConfig.scene), field)
+    return TrainConfig().flat()[field]
+  return preset(name, scene=scene or TrainConfig().env.scene).flat()[field]
 
 
 def _recorded(line: dict) -> bool:

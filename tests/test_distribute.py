@@ -61,7 +61,7 @@ SCRIPT = textwrap.dedent(r"""
     def final(run):
       c = load_run_config(run)
       tr = build_trainer(c)
-      return checkpoint.restore(checkpoint.manager(run), tr.init_seeds([c.seed]))
+      return checkpoint.restore(checkpoint.manager(run), tr.init_seeds([c.ppo.seed]))
     import shutil
     assert train.main([*base, "--total-steps", "256", "--devices", "1", "--run-dir", str(work / "straight")]) == 0
     assert train.main([*base, "--total-steps", "128", "--devices", "4", "--run-dir", str(work / "on4")]) == 0

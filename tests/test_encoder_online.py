@@ -17,7 +17,7 @@ SMALL = dict(num_envs=16, rollout_length=16, minibatch_size=64, max_steps=60, en
 
 def _trainer(**kw):
   cfg = preset("fast", "cpu", **{**SMALL, **kw})
-  env = make_env("open_room", max_steps=cfg.max_steps, extra_sensors=ENCODER_SENSORS)
+  env = make_env("open_room", max_steps=cfg.env.max_steps, extra_sensors=ENCODER_SENSORS)
   return Trainer(env, cfg)
 
 

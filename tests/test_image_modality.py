@@ -1,6 +1,5 @@
 """The image and detector baselines: the CNN policy, image observations in the trainer, the size table."""
 
-import dataclasses
 
 import jax
 import jax.numpy as jnp
@@ -65,8 +64,8 @@ def test_image_observations_stay_uint8_in_the_rollout_and_train(image_trainer):
 def test_image_seeds_in_turn_equal_the_seeds_vmapped(image_trainer):
   # The CPU preset runs the image modality's seeds in turn (lax.map); vmapped, the same two seeds give the
   # same parameters (there the convolutions are grouped over the seeds).
-  assert image_trainer.cfg.seed_loop == "map"
-  vmapped = Trainer(image_trainer.env, dataclasses.replace(image_trainer.cfg, seed_loop="vmap"))
+  assert image_trainer.cfg.run.seed_loop == "map"
+  vmapped = Trainer(image_trainer.env, image_trainer.cfg.override(seed_loop="vmap"))
   a, m_a = image_trainer.run(image_trainer.init_seeds([0, 1]), 1)
   b, m_b = vmapped.run(vmapped.init_seeds([0, 1]), 1)
   for x, y in zip(jax.tree.leaves(a.params), jax.tree.leaves(b.params)):
@@ -248,18 +247,18 @@ def test_fast_preset_image_defaults_give_way_to_explicit_options():
   from eden_jax.ppo.config import preset
 
   gpu = preset("fast", "gpu", modality="image")
-  assert (gpu.epochs, gpu.cnn_dtype, gpu.cnn_space_to_depth) == (3, "bfloat16", True)
+  assert (gpu.ppo.epochs, gpu.network.cnn_dtype, gpu.network.cnn_space_to_depth) == (3, "bfloat16", True)
   cpu = preset("fast", "cpu", modality="image")
-  assert (cpu.epochs, cpu.cnn_dtype, cpu.cnn_space_to_depth) == (3, "float32", False)
+  assert (cpu.ppo.epochs, cpu.network.cnn_dtype, cpu.network.cnn_space_to_depth) == (3, "float32", False)
   mine = preset("fast", "gpu", modality="image", epochs=4, cnn_dtype="float32", cnn_space_to_depth=False)
-  assert (mine.epochs, mine.cnn_dtype, mine.cnn_space_to_depth) == (4, "float32", False)
-  assert preset("fast", "gpu", modality="grid").epochs == 4  # the vector modalities keep 4
+  assert (mine.ppo.epochs, mine.network.cnn_dtype, mine.network.cnn_space_to_depth) == (4, "float32", False)
+  assert preset("fast", "gpu", modality="grid").ppo.epochs == 4  # the vector modalities keep 4
   # The image modality's seeds run in turn (lax.map) on the CPU and in the GPU's fast preset; the GPU's
   # small-batch presets vmap them, as do the vectors and images' seeds sharded over devices (lax.map cannot split).
-  assert [preset(n, "cpu", modality="image").seed_loop for n in ("fast", "paper", "budget")] == ["map"] * 3
-  gpu_loops = [preset(n, "gpu", modality="image").seed_loop for n in ("fast", "paper", "budget")]
+  assert [preset(n, "cpu", modality="image").run.seed_loop for n in ("fast", "paper", "budget")] == ["map"] * 3
+  gpu_loops = [preset(n, "gpu", modality="image").run.seed_loop for n in ("fast", "paper", "budget")]
   assert gpu_loops == ["map", "vmap", "vmap"]
-  assert (preset("fast", "gpu").seed_loop, preset("fast", "cpu").seed_loop) == ("vmap", "vmap")
-  assert preset("fast", "gpu", modality="image", shard="seeds", devices=4).seed_loop == "vmap"
-  assert preset("fast", "gpu", modality="image", shard="seeds").seed_loop == "map"  # one device: nothing to split
-  assert preset("fast", "cpu", modality="image", seed_loop="vmap").seed_loop == "vmap"
+  assert (preset("fast", "gpu").run.seed_loop, preset("fast", "cpu").run.seed_loop) == ("vmap", "vmap")
+  assert preset("fast", "gpu", modality="image", shard="seeds", devices=4).run.seed_loop == "vmap"
+  assert preset("fast", "gpu", modality="image", shard="seeds").run.seed_loop == "map"  # one device: nothing to split
+  assert preset("fast", "cpu", modality="image", seed_loop="vmap").run.seed_loop == "vmap"

@@ -128,7 +128,7 @@ def test_ppo_trains_on_the_physics_tier(tmp_path):
   assert any("loss/total" in r and np.isfinite(r["loss/total"]) for r in rows)
   assert all(r["train/physics_nonfinite_per_step"] == 0 for r in rows if "iteration" in r)
   assert any("train/twist_clipped_per_step" in r for r in rows)
-  assert json.loads((run / "config.json").read_text())["physics"] is True
+  assert json.loads((run / "config.json").read_text())["env"]["physics"] is True
   assert train.main(["--odometry-noise", "0.1", "--run-dir", str(tmp_path / "bad")]) == 2
 
 
@@ -166,9 +166,10 @@ def test_tier_defaults_of_the_presets_give_way_to_explicit_options():
   from eden_jax.ppo.config import preset
 
   office = preset("fast", "gpu", scene="office_complex")
-  assert (office.physics, office.lidar, office.lidar_rays_per_beam, office.gamma) == (True, True, 8, 0.998)
-  assert preset("fast", "gpu", scene="complex_room").gamma == 0.99  # MiniWorld keeps 0.99
-  assert preset("fast", "cpu", scene="office_open", gamma=0.99).gamma == 0.99
-  assert preset("paper", scene="office_open").gamma == 0.99  # the paper's own value
-  assert preset("budget", scene="office_open").gamma == 0.995
-  assert not preset("fast", "cpu", scene="office_open", physics=False).physics
+  env = office.env
+  assert (env.physics, env.lidar, env.lidar_rays_per_beam, office.ppo.gamma) == (True, True, 8, 0.998)
+  assert preset("fast", "gpu", scene="complex_room").ppo.gamma == 0.99  # MiniWorld keeps 0.99
+  assert preset("fast", "cpu", scene="office_open", gamma=0.99).ppo.gamma == 0.99
+  assert preset("paper", scene="office_open").ppo.gamma == 0.99  # the paper's own value
+  assert preset("budget", scene="office_open").ppo.gamma == 0.995
+  assert not preset("fast", "cpu", scene="office_open", physics=False).env.physics

@@ -1,6 +1,5 @@
 """The jitted PPO loop: learning, determinism, resume, seeds, the CLI and its errors."""
 
-import dataclasses
 import json
 import subprocess
 import sys
@@ -67,7 +66,7 @@ def test_two_seeds_in_one_program_equal_two_single_seed_runs(tiny_trainer):
 
 @pytest.fixture(scope="module")
 def mapped_trainer(tiny_trainer):
-  return Trainer(make_env("open_room", max_steps=50), dataclasses.replace(tiny_trainer.cfg, seed_loop="map"))
+  return Trainer(make_env("open_room", max_steps=50), tiny_trainer.cfg.override(seed_loop="map"))
 
 
 def test_a_shorter_call_in_a_longer_program_runs_only_its_iterations(tiny_trainer, mapped_trainer):
@@ -75,7 +74,7 @@ def test_a_shorter_call_in_a_longer_program_runs_only_its_iterations(tiny_traine
   # both in it, against 3 in one call. The short call's metrics are the first 2 rows and its state counts 2
   # iterations; had the skipped iteration run, the state after 2 + 1 would be 4 iterations in, not the 3-call's.
   for tr in (tiny_trainer, mapped_trainer):
-    loop = tr.cfg.seed_loop
+    loop = tr.cfg.run.seed_loop
     full, m_full = tr.run(tr.init_seeds([3, 4]), 3)
     two, m_two = tr.run(tr.init_seeds([3, 4]), 2, program=3)
     assert np.asarray(two.iteration).tolist() == [2, 2], loop

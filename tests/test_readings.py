@@ -57,11 +57,11 @@ def test_records_name_the_readings():
 def test_default_reading_and_runs_written_before_it():
   from eden_jax.ppo.config import TrainConfig
 
-  assert TrainConfig().position_encoding == "appendix" == SensorConfig().position_encoding
-  old = json.loads(preset("fast", modality="position").to_json())
+  assert TrainConfig().env.position_encoding == "appendix" == SensorConfig().position_encoding
+  old = preset("fast", modality="position").flat()  # the flat form runs wrote before the config tree
   del old["position_encoding"]  # a config.json written before the setting: the heading reading, the only one then
-  assert TrainConfig.from_json(json.dumps(old)).position_encoding == "heading"
-  old_grid = json.loads(preset("fast", modality="grid").to_json())
+  assert TrainConfig.from_json(json.dumps(old)).env.position_encoding == "heading"
+  old_grid = preset("fast", modality="grid").flat()
   del old_grid["position_encoding"]
   validate(TrainConfig.from_json(json.dumps(old_grid)))  # other modalities keep the default and stay valid
 
@@ -114,7 +114,7 @@ def test_physics_office_step_covers_the_period(period, timestep, steps):
   # from the second step on) an env step covers 1 m/s x period, up to the actuator's lag and the physics.
   cfg = preset("fast", scene="office_open", control_period=period, physics_timestep=timestep)
   validate(cfg)
-  assert cfg.physics and cfg.physics_substeps == round(period / timestep)
+  assert cfg.env.physics and cfg.env.physics_substeps == round(period / timestep)
   env = build_trainer(cfg).env.unwrapped
   assert env.robot.control_dt == period and env.model.opt.timestep == pytest.approx(timestep)
   x, y = _straight_lane(env.scene, env.robot.radius + 0.2, steps * period + 0.5)

@@ -85,8 +85,8 @@ def test_recurrent_cli_trains_evaluates_and_names_bad_settings(tmp_path, capsys)
   assert train.main(["--policy", "lstm", "--run-dir", str(tmp_path / "c")]) == 2
   from eden_jax.ppo.config import preset
 
-  assert preset("paper", policy="recurrent").rollout_length == 512
+  assert preset("paper", policy="recurrent").ppo.rollout_length == 512
   # The budget preset: the offices' 1 M steps are 245 iterations of 16 x 256 (the fast GPU preset's: 8).
   b = preset("budget", "gpu", scene="office_open")
-  assert -(-1_000_000 // b.batch_size) == 245 and b.epochs == 10 and b.physics and b.lidar
-  assert b.gamma == 0.995 and preset("paper", scene="office_open").gamma == 0.99  # the paper's stays 0.99
+  assert -(-1_000_000 // b.ppo.batch_size) == 245 and b.ppo.epochs == 10 and b.env.physics and b.env.lidar
+  assert b.ppo.gamma == 0.995 and preset("paper", scene="office_open").ppo.gamma == 0.99  # the paper's stays 0.99

@@ -28,9 +28,9 @@ def tiny_run(tmp_path_factory):
 def test_load_run_recomputes_the_runs_own_evaluation(tiny_run):
   run = eden_jax.load_run(tiny_run)
   stored = json.loads((tiny_run / "eval.json").read_text())
-  assert run.step == stored["env_steps_per_seed"] and run.cfg.num_seeds == 2
-  summaries, _ = evaluate.evaluate_seeds(run.trainer, run.state, evaluate.eval_key(run.cfg.seed),
-                                         run.cfg.eval_episodes)
+  assert run.step == stored["env_steps_per_seed"] and run.cfg.ppo.num_seeds == 2
+  summaries, _ = evaluate.evaluate_seeds(run.trainer, run.state, evaluate.eval_key(run.cfg.ppo.seed),
+                                         run.cfg.run.eval_episodes)
   for mine, theirs in zip(summaries, stored["per_seed"]):
     assert mine["success_rate"] == theirs["success_rate"]
     assert mine["mean_reward"]["mean"] == pytest.approx(theirs["mean_reward"]["mean"], abs=1e-6)
@@ -71,7 +71,7 @@ def test_a_committed_run_from_before_the_settings_opens_and_drives(tmp_path):
   stored = json.loads((run_dir / "eval.json").read_text())
   assert stored["success_rate_mean_over_seeds"] > 0.99
   run = load_run(run_dir)
-  assert run.cfg.position_encoding == "heading" and run.step == stored["env_steps_per_seed"]
-  summaries, _ = evaluate.evaluate_seeds(run.trainer, run.state, evaluate.eval_key(run.cfg.seed), 8)
+  assert run.cfg.env.position_encoding == "heading" and run.step == stored["env_steps_per_seed"]
+  summaries, _ = evaluate.evaluate_seeds(run.trainer, run.state, evaluate.eval_key(run.cfg.ppo.seed), 8)
   assert summaries[0]["success_rate"] >= 6 / 8  # P(< 6 of 8) < 4e-6 even at its interval's low end, 99.6 %
 

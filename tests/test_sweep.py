@@ -35,7 +35,7 @@ def _group_state(out, g, settings):
 
   gcfg = TrainConfig.from_json(json.dumps(cfg))
   trainer = build_trainer(gcfg)
-  seeds = [settings[0].cfg.seed + k for _ in range(gcfg.num_seeds // 2) for k in range(2)]
+  seeds = [settings[0].cfg.ppo.seed + k for _ in range(gcfg.ppo.num_seeds // 2) for k in range(2)]
   return checkpoint.restore(checkpoint.manager(out / f"group{g}"), trainer.abstract_seeds(seeds))[1]
 
 
@@ -50,8 +50,8 @@ def test_sweep_gives_each_setting_its_own_numbers(swept):
     for j, s in enumerate(group):
       # The setting trained alone, as `train --num-seeds 2` would.
       trainer = build_trainer(s.cfg)
-      alone = trainer.init_seeds(s.cfg.seeds)
-      alone, metrics = trainer.run(alone, s.cfg.total_iterations)
+      alone = trainer.init_seeds(s.cfg.ppo.seeds)
+      alone, metrics = trainer.run(alone, s.cfg.ppo.total_iterations)
       mine = jax.tree.map(lambda x: x[2 * j:2 * j + 2], state.params)
       for a, b in zip(jax.tree.leaves(alone.params), jax.tree.leaves(mine)):
         np.testing.assert_allclose(np.asarray(a), np.asarray(b), atol=1e-6, rtol=0)
@@ -63,7 +63,7 @@ def test_sweep_gives_each_setting_its_own_numbers(swept):
         want = float((v[:, k] * w[:, k]).sum() / w[:, k].sum()) if w[:, k].sum() else None
         got = row["curves"]["success_rate"][-1][k]
         assert (got is None and want is None) or abs(got - want) < 1e-4  # the record keeps 4 decimals
-      assert row["hparams"]["learning_rate"] == s.cfg.learning_rate
+      assert row["hparams"]["learning_rate"] == s.cfg.ppo.learning_rate
 
 
 def test_best_setting_is_the_held_out_selections(swept):

@@ -50,7 +50,7 @@ from eden_jax.networks.grid_encoder import (GAZEBO_ENCODER, MINIWORLD_ENCODER, G
                                             init_encoder, reset_carry)
 
 ARCHITECTURES = {"miniworld": MINIWORLD_ENCODER, "gazebo": GAZEBO_ENCODER}
-# The encoder's input (TrainConfig.encoder_input), in this order: landmark features (tags or objects) + velocity,
+# The encoder's input (OnlineEncoderConfig.input), in this order: landmark features (tags or objects) + velocity,
 # or image features of the camera (the paper's DINO path, eden_jax.envs.visual_features) + velocity.
 ENCODER_INPUTS = {"landmarks": ("landmarks", "velocity"), "visual": ("visual", "velocity")}
 ENCODER_SENSORS = ENCODER_INPUTS["landmarks"]
@@ -131,15 +131,17 @@ class OnlineEncoder(EncoderReader):
   """The pure functions of the online encoder for one env and training config."""
 
   def __init__(self, env, cfg, params=None):
-    self.arch = ARCHITECTURES[cfg.encoder_arch]
+    self.arch = ARCHITECTURES[cfg.online_encoder.arch]
     super().__init__(env, GridEncoder(self.arch))
     self.cfg = cfg
     self.initial_params = params  # a trained encoder to start from, or None
-    per_iteration = (cfg.epochs * (cfg.batch_size // cfg.minibatch_size) if cfg.encoder_rl_grad
-                     else cfg.encoder_epochs * cfg.encoder_minibatches)  # the encoder's Adam steps per iteration
-    self.tx = optax.chain(optax.clip_by_global_norm(cfg.max_grad_norm),
-                          optax.adam(step_size(cfg.encoder_learning_rate, cfg.anneal_lr,
-                                               cfg.total_iterations * per_iteration)))
+    enc = cfg.online_encoder
+    # The encoder's Adam steps per iteration.
+    per_iteration = (cfg.ppo.epochs * (cfg.ppo.batch_size // cfg.ppo.minibatch_size) if enc.rl_grad
+                     else enc.epochs * enc.minibatches)
+    self.tx = optax.chain(optax.clip_by_global_norm(cfg.ppo.max_grad_norm),
+                          optax.adam(step_size(cfg.online_encoder.learning_rate, cfg.ppo.anneal_lr,
+                                               cfg.ppo.total_iterations * per_iteration)))
 
   def init(self, key, env_state) -> EncoderState:
     params = self.initial_params
@@ -150,7 +152,7 @@ class OnlineEncoder(EncoderReader):
   def env_weights(self, env_state, w):
     """The mix weight of each env of a batch: `w` itself (blend), or 1/0 per episode (episode mode: 1 where
     the episode's uniform number, a hash of its start pose, is below `w`)."""
-    if self.cfg.encoder_mix_mode == "blend":
+    if self.cfg.online_encoder.mix_mode == "blend":
       return w
     bits = jax.lax.bitcast_convert_type(env_state.info["start_pose"], jnp.uint32)  # [B, 3]
 
@@ -164,8 +166,8 @@ class OnlineEncoder(EncoderReader):
 
   def mix_weight(self, iteration):
     """w of the schedule at the start of `iteration` (0-based)."""
-    lo, hi = self.cfg.encoder_mix
-    frac = iteration / self.cfg.total_iterations
+    lo, hi = self.cfg.online_encoder.mix
+    frac = iteration / self.cfg.ppo.total_iterations
     if hi <= lo:
       return jnp.where(frac >= lo, 1.0, 0.0)
     return jnp.clip((frac - lo) / (hi - lo), 0.0, 1.0)
@@ -180,10 +182,10 @@ class OnlineEncoder(EncoderReader):
     """The separate MSE update on the rollout's sequences; (params, opt_state, metrics)."""
     cfg = self.cfg
     num_envs = traj["enc_input"].shape[1]
-    explore = cfg.encoder_explore_envs  # the last envs: the random agent's, trained on every time
+    explore = cfg.online_encoder.explore_envs  # the last envs: the random agent's, trained on every time
     policy_envs = num_envs - explore
-    n = cfg.encoder_envs or policy_envs
-    n_mb = cfg.encoder_minibatches
+    n = cfg.online_encoder.envs or policy_envs
+    n_mb = cfg.online_encoder.minibatches
     seq = {"inputs": traj["enc_input"], "starts": traj["start"], "targets": traj["target"]}
     grad_fn = jax.value_and_grad(lambda p, c, s: self.sequence_loss(p, c, s)[0])
 
@@ -203,5 +205,5 @@ class OnlineEncoder(EncoderReader):
       return jax.lax.scan(sgd, carry, jax.random.permutation(k_order, envs).reshape(n_mb, (n + explore) // n_mb))
 
     (params, opt_state), losses = jax.lax.scan(epoch, (es.params, es.opt_state),
-                                               jax.random.split(key, cfg.encoder_epochs))
+                                               jax.random.split(key, cfg.online_encoder.epochs))
     return params, opt_state, {"encoder/loss": jnp.mean(losses)}

@@ -1,4 +1,11 @@
-"""Training configuration: a frozen dataclass, its presets, and its validation.
+"""The training run's configuration: a tree of the layers' own configs, its presets and its validation.
+
+`TrainConfig` holds `env` (`eden_jax.envs.options.EnvOptions`), `network`
+(`eden_jax.networks.config.NetworkConfig`), `ppo` (`PPOConfig`), `run` (`RunConfig`) and `online_encoder`
+(`eden_jax.encoder.config.OnlineEncoderConfig`, None when the policy reads the ground-truth code). Each section
+validates itself; `validate` adds the rules between sections. The command line, the presets and sweeps name
+fields in one flat namespace (``num_envs``, ``encoder_mix``: the flags without dashes), which `from_flat`,
+`override` and `flat` translate; config.json holds the tree (a flat config.json of an older run is read too).
 
 `paper` keeps the paper's numbers (SB3 PPO in MiniWorld: 10 envs, rollout
 1024, minibatch 128, 10 epochs, lr 3e-4, entropy 0.01, gamma 0.99, lambda
@@ -11,81 +18,28 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import math
+import typing
 from pathlib import Path
 
-from eden_jax.envs.physics import DEFAULT_CONTROL_PERIOD  # s per env step in the office scenes by default
+from eden_jax.config_checks import ConfigError, at_least_zero, finite_number, flat_name, from_dict, one_of, positive
+from eden_jax.encoder.config import OnlineEncoderConfig
+from eden_jax.envs.options import EnvOptions
+from eden_jax.networks.config import NetworkConfig
+
+__all__ = ["ConfigError", "EnvOptions", "NetworkConfig", "OnlineEncoderConfig", "PPOConfig", "RunConfig",
+           "TrainConfig", "check_resume", "load_run_config", "preset", "validate"]
 
 
 @dataclasses.dataclass(frozen=True)
-class TrainConfig:
-  """Everything a training run depends on (saved as config.json in the run directory)."""
+class PPOConfig:
+  """What PPO optimizes and how: the budget, the seeds, the batch and the loss."""
 
-  preset: str = "fast"
-  """Defaults to start from: paper (the paper's PPO numbers), fast (many envs) or budget (many PPO updates per
-  sample, for budgets of a few million env steps such as the offices' 1 M)."""
-  scene: str = "open_room"
-  """Scene name (open_room, complex_room, ...) or the path of a scene .json."""
-  modality: str = "grid"
-  """Policy input: grid (ground-truth grid code + heading), position, detector (an ideal goal detector), or
-  image (the ray-cast RGB camera, read by the paper's CNN); all get velocity."""
-  image_size: int = 96
-  """Side of the square camera image (image modality)."""
-  cnn_dtype: str = "float32"
-  """Compute dtype of the CNN's convolutions and projection (image modality): float32 or bfloat16; parameters,
-  heads and losses stay float32."""
-  cnn_space_to_depth: bool = False
-  """Run the CNN's strided convolutions as stride-1 ones on space-to-depth blocks (image modality; the same
-  function, other GPU kernels)."""
-  cnn_kernel_grad: str = "auto"
-  """How the CNN's kernel gradients are computed (image modality): xla (its backward-filter convolution),
-  patches (one matrix product of input patches and output gradient), or auto: patches on a CPU, where XLA's
-  is many times slower inside PPO's minibatch loop, xla elsewhere (eden_jax/networks/cnn.py)."""
-  detector_miss_rate: float = 0.0
-  """Probability that the goal detector misses a visible goal (detector modality)."""
-  detector_noise: float = 0.0
-  """Std of Gaussian noise on the detected goal's normalized image x (detector modality)."""
-  lidar: bool = False
-  """Append the 36 LiDAR ranges to the observation."""
-  lidar_rays_per_beam: int = 1
-  """Rays averaged into each LiDAR beam's sector (the Gazebo setting: e.g. 10)."""
-  lidar_noise: float = 0.0
-  """Std (m) of Gaussian noise on each LiDAR beam."""
-  physics: bool = False
-  """The high-fidelity tier: the agent is a Jackal-sized base moved by MJX physics (eden_jax.envs.physics),
-  Twist limits 1 m/s and pi/4 rad/s, 0.05 s per step; otherwise the kinematic MiniWorld tier."""
-  odometry_noise: float = 0.0
-  """Std of Gaussian noise on the velocity reading (physics tier)."""
-  position_encoding: str = "appendix"
-  """The position modality in one of the paper's two readings: appendix (its RL-policies appendix: "The agent's
-  current [x, y] position is normalized with respect to environment bounds and encoded using sine and cosine,
-  yielding a final 4-dimensional input vector": sin and cos of each of x and y, scaled to [-pi/2, pi/2], no
-  orientation) or heading (its Baselines section: "The raw [x, y] position of the agent, normalized by the
-  scenario's maximum bounds, is provided as input alongside a sine and cosine encoding of the agent's
-  orientation": [x, y, sin theta, cos theta]). appendix is the default: at the paper's budget it reproduces the
-  paper's failing position baseline in complex_room, heading solves it (experiments/REPORT.md). A run written
-  before this setting existed reads heading."""
-  control_period: float = 0.0
-  """Simulated seconds per env step in the office (gazebo-tier) scenes, both tiers; 0: the project's 0.05 s.
-  The paper has two readings: its training section "a step size of 0.05 sim_seconds", its movement-scheme
-  appendix a step of "approximately one simulated second within Gazebo" (1.0). The motion scheme's
-  acceleration is applied once per env step; the Jackal's 1 m/s and pi/4 rad/s become per-step speeds of
-  control-period times those (kinematic tier) or a Twist held for control-period seconds (physics tier)."""
-  physics_timestep: float = 0.01
-  """Seconds per MJX physics step (physics tier): an env step is control-period / physics-timestep of them."""
   total_steps: int = 2_000_000
   """Env steps to train for, per seed."""
   seed: int = 0
   """Seed of the first run; seed i of --num-seeds uses seed + i."""
   num_seeds: int = 1
   """Independent seeds trained in one program (how: --seed-loop)."""
-  seed_loop: str = "vmap"
-  """How one program computes its seeds: vmap (batched: every step computes all seeds at once; the image
-  modality's convolutions become convolutions grouped over the seeds) or map (lax.map: the seeds one after the
-  other inside the same compiled program, each at one seed's shapes; one seed is vmapped either way). The same
-  numbers either way, up to float rounding; which is faster depends on the device and the modality (python -m
-  eden_jax.bench train --seed-loop): the image modality takes map on the CPU and in the GPU's fast preset. map
-  runs whole seeds in turn, so it does not go with --shard seeds over several devices."""
   num_envs: int = 64
   """Parallel envs per seed."""
   rollout_length: int = 64
@@ -113,79 +67,6 @@ class TrainConfig:
   """Global gradient-norm clip."""
   normalize_observations: bool = True
   """Running mean/std normalization of observations (brax running_statistics)."""
-  policy: str = "mlp"
-  """mlp: the paper's MiniWorld policy (an MLP of --hidden; the CNN for images); recurrent: its Gazebo policy
-  (separate actor and critic, each 256, 256, 128 -> LSTM 128 -> 128, 64, tanh; PPO minibatches of whole env
-  sequences, minibatch-size a multiple of rollout-length)."""
-  hidden: tuple[int, ...] = (128, 128, 128, 64)
-  """Widths of the shared MLP trunk."""
-  max_steps: int = 0
-  """Episode length before truncation; 0: the scene's (400 in MiniWorld, 1,000 in the office scenes)."""
-  devices: int = 1
-  """Devices of this host (of all hosts, after jax.distributed.initialize) to spread the run over; 0: all of
-  them. One device is a mesh of one (eden_jax.ppo.distribute)."""
-  shard: str = "envs"
-  """How the run is split over --devices: envs (each seed's envs split evenly, gradients averaged across
-  devices; the same result as one device) or seeds (whole seeds per device)."""
-  iterations_per_call: int = 10
-  """Training iterations per compiled call (the outer lax.scan); logs come once per call."""
-  checkpoint_every: int = 5
-  """Calls between checkpoints (a kill loses at most this much)."""
-  eval_every: int = 0
-  """Calls between evaluations during training (0: only at the end)."""
-  eval_episodes: int = 1000
-  """Episodes per evaluation (vmapped, one per env)."""
-  run_dir: str = ""
-  """Run directory (default: runs/<scene>-<modality>-<time>)."""
-  encoder: str = "none"
-  """none: the policy reads the ground-truth grid code; online: it reads the grid-cell encoder's prediction,
-  and the encoder learns inside the same training iteration (grid modality only)."""
-  encoder_arch: str = "miniworld"
-  """Encoder architecture: miniworld (the paper's MiniWorld encoder) or gazebo."""
-  encoder_init: str = ""
-  """Folder of a trained encoder (encoder.json + params.npz) to start the online encoder from."""
-  encoder_mix: tuple[float, ...] = (0.1, 0.4)
-  """Schedule from ground truth to prediction, as two fractions of total-steps: the policy reads the ground
-  truth before the first, the prediction after the second, a linear mix in between."""
-  encoder_mix_mode: str = "blend"
-  """How the schedule's w mixes: blend (the code read is (1 - w) ground truth + w prediction) or episode
-  (each episode reads either the prediction, with probability w, or the ground truth: never a blend of two
-  codes)."""
-  encoder_input: str = "landmarks"
-  """What the encoder reads besides velocity: landmarks (the tag or object-landmark features) or visual (image
-  features of the camera: the paper's DINO path, eden_jax.envs.visual_features; --visual-extractor)."""
-  visual_extractor: str = "random_patches"
-  """The image-feature extractor of --encoder-input visual (random_patches: offline, no weights; DINOv2 must
-  be registered by the user, see the README)."""
-  encoder_learning_rate: float = 1e-3
-  """Adam step size of the encoder's MSE update."""
-  encoder_envs: int = 0
-  """Policy envs (picked at random each iteration) whose rollout sequences train the encoder; 0: all."""
-  encoder_explore_envs: int = 0
-  """Envs added to the num-envs policy envs and driven by the paper's random agent (uniformly random
-  accelerations, as in `encoder collect`) instead of the policy. Their sequences, long and wandering, train the
-  online encoder every iteration beside those of encoder-envs policy envs (short and straight once the policy
-  is good: an encoder that only ever saw those fails as soon as an episode leaves them). PPO, total-steps, the
-  observation statistics and the train/ metrics count only the policy envs."""
-  encoder_epochs: int = 1
-  """Passes of the encoder's update over those sequences per iteration."""
-  encoder_minibatches: int = 1
-  """Gradient steps per pass (the envs split evenly)."""
-  encoder_rl_grad: bool = False
-  """Let the PPO loss's gradient into the encoder (PPO minibatches become whole env sequences, and the
-  encoder's MSE joins the PPO loss instead of a separate update)."""
-  encoder_loss_coef: float = 1.0
-  """Weight of the encoder's MSE in the joint loss (with encoder-rl-grad)."""
-
-  @property
-  def control_period_s(self) -> float:
-    """Simulated seconds per env step of an office scene (control-period, 0 meaning the default)."""
-    return self.control_period or DEFAULT_CONTROL_PERIOD
-
-  @property
-  def physics_substeps(self) -> int:
-    """MJX physics steps per env step (physics tier)."""
-    return max(1, round(self.control_period_s / self.physics_timestep))
 
   @property
   def batch_size(self) -> int:
@@ -201,20 +82,201 @@ class TrainConfig:
     """Training iterations of a run of total-steps (the last one may pass it)."""
     return -(-self.total_steps // self.batch_size)
 
+  def validate(self) -> None:
+    """ConfigError naming the field."""
+    positive(self, "total_steps", "num_seeds", "num_envs", "rollout_length", "minibatch_size", "epochs")
+    if self.batch_size % self.minibatch_size:
+      raise ConfigError(
+          f"minibatch-size {self.minibatch_size} does not divide the batch num-envs x rollout-length = "
+          f"{self.num_envs} x {self.rollout_length} = {self.batch_size}")
+    finite_number(self, "learning_rate", "entropy_coef", "vf_coef", "gamma", "gae_lambda", "clip_eps",
+                  "max_grad_norm")
+    positive(self, "learning_rate", "clip_eps", "max_grad_norm")
+    at_least_zero(self, "entropy_coef", "vf_coef")
+    for name in ("gamma", "gae_lambda"):
+      if not 0 < getattr(self, name) <= 1:
+        raise ConfigError(f"{name.replace('_', '-')} must lie in (0, 1], got {getattr(self, name)}")
+
+  def whole_sequences(self, what: str) -> None:
+    """ConfigError unless minibatches can be whole env sequences (`what` needs them)."""
+    envs = self.minibatch_size // self.rollout_length
+    if self.minibatch_size % self.rollout_length or envs == 0 or self.num_envs % envs:
+      raise ConfigError(
+          f"{what} trains on whole env sequences: minibatch-size {self.minibatch_size} must be a multiple of "
+          f"rollout-length {self.rollout_length} whose quotient divides num-envs {self.num_envs}")
+
+
+SEED_LOOPS = ("vmap", "map")
+
+
+@dataclasses.dataclass(frozen=True)
+class RunConfig:
+  """Where and how the program runs, and what the run directory gets: devices, calls, checkpoints, tests."""
+
+  devices: int = 1
+  """Devices of this host (of all hosts, after jax.distributed.initialize) to spread the run over; 0: all of
+  them. One device is a mesh of one (eden_jax.ppo.distribute)."""
+  shard: str = "envs"
+  """How the run is split over --devices: envs (each seed's envs split evenly, gradients averaged across
+  devices; the same result as one device) or seeds (whole seeds per device)."""
+  seed_loop: str = "vmap"
+  """How one program computes its seeds: vmap (batched: every step computes all seeds at once; the image
+  modality's convolutions become convolutions grouped over the seeds) or map (lax.map: the seeds one after the
+  other inside the same compiled program, each at one seed's shapes; one seed is vmapped either way). The same
+  numbers either way, up to float rounding; which is faster depends on the device and the modality (python -m
+  eden_jax.bench train --seed-loop): the image modality takes map on the CPU and in the GPU's fast preset. map
+  runs whole seeds in turn, so it does not go with --shard seeds over several devices."""
+  iterations_per_call: int = 10
+  """Training iterations per compiled call (the outer lax.scan); logs come once per call."""
+  checkpoint_every: int = 5
+  """Calls between checkpoints (a kill loses at most this much)."""
+  eval_every: int = 0
+  """Calls between evaluations during training (0: only at the end)."""
+  eval_episodes: int = 1000
+  """Episodes per evaluation (vmapped, one per env)."""
+  run_dir: str = ""
+  """Run directory (default: runs/<scene>-<modality>-<time>)."""
+
+  @property
+  def seeds_sharded(self) -> bool:
+    """Seeds split over several devices (devices 0: all of them), which seed-loop map cannot serve: it computes
+    the seeds one after the other."""
+    return self.shard == "seeds" and self.devices != 1
+
+  def validate(self) -> None:
+    """ConfigError naming the field (the layout against the envs and seeds: `eden_jax.ppo.config.validate`)."""
+    positive(self, "iterations_per_call", "checkpoint_every", "eval_episodes")
+    if self.devices < 0:
+      raise ConfigError(f"devices must be >= 0 (0: all), got {self.devices}")
+    at_least_zero(self, "eval_every")
+    one_of(self, "seed_loop", SEED_LOOPS)
+    if self.seed_loop == "map" and self.seeds_sharded:
+      raise ConfigError("seed-loop map computes the seeds one after the other, so shard seeds would leave all "
+                        "devices but one idle at each turn: use seed-loop vmap with shard seeds, or shard envs")
+
+
+ENCODER_FLAG_DOC = ("none: the policy reads the ground-truth grid code; online: it reads the grid-cell encoder's "
+                    "prediction, and the encoder learns inside the same training iteration (grid modality only; "
+                    "the --encoder-* options and --visual-extractor configure it).")
+PRESETS = ("fast", "paper", "budget")
+
+
+@dataclasses.dataclass(frozen=True)
+class FlatField:
+  """One name of the flat namespace (a flag without its dashes): which section's field it is, and its doc."""
+
+  name: str
+  section: str
+  field: str
+  type: typing.Any
+  doc: str
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainConfig:
+  """Everything a training run depends on (saved as config.json in the run directory)."""
+
+  preset: str = "fast"
+  """Defaults to start from: paper (the paper's PPO numbers), fast (many envs) or budget (many PPO updates per
+  sample, for budgets of a few million env steps such as the offices' 1 M)."""
+  env: EnvOptions = EnvOptions()
+  network: NetworkConfig = NetworkConfig()
+  ppo: PPOConfig = PPOConfig()
+  run: RunConfig = RunConfig()
+  online_encoder: OnlineEncoderConfig | None = None
+
+  SECTIONS: typing.ClassVar[dict] = {"env": EnvOptions, "network": NetworkConfig, "ppo": PPOConfig,
+                                      "run": RunConfig, "online_encoder": OnlineEncoderConfig}
+  SECTION_TITLES: typing.ClassVar[dict] = {
+      "": "preset and encoder mode", "env": "env (scene, observation, sensors, motion tier)",
+      "network": "network (the policy)", "ppo": "ppo (budget, seeds, batch, loss)",
+      "run": "run (devices, calls, checkpoints, evaluation, run directory)",
+      "online_encoder": "online encoder (with --encoder online)"}
+
+  # -- the flat namespace --------------------------------------------------------------------------------------
+
+  @classmethod
+  def flat_fields(cls) -> list[FlatField]:
+    """Every flat name, in the order of --help: preset, the sections' fields, --encoder before its own."""
+    from eden_jax.config_cli import field_docs
+
+    out = [FlatField("preset", "", "preset", str, field_docs(cls)["preset"])]
+    for section, klass in cls.SECTIONS.items():
+      if section == "online_encoder":
+        out.append(FlatField("encoder", "", "encoder", str, ENCODER_FLAG_DOC))
+      docs, hints = field_docs(klass), typing.get_type_hints(klass)
+      out += [FlatField(flat_name(klass, f.name), section, f.name, hints[f.name], docs.get(f.name, ""))
+              for f in dataclasses.fields(klass)]
+    return out
+
+  @classmethod
+  def from_flat(cls, **flat) -> "TrainConfig":
+    """The tree of flat names (any subset; the rest default). ``encoder="online"`` makes the online encoder's
+    section; its fields without it are a ConfigError, as are unknown names."""
+    where = {f.name: f for f in cls.flat_fields()}
+    unknown = sorted(set(flat) - set(where))
+    if unknown:
+      raise ConfigError(f"unknown config field(s) {', '.join(unknown)}; the fields are TrainConfig's "
+                        "(`python -m eden_jax.train --help` lists them as flags)")
+    encoder = flat.pop("encoder", "none")
+    if encoder not in ("none", "online"):
+      raise ConfigError(f"unknown encoder mode {encoder!r}; choose none or online")
+    parts: dict[str, dict] = {s: {} for s in cls.SECTIONS}
+    for k, v in flat.items():
+      f = where[k]
+      if f.section:
+        parts[f.section][f.field] = tuple(v) if isinstance(v, list) else v
+    if encoder == "none" and parts["online_encoder"]:
+      names = ", ".join(where_k.replace("_", "-") for where_k in flat if where[where_k].section == "online_encoder")
+      raise ConfigError(f"{names} configure the online encoder: they apply with --encoder online only")
+    sections = {s: klass(**parts[s]) for s, klass in cls.SECTIONS.items() if s != "online_encoder"}
+    online = OnlineEncoderConfig(**parts["online_encoder"]) if encoder == "online" else None
+    return cls(preset=flat.get("preset", cls.preset), online_encoder=online, **sections)
+
+  def flat(self) -> dict:
+    """{flat name: value} of every field (the online encoder's only when it is on), and ``encoder``."""
+    out = {}
+    for f in self.flat_fields():
+      if not f.section:
+        out[f.name] = self.encoder if f.name == "encoder" else self.preset
+      elif getattr(self, f.section) is not None:
+        out[f.name] = getattr(getattr(self, f.section), f.field)
+    return out
+
+  def override(self, **flat) -> "TrainConfig":
+    """This config with the flat-named fields changed (``encoder="none"`` drops the online encoder)."""
+    base = self.flat()
+    if flat.get("encoder") == "none":
+      sections = {f.name: f.section for f in self.flat_fields()}
+      base = {k: v for k, v in base.items() if sections[k] != "online_encoder"}
+    return TrainConfig.from_flat(**{**base, **flat})
+
+  @property
+  def encoder(self) -> str:
+    """none | online: what the --encoder flag says."""
+    return "none" if self.online_encoder is None else "online"
+
+  # -- config.json ---------------------------------------------------------------------------------------------
+
   def to_json(self) -> str:
     return json.dumps(dataclasses.asdict(self), indent=1)
 
   @classmethod
   def from_json(cls, text: str) -> "TrainConfig":
+    """The config of a config.json: the tree, or the flat form older runs wrote (migrated)."""
     raw = json.loads(text)
-    names = {f.name for f in dataclasses.fields(cls)}
-    unknown = set(raw) - names
+    if not isinstance(raw, dict):
+      raise ConfigError("config.json does not hold an object")
+    if not any(s in raw for s in cls.SECTIONS):
+      return cls.from_flat(**_migrate_flat(raw))
+    unknown = sorted(set(raw) - set(cls.SECTIONS) - {"preset"})
     if unknown:
-      raise ConfigError(f"config.json has unknown fields {sorted(unknown)}")
-    raw = {k: tuple(v) if isinstance(v, list) else v for k, v in raw.items()}
-    if raw.get("modality") == "position":
-      raw = {**LEGACY_POSITION, **raw}
-    return cls(**raw)
+      raise ConfigError(f"config.json has unknown fields {unknown}")
+    sections = {s: from_dict(klass, raw.get(s) or {}, f"config.json's {s}") for s, klass in cls.SECTIONS.items()
+                if s != "online_encoder"}
+    online = raw.get("online_encoder")
+    online = None if online is None else from_dict(OnlineEncoderConfig, online, "config.json's online_encoder")
+    return cls(preset=raw.get("preset", cls.preset), online_encoder=online, **sections)
 
 
 # A position run's config.json written before position_encoding existed was trained on the heading reading (the
@@ -222,8 +284,18 @@ class TrainConfig:
 LEGACY_POSITION = {"position_encoding": "heading"}
 
 
-class ConfigError(ValueError):
-  """A config that cannot run; the message says which field and why."""
+def _migrate_flat(raw: dict) -> dict:
+  """The flat config.json of a run written before the config tree, as flat names `from_flat` takes: the online
+  encoder's fields (stored at their defaults in every run) go where the encoder was off."""
+  names = {f.name: f for f in TrainConfig.flat_fields()}
+  unknown = sorted(set(raw) - set(names))
+  if unknown:
+    raise ConfigError(f"config.json has unknown fields {unknown}")
+  if raw.get("modality") == "position":
+    raw = {**LEGACY_POSITION, **raw}
+  if raw.get("encoder", "none") == "none":
+    raw = {k: v for k, v in raw.items() if names[k].section != "online_encoder"}
+  return raw
 
 
 # Fields that may change when a run is resumed: they change how long or how
@@ -235,18 +307,14 @@ RESUMABLE_CHANGES = ("total_steps", "iterations_per_call", "checkpoint_every", "
 # The high-fidelity tier's defaults, for scenes whose table says "tier": "gazebo" (the office scenes): the
 # paper's Gazebo agent is moved by physics and every modality reads a sector-averaged LiDAR.
 GAZEBO_TIER = dict(physics=True, lidar=True, lidar_rays_per_beam=8)
-# ... and in the paper preset its recurrent PPO and its encoder architecture.
-GAZEBO_PAPER = dict(policy="recurrent", encoder_arch="gazebo", num_envs=6)  # the paper ran 6 Gazebo envs
+# ... and in the paper preset its recurrent PPO (and, with --encoder online, its encoder architecture).
+GAZEBO_PAPER = dict(policy="recurrent", num_envs=6)  # the paper ran 6 Gazebo envs
+GAZEBO_PAPER_ENCODER = dict(encoder_arch="gazebo")
 # ... and in the fast preset a discount whose horizon spans the offices' paths: they are 100-400 control steps
 # of 0.05 s, beyond gamma 0.99's ~100. At 100 M steps (H100, office_complex, grid, 1 seed, 1,000 episodes)
 # 0.99 reached 35.7 % (0 % from starts 12 m or more away), 0.998 99.8 % (99 % of those):
 # experiments/results/ppo_office_complex_grid_100M_*.
 GAZEBO_FAST = dict(gamma=0.998)
-
-
-
-PRESETS = ("fast", "paper", "budget")
-SEED_LOOPS = ("vmap", "map")
 
 
 def scene_tier(scene: str) -> str | None:
@@ -271,9 +339,11 @@ def preset(name: str, platform: str = "cpu", **overrides) -> TrainConfig:
   In a gazebo-tier scene (office_open, office_complex) the tier's defaults come first (physics, LiDAR of
   8 rays per beam; in the paper preset the recurrent policy and the gazebo encoder; in the fast preset
   gamma 0.998); explicit overrides (e.g. --no-physics, --gamma 0.99) still win."""
-  tier = dict(GAZEBO_TIER) if scene_tier(overrides.get("scene", TrainConfig.scene)) == "gazebo" else {}
+  tier = dict(GAZEBO_TIER) if scene_tier(overrides.get("scene", EnvOptions.scene)) == "gazebo" else {}
   if tier and name == "paper":
     tier.update(GAZEBO_PAPER)
+    if overrides.get("encoder") == "online":
+      tier.update(GAZEBO_PAPER_ENCODER)
   elif tier and name == "fast":
     tier.update(GAZEBO_FAST)
   merged = {**tier, **overrides}
@@ -305,8 +375,8 @@ def preset(name: str, platform: str = "cpu", **overrides) -> TrainConfig:
                 total_steps=1_000_000, gamma=0.995)
   else:
     raise ConfigError(f"unknown preset {name!r}; choose {' or '.join(PRESETS)}")
-  layout = overrides.get("shard", TrainConfig.shard), overrides.get("devices", TrainConfig.devices)
-  if overrides.get("modality") == "image" and (platform == "cpu" or name == "fast") and not _seeds_sharded(*layout):
+  layout = RunConfig(shard=overrides.get("shard", RunConfig.shard), devices=overrides.get("devices", RunConfig.devices))
+  if overrides.get("modality") == "image" and (platform == "cpu" or name == "fast") and not layout.seeds_sharded:
     # Seeds of the image modality in turn: vmapped, their convolutions become convolutions grouped over the
     # seeds. On the 2-core CPU 2 seeds x 64 envs trained at 245 env steps/s in turn against 102 vmapped (the
     # update 6x slower); on the H200 (fast preset) 5 seeds x 4,096 envs in open_room at 490 k against 126 k (one
@@ -316,193 +386,72 @@ def preset(name: str, platform: str = "cpu", **overrides) -> TrainConfig:
     # lax.map cannot be split across them).
     base.update(seed_loop="map")
   base.update(overrides)
-  return TrainConfig(preset=name, **base)
-
-
-def _seeds_sharded(shard: str, devices: int) -> bool:
-  """Seeds split over several devices (devices 0: all of them), which seed-loop map cannot serve: it computes the
-  seeds one after the other."""
-  return shard == "seeds" and devices != 1
+  return TrainConfig.from_flat(**base, preset=name)
 
 
 def validate(cfg: TrainConfig) -> None:
-  """Raises ConfigError naming the problem, before anything is built or compiled."""
-  from eden_jax.envs import MODALITIES
-  from eden_jax.scenes import SceneError, load_scene
-
-  for name in ("total_steps", "num_seeds", "num_envs", "rollout_length", "minibatch_size", "epochs",
-               "iterations_per_call", "checkpoint_every", "eval_episodes"):
-    if getattr(cfg, name) <= 0:
-      raise ConfigError(f"{name.replace('_', '-')} must be positive, got {getattr(cfg, name)}")
+  """Raises ConfigError naming the problem, before anything is built or compiled: each section's own rules, then
+  those between sections."""
   from eden_jax.ppo.distribute import DistributeError, check_layout
 
-  if cfg.devices < 0:
-    raise ConfigError(f"devices must be >= 0 (0: all), got {cfg.devices}")
+  one_of(cfg, "preset", PRESETS)
+  env, net, ppo, run, online = cfg.env, cfg.network, cfg.ppo, cfg.run, cfg.online_encoder
+  env.validate()
+  net.validate(env.image_size if env.modality == "image" else None)
+  ppo.validate()
+  run.validate()
   try:
-    check_layout(cfg.num_envs, cfg.num_seeds, cfg.devices or 1, cfg.shard)
+    check_layout(ppo.num_envs, ppo.num_seeds, run.devices or 1, run.shard)
   except DistributeError as e:
     raise ConfigError(str(e)) from None
-  if cfg.seed_loop not in SEED_LOOPS:
-    raise ConfigError(f"unknown seed-loop {cfg.seed_loop!r}; choose {' or '.join(SEED_LOOPS)}")
-  if cfg.seed_loop == "map" and _seeds_sharded(cfg.shard, cfg.devices):
-    raise ConfigError("seed-loop map computes the seeds one after the other, so shard seeds would leave all "
-                      "devices but one idle at each turn: use seed-loop vmap with shard seeds, or shard envs")
-  if cfg.eval_every < 0 or cfg.max_steps < 0:
-    raise ConfigError(f"eval-every and max-steps must be >= 0, got {cfg.eval_every}, {cfg.max_steps}")
-  if any(h <= 0 for h in cfg.hidden):
-    raise ConfigError(f"hidden widths must be positive, got {cfg.hidden}")
-  if cfg.batch_size % cfg.minibatch_size:
-    raise ConfigError(
-        f"minibatch-size {cfg.minibatch_size} does not divide the batch num-envs x rollout-length = "
-        f"{cfg.num_envs} x {cfg.rollout_length} = {cfg.batch_size}"
-    )
-  for name in ("learning_rate", "entropy_coef", "vf_coef", "gamma", "gae_lambda", "clip_eps", "max_grad_norm"):
-    v = getattr(cfg, name)
-    if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v):
-      raise ConfigError(f"{name.replace('_', '-')} must be a number, got {v!r}")
-  for name in ("learning_rate", "clip_eps", "max_grad_norm"):
-    if not getattr(cfg, name) > 0:
-      raise ConfigError(f"{name.replace('_', '-')} must be positive, got {getattr(cfg, name)}")
-  for name in ("entropy_coef", "vf_coef"):
-    if getattr(cfg, name) < 0:
-      raise ConfigError(f"{name.replace('_', '-')} must be >= 0, got {getattr(cfg, name)}")
-  for name in ("gamma", "gae_lambda"):
-    if not 0 < getattr(cfg, name) <= 1:
-      raise ConfigError(f"{name.replace('_', '-')} must lie in (0, 1], got {getattr(cfg, name)}")
-  if cfg.modality not in MODALITIES or cfg.modality == "landmarks":
-    raise ConfigError(f"unknown modality {cfg.modality!r} for a policy; choose grid, position, detector or image")
-  if cfg.modality != "image" and cfg.image_size != 96:
-    raise ConfigError(f"image-size applies to the image modality only, not to {cfg.modality!r}")
-  if cfg.policy not in ("mlp", "recurrent"):
-    raise ConfigError(f"unknown policy {cfg.policy!r}; choose mlp or recurrent")
-  if cfg.policy == "recurrent":
-    if cfg.modality == "image" or cfg.encoder == "online":
-      raise ConfigError("the recurrent policy reads vector observations: not the image modality or --encoder online")
-    envs = cfg.minibatch_size // cfg.rollout_length
-    if cfg.minibatch_size % cfg.rollout_length or envs == 0 or cfg.num_envs % envs:
-      raise ConfigError(
-          f"the recurrent policy trains on whole env sequences: minibatch-size {cfg.minibatch_size} must be a "
-          f"multiple of rollout-length {cfg.rollout_length} whose quotient divides num-envs {cfg.num_envs}")
-  if cfg.lidar_rays_per_beam < 1 or cfg.lidar_noise < 0:
-    raise ConfigError(f"lidar-rays-per-beam must be >= 1 and lidar-noise >= 0, got {cfg.lidar_rays_per_beam}, "
-                      f"{cfg.lidar_noise}")
-  if (cfg.lidar_rays_per_beam != 1 or cfg.lidar_noise) and not cfg.lidar:
-    raise ConfigError("lidar-rays-per-beam and lidar-noise apply with --lidar only")
-  if cfg.odometry_noise < 0 or (cfg.odometry_noise and not cfg.physics):
-    raise ConfigError(f"odometry-noise must be >= 0 and applies to the physics tier only (--physics), got "
-                      f"{cfg.odometry_noise}")
-  from eden_jax.envs.sensors import POSITION_ENCODINGS
-
-  if cfg.position_encoding not in POSITION_ENCODINGS:
-    raise ConfigError(f"unknown position-encoding {cfg.position_encoding!r}; choose {' or '.join(POSITION_ENCODINGS)}")
-  if cfg.position_encoding != TrainConfig.position_encoding and cfg.modality != "position":
-    raise ConfigError(f"position-encoding applies to the position modality only, not to {cfg.modality!r}")
-  if cfg.control_period < 0 or not cfg.physics_timestep > 0:
-    raise ConfigError(f"control-period must be >= 0 (0: {DEFAULT_CONTROL_PERIOD} s) and physics-timestep > 0, got "
-                      f"{cfg.control_period}, {cfg.physics_timestep}")
-  if cfg.physics and abs(cfg.physics_substeps * cfg.physics_timestep - cfg.control_period_s) > 1e-6 * cfg.control_period_s:
-    raise ConfigError(f"physics-timestep {cfg.physics_timestep} s does not divide the control period "
-                      f"{cfg.control_period_s} s into whole physics steps")
-  if cfg.cnn_dtype not in ("float32", "bfloat16"):
-    raise ConfigError(f"unknown cnn-dtype {cfg.cnn_dtype!r}; choose float32 or bfloat16")
-  from eden_jax.networks.cnn import KERNEL_GRADS
-
-  if cfg.cnn_kernel_grad not in KERNEL_GRADS:
-    raise ConfigError(f"unknown cnn-kernel-grad {cfg.cnn_kernel_grad!r}; choose {', '.join(KERNEL_GRADS)}")
-  if cfg.modality != "image" and (cfg.cnn_dtype != "float32" or cfg.cnn_space_to_depth or cfg.cnn_kernel_grad != "auto"):
+  if env.modality != "image" and net.cnn_customized:
     raise ConfigError(f"cnn-dtype, cnn-space-to-depth and cnn-kernel-grad apply to the image modality only, not to "
-                      f"{cfg.modality!r}")
-  if cfg.modality != "detector" and (cfg.detector_miss_rate or cfg.detector_noise):
-    raise ConfigError(f"detector-miss-rate and detector-noise apply to the detector modality only, "
-                      f"not to {cfg.modality!r}")
-  if not 0.0 <= cfg.detector_miss_rate <= 1.0 or cfg.detector_noise < 0:
-    raise ConfigError(f"detector-miss-rate must lie in [0, 1] and detector-noise be >= 0, got "
-                      f"{cfg.detector_miss_rate}, {cfg.detector_noise}")
-  if cfg.modality == "image":
-    from eden_jax.networks.cnn import check_image_size
-
-    try:
-      check_image_size(cfg.image_size, cfg.image_size)
-    except ValueError as e:
-      raise ConfigError(f"image-size {cfg.image_size}: {e}") from None
-  if cfg.preset not in PRESETS:
-    raise ConfigError(f"unknown preset {cfg.preset!r}; choose {' or '.join(PRESETS)}")
-  try:
-    scene = load_scene(cfg.scene)
-  except SceneError as e:
-    raise ConfigError(str(e)) from None
-  if scene.tier != "gazebo" and cfg.control_period:
-    raise ConfigError(f"control-period applies to the office (gazebo-tier) scenes, whose steps are simulated "
-                      f"seconds; {cfg.scene}'s step is a MiniWorld step")
-  if not cfg.physics and cfg.physics_timestep != TrainConfig.physics_timestep:
-    raise ConfigError("physics-timestep applies to the physics tier only (--physics)")
-  _validate_encoder(cfg)
-
-
-def _validate_encoder(cfg: TrainConfig) -> None:
-  from eden_jax.encoder.online import ARCHITECTURES, ENCODER_INPUTS
-
-  if cfg.encoder not in ("none", "online"):
-    raise ConfigError(f"unknown encoder mode {cfg.encoder!r}; choose none or online")
-  if cfg.encoder == "none":
+                      f"{env.modality!r}")
+  if net.policy == "recurrent":
+    if env.modality == "image" or online is not None:
+      raise ConfigError("the recurrent policy reads vector observations: not the image modality or --encoder online")
+    ppo.whole_sequences("the recurrent policy")
+  if online is None:
     return
-  if cfg.modality != "grid":
-    raise ConfigError(f"encoder online predicts the grid code: it needs modality grid, not {cfg.modality!r}")
-  if cfg.encoder_input not in ENCODER_INPUTS:
-    raise ConfigError(f"unknown encoder-input {cfg.encoder_input!r}; choose {', '.join(ENCODER_INPUTS)}")
-  if cfg.encoder_input == "visual":
-    from eden_jax.envs import visual_features as features
-
-    try:
-      features.make(cfg.visual_extractor)
-    except ValueError as e:
-      raise ConfigError(str(e)) from None
-  if cfg.encoder_arch not in ARCHITECTURES:
-    raise ConfigError(f"unknown encoder-arch {cfg.encoder_arch!r}; choose {', '.join(ARCHITECTURES)}")
-  if len(cfg.encoder_mix) != 2 or not 0.0 <= cfg.encoder_mix[0] <= cfg.encoder_mix[1] <= 1.0:
-    raise ConfigError(f"encoder-mix needs two fractions 0 <= begin <= end <= 1, got {cfg.encoder_mix}")
-  if cfg.encoder_mix_mode not in ("blend", "episode"):
-    raise ConfigError(f"unknown encoder-mix-mode {cfg.encoder_mix_mode!r}; choose blend or episode")
-  for name in ("encoder_learning_rate", "encoder_epochs", "encoder_minibatches", "encoder_loss_coef"):
-    if not getattr(cfg, name) > 0:
-      raise ConfigError(f"{name.replace('_', '-')} must be positive, got {getattr(cfg, name)}")
-  explore = cfg.encoder_explore_envs
-  if explore < 0:
-    raise ConfigError(f"encoder-explore-envs must be 0 or more, got {explore}")
-  if explore and (cfg.encoder_rl_grad or cfg.policy != "mlp" or cfg.devices != 1):
+  online.validate()
+  if env.modality != "grid":
+    raise ConfigError(f"encoder online predicts the grid code: it needs modality grid, not {env.modality!r}")
+  explore = online.explore_envs
+  if explore and (online.rl_grad or net.policy != "mlp" or run.devices != 1):
     raise ConfigError("encoder-explore-envs works with the separate encoder update, the mlp policy and one "
                       "device (not encoder-rl-grad, not the recurrent policy, not devices > 1 yet)")
-  if not 0 <= cfg.encoder_envs <= cfg.num_envs:
-    raise ConfigError(f"encoder-envs must be between 0 and num-envs = {cfg.num_envs}, got {cfg.encoder_envs}")
-  n = (cfg.encoder_envs or cfg.num_envs) + explore
-  if n % cfg.encoder_minibatches:
-    raise ConfigError(f"encoder-minibatches {cfg.encoder_minibatches} does not divide the {n} encoder envs"
+  if not online.envs <= ppo.num_envs:
+    raise ConfigError(f"encoder-envs must be between 0 and num-envs = {ppo.num_envs}, got {online.envs}")
+  n = (online.envs or ppo.num_envs) + explore
+  if n % online.minibatches:
+    raise ConfigError(f"encoder-minibatches {online.minibatches} does not divide the {n} encoder envs"
                       + (f" ({n - explore} policy + {explore} explorer envs)" if explore else ""))
-  if cfg.encoder_rl_grad and (cfg.minibatch_size % cfg.rollout_length
-                              or cfg.num_envs % (cfg.minibatch_size // cfg.rollout_length)):
-    raise ConfigError(
-        f"encoder-rl-grad trains on whole env sequences: minibatch-size {cfg.minibatch_size} must be a multiple "
-        f"of rollout-length {cfg.rollout_length} whose quotient divides num-envs {cfg.num_envs}")
-  if cfg.encoder_init and not Path(cfg.encoder_init).is_dir():
-    raise ConfigError(f"encoder-init {cfg.encoder_init} is not a folder (expected encoder.json + params.npz)")
+  if online.rl_grad:
+    ppo.whole_sequences("encoder-rl-grad")
 
 
 def check_resume(stored: TrainConfig, requested: dict) -> TrainConfig:
-  """The stored config with the allowed changes applied; ConfigError for any other change."""
-  bad = {k: (getattr(stored, k), v) for k, v in requested.items()
-         if k not in RESUMABLE_CHANGES and k != "run_dir" and getattr(stored, k) != v}
-  if stored.encoder == "online" and requested.get("total_steps", stored.total_steps) != stored.total_steps:
-    raise ConfigError(f"cannot change total-steps ({stored.total_steps} -> {requested['total_steps']}) when "
+  """The stored config with the allowed changes (flat names: `RESUMABLE_CHANGES`, and run_dir) applied;
+  ConfigError for any other change."""
+  have = stored.flat()
+  unknown = sorted(set(requested) - {f.name for f in TrainConfig.flat_fields()})
+  if unknown:
+    raise ConfigError(f"unknown config field(s) {', '.join(unknown)}")
+  bad = {k: (have.get(k), v) for k, v in requested.items()
+         if k not in RESUMABLE_CHANGES and k != "run_dir" and have.get(k) != v}
+  steps = stored.ppo.total_steps
+  if stored.online_encoder is not None and requested.get("total_steps", steps) != steps:
+    raise ConfigError(f"cannot change total-steps ({steps} -> {requested['total_steps']}) when "
                       "resuming an encoder-online run: its ground-truth-to-prediction schedule is a fraction "
                       "of total-steps")
-  if stored.anneal_lr and requested.get("total_steps", stored.total_steps) != stored.total_steps:
-    raise ConfigError(f"cannot change total-steps ({stored.total_steps} -> {requested['total_steps']}) when "
+  if stored.ppo.anneal_lr and requested.get("total_steps", steps) != steps:
+    raise ConfigError(f"cannot change total-steps ({steps} -> {requested['total_steps']}) when "
                       "resuming an anneal-lr run: its step sizes decay to 0 at total-steps")
   if bad:
     desc = ", ".join(f"{k.replace('_', '-')}: run has {a!r}, asked {b!r}" for k, (a, b) in bad.items())
     raise ConfigError(f"cannot resume with a different config ({desc}); only "
                       f"{', '.join(x.replace('_', '-') for x in RESUMABLE_CHANGES)} may change")
-  return dataclasses.replace(stored, **{k: v for k, v in requested.items() if k in RESUMABLE_CHANGES})
+  return stored.override(**{k: v for k, v in requested.items() if k in RESUMABLE_CHANGES})
 
 
 def load_run_config(run_dir: Path) -> TrainConfig:

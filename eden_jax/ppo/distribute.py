@@ -4,7 +4,7 @@ One code path: the training program is the same jitted function whatever the dev
 shardings of its input and output TrainState change, and XLA (GSPMD) partitions the program and inserts
 the collectives (the gradient and statistics all-reduces, the gathers of the shuffled minibatches). A
 single device is a mesh of one. The minibatches of the PPO update are constrained to stay split over the
-devices (`Trainer._rows_sharded`), so each device computes its share. Two layouts, `TrainConfig.shard`:
+devices (`Trainer._rows_sharded`), so each device computes its share. Two layouts, `RunConfig.shard`:
 
 - ``envs``: every seed's envs are split over the devices (env state, rollout, minibatch rows sharded on
   the env axis); parameters, optimizer and normalizer state are replicated and their updates averaged

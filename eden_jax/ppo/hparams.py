@@ -31,9 +31,9 @@ class HParams:
   def of(cls, cfg, members: int | None = None) -> "HParams":
     """The config's values, as scalars or repeated for `members` members."""
     return cls.stack([cfg] * members) if members is not None else cls(
-        **{k: jnp.float32(getattr(cfg, k)) for k in SWEEPABLE})
+        **{k: jnp.float32(getattr(cfg.ppo, k)) for k in SWEEPABLE})
 
   @classmethod
   def stack(cls, cfgs) -> "HParams":
     """One member per config (anything with the SWEEPABLE attributes: a TrainConfig, a dict-like view)."""
-    return cls(**{k: jnp.asarray([float(getattr(c, k)) for c in cfgs], jnp.float32) for k in SWEEPABLE})
+    return cls(**{k: jnp.asarray([float(getattr(c.ppo, k)) for c in cfgs], jnp.float32) for k in SWEEPABLE})

@@ -73,10 +73,11 @@ def make_policy(cfg: TrainConfig, action_size: int):
   """(policy, action distribution) of `cfg`: its `policy` family (mlp, recurrent), the CNN for the image
   modality's mlp policy."""
   dist = NormalTanhDistribution(event_size=action_size)
-  if cfg.policy == "recurrent":
+  if cfg.network.policy == "recurrent":
     return Recurrent(recurrent.RecurrentActorCritic(action_size)), dist
-  if cfg.modality == "image":
-    return FeedForward(ImageActorCritic(action_size, dtype=jnp.dtype(cfg.cnn_dtype),
-                                        space_to_depth=cfg.cnn_space_to_depth, kernel_grad=cfg.cnn_kernel_grad)), dist
-  net, dist = make_actor_critic(action_size, cfg.hidden)
+  if cfg.env.modality == "image":
+    net = cfg.network
+    return FeedForward(ImageActorCritic(action_size, dtype=jnp.dtype(net.cnn_dtype),
+                                        space_to_depth=net.cnn_space_to_depth, kernel_grad=net.cnn_kernel_grad)), dist
+  net, dist = make_actor_critic(action_size, cfg.network.hidden)
   return FeedForward(net), dist

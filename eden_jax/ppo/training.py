@@ -69,12 +69,12 @@ class Trainer:
   encoder_params: dict | None = None  # a trained encoder to start the online one from
 
   def __post_init__(self):
-    online = OnlineEncoder(self.env, self.cfg, self.encoder_params) if self.cfg.encoder == "online" else None
+    online = OnlineEncoder(self.env, self.cfg, self.encoder_params) if self.cfg.online_encoder is not None else None
     object.__setattr__(self, "online", online)
-    object.__setattr__(self, "explore_envs", self.cfg.encoder_explore_envs if online is not None else 0)
-    images = self.cfg.modality == "image"  # observations {"image": uint8, "vector": ...}
+    object.__setattr__(self, "explore_envs", self.cfg.online_encoder.explore_envs if online is not None else 0)
+    images = self.cfg.env.modality == "image"  # observations {"image": uint8, "vector": ...}
     object.__setattr__(self, "images", images)
-    if images and self.cfg.policy == "mlp" and isinstance(self.env, AutoReset) and self.env.terminal_obs:
+    if images and self.cfg.network.policy == "mlp" and isinstance(self.env, AutoReset) and self.env.terminal_obs:
       # The terminal image is read only for truncated episodes (`_rollout`), not rendered every step.
       object.__setattr__(self, "env", self.env.deferred())
     family, dist = make_policy(self.cfg, self.env.action_size)  # eden_jax.ppo.policies
@@ -82,13 +82,14 @@ class Trainer:
     object.__setattr__(self, "net", family.net)
     object.__setattr__(self, "dist", dist)
     object.__setattr__(self, "recurrent", family.sequences)  # a policy with memory, trained on whole sequences
-    updates = self.cfg.total_iterations * self.cfg.epochs * (self.cfg.batch_size // self.cfg.minibatch_size)
+    ppo = self.cfg.ppo
+    updates = ppo.total_iterations * ppo.epochs * (ppo.batch_size // ppo.minibatch_size)
     # Adam at a unit step size (annealed or not); `_apply` scales its updates by the program's learning rate
     # (`HParams`), which is then a number the compiled program reads, not a constant baked into it. Not
     # optax.inject_hyperparams: it adds the rate to the optimizer state, whose new tree would no longer
     # restore any checkpoint written before; scaling the updates keeps the state as it was.
-    tx = optax.chain(optax.clip_by_global_norm(self.cfg.max_grad_norm),
-                     optax.adam(step_size(1.0, self.cfg.anneal_lr, updates), eps=1e-5))
+    tx = optax.chain(optax.clip_by_global_norm(self.cfg.ppo.max_grad_norm),
+                     optax.adam(step_size(1.0, self.cfg.ppo.anneal_lr, updates), eps=1e-5))
     object.__setattr__(self, "tx", tx)
 
   def _apply(self, grads, opt_state, params, learning_rate):
@@ -101,13 +102,13 @@ class Trainer:
   def _terminal_chunk(self) -> int:
     """Truncated envs whose terminal image is rendered per loop pass: a 32nd of the envs (MiniWorld's
     400-step episodes truncate ~1 env in 400 per step once they are out of step)."""
-    return max(1, self.cfg.num_envs // 32)
+    return max(1, self.cfg.ppo.num_envs // 32)
 
   # -- policy --------------------------------------------------------------------------
 
   def normalize(self, normalizer, obs):
     """Normalized observations; an image observation's uint8 image passes untouched (the CNN scales it)."""
-    if not self.cfg.normalize_observations:
+    if not self.cfg.ppo.normalize_observations:
       return obs
     if self.images:
       return {**obs, "vector": running_statistics.normalize(obs["vector"], normalizer, max_abs_value=OBS_CLIP)}
@@ -140,7 +141,7 @@ class Trainer:
   def init(self, key: jax.Array) -> TrainState:
     """A fresh TrainState for one seed."""
     k_net, k_env, k_run = jax.random.split(key, 3)
-    envs = self.cfg.num_envs + self.explore_envs  # the policy's, then the random agent's (encoder_explore_envs)
+    envs = self.cfg.ppo.num_envs + self.explore_envs  # the policy's, then the random agent's (encoder_explore_envs)
     env_state = jax.vmap(self.env.reset)(jax.random.split(k_env, envs))
     params = self.family.init(k_net, env_state.obs)
     obs_size = self._vector(env_state.obs).shape[-1]
@@ -154,7 +155,7 @@ class Trainer:
         episode_return=jnp.zeros(envs),
         rng=k_run,
         iteration=jnp.zeros((), jnp.int32),
-        policy_carry=self.initial_policy_carry(self.cfg.num_envs),
+        policy_carry=self.initial_policy_carry(self.cfg.ppo.num_envs),
     )
 
   def init_seeds(self, seeds) -> TrainState:
@@ -188,7 +189,7 @@ class Trainer:
         w_env = online.env_weights(env_state, w)  # the schedule's w, or per episode 0/1
         extra = {"enc_input": x, "start": start, "target": target,
                  "enc_sq_error": jnp.mean((pred - target) ** 2, axis=-1)}
-        if cfg.encoder_rl_grad:
+        if cfg.online_encoder.rl_grad:
           extra["gt_obs"] = obs
           extra["mix_weight"] = jnp.broadcast_to(w_env, start.shape)
         obs = online.mix(obs, pred, w_env)
@@ -200,7 +201,7 @@ class Trainer:
         k, k_explore = jax.random.split(k)
       raw = self.dist.sample_no_postprocessing(logits, k)
       action = self.dist.postprocess(raw)
-      if self.explore_envs:  # the last envs act as the paper's random agent (TrainConfig.encoder_explore_envs)
+      if self.explore_envs:  # the last envs act as the paper's random agent (OnlineEncoderConfig.explore_envs)
         explorer = jnp.arange(action.shape[0]) >= action.shape[0] - self.explore_envs
         action = jnp.where(explorer[:, None], jax.random.uniform(k_explore, action.shape, minval=-1.0, maxval=1.0),
                            action)
@@ -246,14 +247,15 @@ class Trainer:
 
     enc_carry = None if online is None else ts.encoder.carry
     init = (ts.env_state, ts.episode_return, enc_carry, ts.policy_carry)
-    (env_state, ep_ret, enc_carry, pol_carry), traj = jax.lax.scan(step, init, jax.random.split(key, cfg.rollout_length))
+    keys = jax.random.split(key, cfg.ppo.rollout_length)
+    (env_state, ep_ret, enc_carry, pol_carry), traj = jax.lax.scan(step, init, keys)
     return env_state, ep_ret, (enc_carry, pol_carry), traj
 
   def _policy_view(self, ts: TrainState, enc_carry, env_state, w):
     """The online encoder's policy envs' observation of `env_state` (the state a rollout reached, its carry
     `enc_carry`) as the next rollout's first step reads it, with this rollout's encoder parameters."""
     _, pred, _, _ = self.online.step(ts.encoder.params, enc_carry, env_state)
-    return self.online.mix(env_state.obs, pred, self.online.env_weights(env_state, w))[:self.cfg.num_envs]
+    return self.online.mix(env_state.obs, pred, self.online.env_weights(env_state, w))[:self.cfg.ppo.num_envs]
 
   def _bootstrap_values(self, ts: TrainState, normalizer, obs_n, env_state, traj, last_obs=None):
     """V(obs[t]) and V(terminal obs[t]) [T, B] of a rollout (`losses.compute_gae` says what each is for);
@@ -290,13 +292,13 @@ class Trainer:
     env_state, ep_ret, (enc_carry, pol_carry), traj = self._rollout(ts, k_roll, w)
     full_traj = traj  # the encoder's update reads every env's sequence; PPO and the metrics the policy's envs
     if self.explore_envs:
-      traj = jax.tree.map(lambda x: x[:, :cfg.num_envs], traj)
-      env_state_policy = jax.tree.map(lambda x: x[:cfg.num_envs], env_state)
+      traj = jax.tree.map(lambda x: x[:, :cfg.ppo.num_envs], traj)
+      env_state_policy = jax.tree.map(lambda x: x[:cfg.ppo.num_envs], env_state)
     else:
       env_state_policy = env_state
 
     normalizer = ts.normalizer
-    if cfg.normalize_observations:
+    if cfg.ppo.normalize_observations:
       vec = self._vector(traj["obs"])
       normalizer = running_statistics.update(normalizer, vec.reshape(-1, vec.shape[-1]))
     obs_n = self.normalize(normalizer, traj["obs"])
@@ -311,7 +313,7 @@ class Trainer:
     lr = hp.learning_rate
 
     encoder, enc_metrics = None, {}
-    if online is not None and cfg.encoder_rl_grad:
+    if online is not None and cfg.online_encoder.rl_grad:
       params, opt_state, enc_params, enc_opt, loss_metrics = self._joint_update(ts, traj, batch, normalizer, loss_fn,
                                                                                  k_sgd, lr)
       encoder = EncoderState(params=enc_params, opt_state=enc_opt, carry=enc_carry)
@@ -342,7 +344,7 @@ class Trainer:
       # The error of the predictions the policy acted on in this rollout (before this iteration's update).
       metrics["encoder/rollout_mse"] = jnp.mean(traj["enc_sq_error"])
       if self.explore_envs:  # the error on the random agent's sequences
-        metrics["encoder/explore_mse"] = jnp.mean(full_traj["enc_sq_error"][:, cfg.num_envs:])
+        metrics["encoder/explore_mse"] = jnp.mean(full_traj["enc_sq_error"][:, cfg.ppo.num_envs:])
       metrics["encoder/mix"] = w
     new = TrainState(params=params, opt_state=opt_state, normalizer=normalizer, env_state=env_state,
                      episode_return=ep_ret, rng=rng, iteration=ts.iteration + 1, encoder=encoder,
@@ -373,11 +375,11 @@ class Trainer:
     cfg = self.cfg
     sequences = carry0 is not None
     if sequences:
-      envs_per_mb = cfg.minibatch_size // cfg.rollout_length
-      n_mb = cfg.num_envs // envs_per_mb
+      envs_per_mb = cfg.ppo.minibatch_size // cfg.ppo.rollout_length
+      n_mb = cfg.ppo.num_envs // envs_per_mb
     else:
-      data = jax.tree.map(lambda x: x.reshape((cfg.batch_size,) + x.shape[2:]), data)
-      n_mb = cfg.batch_size // cfg.minibatch_size
+      data = jax.tree.map(lambda x: x.reshape((cfg.ppo.batch_size,) + x.shape[2:]), data)
+      n_mb = cfg.ppo.batch_size // cfg.ppo.minibatch_size
 
     def sgd_step(carry, xs):
       learner, key = carry
@@ -389,18 +391,18 @@ class Trainer:
     def epoch(learner, k):
       k_perm, k_loss = jax.random.split(k)
       if sequences:
-        perm = jax.random.permutation(k_perm, cfg.num_envs).reshape(n_mb, envs_per_mb)
+        perm = jax.random.permutation(k_perm, cfg.ppo.num_envs).reshape(n_mb, envs_per_mb)
         mbs = jax.tree.map(lambda x: jnp.moveaxis(x[:, perm], 1, 0), data)  # [n_mb, T, envs_per_mb, ...]
         c0s = jax.tree.map(lambda c: c[perm], carry0)
         mbs, c0s = self._rows_sharded(mbs, 2), self._rows_sharded(c0s, 1)
       else:
-        perm = jax.random.permutation(k_perm, cfg.batch_size)
-        mbs = jax.tree.map(lambda x: x[perm].reshape((n_mb, cfg.minibatch_size) + x.shape[1:]), data)
+        perm = jax.random.permutation(k_perm, cfg.ppo.batch_size)
+        mbs = jax.tree.map(lambda x: x[perm].reshape((n_mb, cfg.ppo.minibatch_size) + x.shape[1:]), data)
         mbs, c0s = self._rows_sharded(mbs, 1), None
       (learner, _), metrics = jax.lax.scan(sgd_step, (learner, k_loss), (mbs, c0s))
       return learner, metrics
 
-    return jax.lax.scan(epoch, learner, jax.random.split(key, cfg.epochs))
+    return jax.lax.scan(epoch, learner, jax.random.split(key, cfg.ppo.epochs))
 
   def _policy_update(self, ts: TrainState, batch: dict, loss_fn, key, lr):
     """PPO on the policy alone: transitions for a feed-forward policy; for the recurrent one whole env
@@ -435,7 +437,7 @@ class Trainer:
       flat = jax.tree.map(lambda x: x.reshape((-1,) + x.shape[2:]), flat)
       loss, metrics = loss_fn(policy_params, batch=flat, key=k)
       metrics["encoder/loss"] = mse
-      return loss + cfg.encoder_loss_coef * mse, metrics
+      return loss + cfg.online_encoder.loss_coef * mse, metrics
 
     grad_fn = jax.grad(total_loss, has_aux=True)
 
@@ -469,7 +471,7 @@ class Trainer:
     from eden_jax.ppo import distribute
 
     num_seeds = jax.tree.leaves(ts.params)[0].shape[0]
-    distribute.check_layout(self.cfg.num_envs, num_seeds, devices, layout)
+    distribute.check_layout(self.cfg.ppo.num_envs, num_seeds, devices, layout)
     mesh = distribute.make_mesh(distribute.device_count(devices))
     sharding = distribute.state_sharding(ts, mesh, layout)
     self._placement.update(mesh=mesh, layout=layout, sharding=sharding)
@@ -507,7 +509,7 @@ class Trainer:
       shard = dict(in_shardings=(self._placement["sharding"], rep, rep),
                    out_shardings=(self._placement["sharding"], rep))
     num_seeds = key[1]
-    if self.cfg.seed_loop == "map" and num_seeds > 1:  # in turn; metrics [seeds, iters] -> [iters, seeds]
+    if self.cfg.run.seed_loop == "map" and num_seeds > 1:  # in turn; metrics [seeds, iters] -> [iters, seeds]
       def seeds(ts, count, hp):
         ts, metrics = jax.lax.map(lambda th: many(th[0], count, th[1]), (ts, hp))
         return ts, jax.tree.map(lambda m: jnp.swapaxes(m, 0, 1), metrics)

@@ -43,7 +43,7 @@ def metrics_of(name: str) -> dict:
   cfg = preset(preset_name, "cpu", **overrides)
   validate(cfg)
   trainer = build_trainer(cfg)
-  state = trainer.init_seeds(cfg.seeds)
+  state = trainer.init_seeds(list(range(overrides.get("num_seeds", 1))))  # seeds 0, 1, ...: the same on any commit
   _, metrics = trainer.run(state, iterations)
   return {k: np.asarray(jax.device_get(v), np.float64).tolist() for k, v in sorted(metrics.items())}
 
