@@ -56,9 +56,12 @@ def device_tag(rec: dict) -> str:
 
 
 def _write(out: Path | None, default_stem: str, record, quiet: bool = False) -> Path:
-  """Writes `record` as JSON to `out` or experiments/results/<default_stem>.json (whole or not at all: through a
-  temporary file and a rename); returns the path."""
-  out = out or Path("experiments/results") / f"{default_stem}.json"
+  """Writes `record` as JSON to `out` (a file, or a folder to put <default_stem>.json in) or
+  experiments/results/<default_stem>.json (whole or not at all: through a temporary file and a rename); returns
+  the path."""
+  out = out or Path("experiments/results")
+  if out.is_dir() or not out.suffix:  # a folder, existing or to make: the record gets its default name in it
+    out = out / f"{default_stem}.json"
   out.parent.mkdir(parents=True, exist_ok=True)
   tmp = out.with_name(out.name + ".tmp")
   tmp.write_text(json.dumps(record, indent=1) + "\n")

@@ -155,6 +155,39 @@ def row_record(row_id: str, row: dict, run_dir: Path, wall_s: float | None) -> d
   }
 
 
+def progress_record(folder: Path, note: str, seeds: int = 5, steps: int = PAPER_STEPS, every: int = 20) -> dict:
+  """The record of rows a GPU session's time cut, from the copies of their metrics.jsonl and devices.jsonl in
+  `folder`/<row>/ (paper_budget_gpu.sh's progress/): env steps reached against the row's whole budget, the median
+  training rate of the last 10 log points, and the training success (mean over seeds) every `every` log points.
+  `note`: how they ran ("4 processes sharing the card"). Every number is read from the logs."""
+  rows, cards = {}, set()
+  for d in sorted(p for p in folder.iterdir() if (p / "metrics.jsonl").is_file()):
+    if d.name not in all_rows():
+      raise SystemExit(f"--progress: {d.name} is not a row (see --list)")
+    cfg = row_config(all_rows()[d.name], seeds, steps, 1, d, False)
+    logs = [json.loads(l) for l in (d / "metrics.jsonl").read_text().splitlines() if l.strip()]
+    logs = [r for r in logs if "iteration" in r]
+    cards |= {json.loads(l)["device"] for l in (d / "devices.jsonl").read_text().splitlines() if l.strip()}
+    c = curves(d, cfg.ppo.num_seeds)
+    success = [_mean_or_none(s) for s in c["success"]]
+    idx = sorted(set(range(0, len(success), every)) | {len(success) - 1})
+    rows[d.name] = {
+        "steps_reached_per_seed": logs[-1]["step"], "of": cfg.ppo.total_iterations * cfg.ppo.batch_size,
+        "env_steps_per_s_per_seed": float(np.median([r["perf/sps_per_seed"] for r in logs[-10:]])),
+        "train_success_rate_at_last_point": success[-1],
+        "train_success_curve": [{"step": c["step"][i], "success_rate": success[i]} for i in idx]}
+  if len(cards) != 1:
+    raise SystemExit(f"--progress: the rows in {folder} ran on {sorted(cards) or 'no recorded card'}, not one card")
+  return {"what": f"rows of experiments/paper_budget.py cut by the GPU session's 30 minutes: env steps reached and "
+                  f"the median training rate of the last 10 log points, from their metrics.jsonl; {note}",
+          "device": cards.pop(), "rows": rows}
+
+
+def _mean_or_none(xs) -> float | None:
+  xs = [x for x in xs if x is not None]
+  return float(np.mean(xs)) if xs else None
+
+
 def verdict(r: dict) -> str:
   """Plain words: does this row reproduce the paper's finding for its cell? Where the paper says the method fails
   (complex_room position and detector, office_complex position): reproduces below 20 % mean test success (a
@@ -291,12 +324,22 @@ def main(argv=None) -> int:
   p.add_argument("--resume", action="store_true", help="continue rows already in --work")
   p.add_argument("--collect", action="store_true", help="train nothing: build the record and figures from the rows")
   p.add_argument("--smoke", action="store_true", help="two tiny rows (open_room position, both encodings)")
+  p.add_argument("--progress", type=Path, default=None, metavar="DIR",
+                 help="train nothing: write --out/progress_paper_budget_<card>.json for the rows a time limit cut, "
+                      "from DIR/<row>/metrics.jsonl and devices.jsonl (paper_budget_gpu.sh's progress/)")
+  p.add_argument("--progress-note", default="", help="with --progress: how the rows ran (processes sharing the card)")
   args = p.parse_args(argv)
   rows = all_rows()
   if args.list:
     print("\n".join(rows))
     return 0
   dev = device_tag()
+  if args.progress is not None:
+    rec = progress_record(args.progress, args.progress_note or "how they ran is not recorded", args.seeds, args.steps)
+    path = args.out / f"progress_paper_budget_{rec['device'].replace(' ', '_')}.json"
+    path.write_text(json.dumps(rec, indent=1) + "\n")
+    print(f"wrote {path}")
+    return 0
   if args.collect:  # one record per card whose rows are in --out (rows of this machine's card need not exist)
     cards = sorted(d.name for d in (args.out / "paper_budget_rows").iterdir() if d.is_dir()) \
       if (args.out / "paper_budget_rows").is_dir() else []

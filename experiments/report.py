@@ -333,6 +333,24 @@ def _ci(d: dict) -> str:
   return "n/a" if d["mean"] is None else f"{_pct(d['mean'])} [{_pct(lo)}, {_pct(hi)}]"
 
 
+def section_control_period(results: Path) -> list[str]:
+  """`python -m eden_jax.bench control-period`'s records: the physics tier's cost and stability per control
+  period x physics timestep (random accelerations in office_complex)."""
+  out = []
+  for path in sorted(results.glob("bench_control_period_*.json")):
+    rec = json.loads(path.read_text())
+    dev = rec["device"] if rec["platform"] != "cpu" else f"{rec['cpu_count']}-core {rec.get('cpu_model', 'CPU')}"
+    out += [f"The physics tier per control period (`{path.name}`, {dev}; {rec['num_envs']} envs, "
+            f"{rec['scan_steps']} steps, {rec['actions']}):", "",
+            "| control period | physics timestep (substeps) | env steps/s | non-finite | outside the arena | "
+            "collisions a step | speed shortfall in free space |", "| --- | --- | --- | --- | --- | --- | --- |"]
+    out += [f"| {r['control_period_s']:g} s | {r['physics_timestep_s']:g} s ({r['substeps']}) | "
+            f"{r['env_steps_per_s']:,.0f} | {r['nonfinite_fraction']:.2%} | {r['outside_arena_fraction']:.2%} | "
+            f"{r['collisions_per_step']:.3f} | {r['mean_speed_shortfall_free']:.3f} |" for r in rec["rows"]]
+    out.append("")
+  return out
+
+
 def _reading(r: dict) -> str:
   bits = []
   if "position_encoding" in r:
@@ -375,12 +393,16 @@ def section_paper_budget(results: Path) -> list[str]:
     out += _defaults_and_differences(rec["rows"], dev)
     if rec.get("missing"):
       out += [f"Rows not run yet on {dev}: {', '.join(rec['missing'])}.", ""]
-    cut = results / f"progress_paper_budget_{dev}.json"
-    if cut.is_file():  # rows a GPU session's time cut: how far they got and how fast, the reason they are owed
-      c = json.loads(cut.read_text())
-      out += [f"Rows cut by the session's time on {dev} (`{cut.name}`; {c['what'].split(': ', 1)[0]}): " + "; ".join(
-          f"{k} {v['steps_reached_per_seed'] / 1e6:.2f} M of {v['of'] / 1e6:.2f} M at {v['env_steps_per_s_per_seed']:,.0f}"
-          f" env steps/s a seed" for k, v in c["rows"].items()) + ". " + c["what"].split("; ", 1)[1] + ".", ""]
+  for cut in sorted(results.glob("progress_paper_budget_*.json")):
+    # Rows a GPU session's time cut: how far they got and how fast, the reason they are owed.
+    c = json.loads(cut.read_text())
+    out += [f"Rows cut by the session's time on {c['device']} (`{cut.name}`; {c['what'].split(': ', 1)[0]}): "
+            + "; ".join(f"{k} {v['steps_reached_per_seed'] / 1e6:.2f} M of {v['of'] / 1e6:.2f} M at "
+                        f"{v['env_steps_per_s_per_seed']:,.0f} env steps/s a seed"
+                        + (f", training success (mean over seeds) {v['train_success_rate_at_last_point']:.0%} at "
+                           "the last log point" if v.get("train_success_rate_at_last_point") is not None else "")
+                        for k, v in c["rows"].items()) + ". " + c["what"].split("; ", 1)[1] + ".", ""]
+  out += section_control_period(results)
   if not out:
     out = ["Not run yet (`experiments/paper_budget.py`).", ""]
   return out

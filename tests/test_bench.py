@@ -72,3 +72,12 @@ def test_bench_bad_input_exits_2(args, message, capsys):
   with pytest.raises(SystemExit) as e:
     bench.main(args)
   assert e.value.code == 2 and message in capsys.readouterr().err
+
+
+def test_a_record_goes_to_a_file_or_into_a_folder(tmp_path):
+  from eden_jax.bench import _write
+
+  assert _write(tmp_path, "bench_x", {"a": 1}, quiet=True) == tmp_path / "bench_x.json"  # an existing folder
+  assert _write(tmp_path / "new", "bench_y", {"a": 2}, quiet=True) == tmp_path / "new" / "bench_y.json"
+  assert _write(tmp_path / "r.json", "bench_z", {"a": 3}, quiet=True) == tmp_path / "r.json"
+  assert json.loads((tmp_path / "r.json").read_text()) == {"a": 3} and not list(tmp_path.glob("*.tmp"))
