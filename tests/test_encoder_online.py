@@ -73,7 +73,7 @@ def test_values_bootstrap_from_the_code_the_policy_read_next(online_trainer):
   next_obs = jnp.concatenate([traj["obs"][1:], following_obs[None]])
   expected = np.where(done, value(traj["terminal_obs"]), value(next_obs))
   obs_n = norm(traj["obs"])
-  last_obs = tr._policy_view(ts, enc_carry, env_state, jnp.ones(()))
+  last_obs = tr.code.policy_view(ts.encoder.params, enc_carry, env_state, jnp.ones(()), tr.cfg.ppo.num_envs)
   values, next_values = tr._bootstrap_values(ts, ts.normalizer, obs_n, env_state, traj, last_obs)
   np.testing.assert_allclose(np.asarray(values), value(traj["obs"]), atol=1e-5)
   np.testing.assert_allclose(np.asarray(next_values), expected, atol=1e-5)
@@ -175,3 +175,22 @@ def test_bad_encoder_options_fail_before_compiling(args, message, capsys, tmp_pa
   assert train.main(["--run-dir", str(tmp_path / "r"), *args]) == 2
   assert message in capsys.readouterr().err
   assert not (tmp_path / "r").exists()
+
+
+def test_the_online_encoder_reads_the_code_through_the_ground_truths_interface():
+  """The PPO loop reads the policy's code through `GroundTruthCode`'s interface only, so the online encoder must
+  implement every part of it with the same parameters."""
+  import inspect
+
+  from eden_jax.encoder.online import GroundTruthCode, OnlineEncoder
+
+  names = [n for n in vars(GroundTruthCode) if not n.startswith("_")]
+  assert {"read", "terminal", "policy_view", "update_state", "explore", "joint", "stale_terminal_code"} <= set(names)
+  for n in names:
+    ours = getattr(GroundTruthCode, n)
+    if callable(ours):
+      theirs = getattr(OnlineEncoder, n)
+      assert list(inspect.signature(ours).parameters) == list(inspect.signature(theirs).parameters), n
+    else:  # a flag or count: a class attribute, or set per config in __init__
+      assert n in vars(OnlineEncoder) or f"self.{n} = " in inspect.getsource(OnlineEncoder.__init__), n
+  assert OnlineEncoder.stale_terminal_code and not GroundTruthCode.stale_terminal_code

@@ -127,8 +127,64 @@ class EncoderReader:
     return jnp.concatenate([(1.0 - w) * obs[..., :c] + w * pred, obs[..., c:]], axis=-1)
 
 
+class GroundTruthCode:
+  """The code the policy reads, when it reads the ground truth: the env's observation as it is.
+
+  The PPO loop (`eden_jax.ppo.training.Trainer`) reads the policy's code through this interface, which
+  `OnlineEncoder` implements too, so that the loop has no branch on whether an encoder is there:
+
+  - `init(key, env_state)`: the reader's part of a seed's TrainState (`EncoderState`, or None);
+  - `weight(iteration)`: the schedule's mix weight w (ground truth: 0);
+  - `read(enc_params, carry, env_state, w)` -> (carry, obs the policy reads, extras for the rollout's record,
+    view): one rollout step; `terminal(terminal_obs, view)` the terminal observation as the policy would read it;
+  - `explore_envs`, `split_key(key)` -> (policy key, explorer key or None), `explore(action, key)`: the envs
+    driven by the random agent instead of the policy (the last `explore_envs`);
+  - `policy_view(enc_params, carry, env_state, w, envs)`: the policy's view of the state a rollout reached (for
+    the bootstrap; None where it is the env's observation), and `stale_terminal_code`: the terminal observation's
+    code is a step stale, so steps that did not end an episode bootstrap from the next observation instead;
+  - `joint`: the PPO loss's gradient reaches the encoder (the loop's joint update); otherwise
+    `update_state(es, carry, traj, key)` -> (new EncoderState or None, metrics) is the reader's own update
+    (`carry`: the one the rollout ended with);
+  - `rollout_metrics(traj, full_traj, w, envs)`: what the reader adds to an iteration's metrics.
+  """
+
+  explore_envs = 0
+  stale_terminal_code = False
+  joint = False
+
+  def init(self, key, env_state):
+    return None
+
+  def weight(self, iteration):
+    return jnp.zeros(())
+
+  def read(self, enc_params, carry, env_state, w):
+    return carry, env_state.obs, {}, None
+
+  def terminal(self, terminal_obs, view):
+    return terminal_obs
+
+  def split_key(self, key):
+    return key, None
+
+  def explore(self, action, key):
+    return action
+
+  def policy_view(self, enc_params, carry, env_state, w, envs):
+    return None
+
+  def update_state(self, es, carry, traj, key):
+    return None, {}
+
+  def rollout_metrics(self, traj, full_traj, w, envs) -> dict:
+    return {}
+
+
 class OnlineEncoder(EncoderReader):
-  """The pure functions of the online encoder for one env and training config."""
+  """The pure functions of the online encoder for one env and training config; the code the policy reads while
+  the encoder learns (the interface of `GroundTruthCode`)."""
+
+  stale_terminal_code = True  # see the module docstring: the terminal observation mixes the last step's prediction
 
   def __init__(self, env, cfg, params=None):
     self.arch = ARCHITECTURES[cfg.online_encoder.arch]
@@ -136,6 +192,8 @@ class OnlineEncoder(EncoderReader):
     self.cfg = cfg
     self.initial_params = params  # a trained encoder to start from, or None
     enc = cfg.online_encoder
+    self.explore_envs = enc.explore_envs  # the last envs: the random agent's
+    self.joint = enc.rl_grad
     # The encoder's Adam steps per iteration.
     per_iteration = (cfg.ppo.epochs * (cfg.ppo.batch_size // cfg.ppo.minibatch_size) if enc.rl_grad
                      else enc.epochs * enc.minibatches)
@@ -163,6 +221,56 @@ class OnlineEncoder(EncoderReader):
       return jax.random.uniform(key)
 
     return (jax.vmap(uniform)(bits) < w).astype(jnp.float32)
+
+  # -- the code the policy reads (GroundTruthCode's interface) ---------------------------------------------------
+
+  def weight(self, iteration):
+    return self.mix_weight(iteration)
+
+  def read(self, enc_params, carry, env_state, w):
+    """One rollout step: the encoder reads the envs' landmarks; the policy's observation mixes its prediction."""
+    obs = env_state.obs
+    carry, pred, x, start = self.step(enc_params, carry, env_state)
+    target = obs[..., :self.code_size]
+    w_env = self.env_weights(env_state, w)  # the schedule's w, or per episode 0/1
+    extra = {"enc_input": x, "start": start, "target": target, "enc_sq_error": jnp.mean((pred - target) ** 2, axis=-1)}
+    if self.joint:  # the joint loss recomputes the policy's input from the encoder
+      extra["gt_obs"] = obs
+      extra["mix_weight"] = jnp.broadcast_to(w_env, start.shape)
+    return carry, self.mix(obs, pred, w_env), extra, (pred, w_env)
+
+  def terminal(self, terminal_obs, view):
+    pred, w_env = view
+    return self.mix(terminal_obs, pred, w_env)  # see the module docstring on this choice
+
+  def split_key(self, key):
+    return tuple(jax.random.split(key)) if self.explore_envs else (key, None)
+
+  def explore(self, action, key):
+    """The last `explore_envs` envs' actions replaced by the paper's random agent's (uniform accelerations)."""
+    if not self.explore_envs:
+      return action
+    explorer = jnp.arange(action.shape[0]) >= action.shape[0] - self.explore_envs
+    return jnp.where(explorer[:, None], jax.random.uniform(key, action.shape, minval=-1.0, maxval=1.0), action)
+
+  def policy_view(self, enc_params, carry, env_state, w, envs):
+    """The policy envs' (the first `envs`) observation of `env_state` (the state a rollout reached, its carry
+    `carry`) as the next rollout's first step reads it, with this rollout's encoder parameters."""
+    _, pred, _, _ = self.step(enc_params, carry, env_state)
+    return self.mix(env_state.obs, pred, self.env_weights(env_state, w))[:envs]
+
+  def update_state(self, es: EncoderState, carry, traj, key):
+    """The separate update as a new EncoderState (its carry: the one the rollout ended with) and metrics."""
+    params, opt_state, metrics = self.update(es, es.carry, traj, key)
+    return EncoderState(params=params, opt_state=opt_state, carry=carry), metrics
+
+  def rollout_metrics(self, traj, full_traj, w, envs) -> dict:
+    # The error of the predictions the policy acted on in this rollout (before this iteration's update).
+    out = {"encoder/rollout_mse": jnp.mean(traj["enc_sq_error"])}
+    if self.explore_envs:  # the error on the random agent's sequences
+      out["encoder/explore_mse"] = jnp.mean(full_traj["enc_sq_error"][:, envs:])
+    out["encoder/mix"] = w
+    return out
 
   def mix_weight(self, iteration):
     """w of the schedule at the start of `iteration` (0-based)."""

@@ -31,7 +31,7 @@ import numpy as np
 import optax
 from brax.training.acme import running_statistics
 
-from eden_jax.encoder.online import EncoderState, OnlineEncoder, step_size
+from eden_jax.encoder.online import EncoderState, GroundTruthCode, OnlineEncoder, step_size
 from eden_jax.envs.wrappers import AutoReset
 from eden_jax.masked_rows import map_masked_rows
 from eden_jax.ppo.config import TrainConfig
@@ -70,8 +70,9 @@ class Trainer:
 
   def __post_init__(self):
     online = OnlineEncoder(self.env, self.cfg, self.encoder_params) if self.cfg.online_encoder is not None else None
-    object.__setattr__(self, "online", online)
-    object.__setattr__(self, "explore_envs", self.cfg.online_encoder.explore_envs if online is not None else 0)
+    object.__setattr__(self, "online", online)  # the online encoder, or None (evaluation and rendering read it)
+    object.__setattr__(self, "code", online or GroundTruthCode())  # what the policy reads as its code
+    object.__setattr__(self, "explore_envs", self.code.explore_envs)
     images = self.cfg.env.modality == "image"  # observations {"image": uint8, "vector": ...}
     object.__setattr__(self, "images", images)
     if images and self.cfg.network.policy == "mlp" and isinstance(self.env, AutoReset) and self.env.terminal_obs:
@@ -145,7 +146,7 @@ class Trainer:
     env_state = jax.vmap(self.env.reset)(jax.random.split(k_env, envs))
     params = self.family.init(k_net, env_state.obs)
     obs_size = self._vector(env_state.obs).shape[-1]
-    encoder = None if self.online is None else self.online.init(jax.random.fold_in(key, 7), env_state)
+    encoder = self.code.init(jax.random.fold_in(key, 7), env_state)
     return TrainState(
         encoder=encoder,
         params=params,
@@ -177,40 +178,23 @@ class Trainer:
   # -- one iteration -------------------------------------------------------------------
 
   def _rollout(self, ts: TrainState, key, w):
-    env, cfg, online = self.env, self.cfg, self.online
+    env, cfg, code = self.env, self.cfg, self.code
+    enc_params = None if ts.encoder is None else ts.encoder.params
 
     def step(carry, k):
       env_state, ep_ret, enc_carry, pol_carry = carry
-      obs = env_state.obs
-      extra = {}
-      if online is not None:
-        enc_carry, pred, x, start = online.step(ts.encoder.params, enc_carry, env_state)
-        target = obs[..., :online.code_size]
-        w_env = online.env_weights(env_state, w)  # the schedule's w, or per episode 0/1
-        extra = {"enc_input": x, "start": start, "target": target,
-                 "enc_sq_error": jnp.mean((pred - target) ** 2, axis=-1)}
-        if cfg.online_encoder.rl_grad:
-          extra["gt_obs"] = obs
-          extra["mix_weight"] = jnp.broadcast_to(w_env, start.shape)
-        obs = online.mix(obs, pred, w_env)
+      enc_carry, obs, extra, view = code.read(enc_params, enc_carry, env_state, w)  # the code the policy reads
       start = (env_state.info["steps"] == 0).astype(jnp.float32)  # resets a recurrent policy's memory
       pol_carry, logits, value = self.family.step(ts.params, pol_carry, self.normalize(ts.normalizer, obs), start)
       if self.family.sequences:
         extra["start"] = start
-      if self.explore_envs:
-        k, k_explore = jax.random.split(k)
+      k, k_explore = code.split_key(k)
       raw = self.dist.sample_no_postprocessing(logits, k)
-      action = self.dist.postprocess(raw)
-      if self.explore_envs:  # the last envs act as the paper's random agent (OnlineEncoderConfig.explore_envs)
-        explorer = jnp.arange(action.shape[0]) >= action.shape[0] - self.explore_envs
-        action = jnp.where(explorer[:, None], jax.random.uniform(k_explore, action.shape, minval=-1.0, maxval=1.0),
-                           action)
+      action = code.explore(self.dist.postprocess(raw), k_explore)  # the explorer envs act at random
       nxt = jax.vmap(env.step)(env_state, action)
       ep_ret = ep_ret + nxt.reward
       done = nxt.done
-      terminal_obs = nxt.info.get("terminal_obs")  # absent for images (below)
-      if online is not None:
-        terminal_obs = online.mix(terminal_obs, pred, w_env)  # see eden_jax.encoder.online on this choice
+      terminal_obs = code.terminal(nxt.info.get("terminal_obs"), view)  # absent for images (below)
       if self.recurrent:
         # The value of the observation the transition reached, read with the carry that saw this step.
         extra["value"] = value
@@ -245,28 +229,23 @@ class Trainer:
       }
       return (nxt, ep_ret * (1.0 - done), enc_carry, pol_carry), out
 
-    enc_carry = None if online is None else ts.encoder.carry
+    enc_carry = None if ts.encoder is None else ts.encoder.carry
     init = (ts.env_state, ts.episode_return, enc_carry, ts.policy_carry)
     keys = jax.random.split(key, cfg.ppo.rollout_length)
     (env_state, ep_ret, enc_carry, pol_carry), traj = jax.lax.scan(step, init, keys)
     return env_state, ep_ret, (enc_carry, pol_carry), traj
 
-  def _policy_view(self, ts: TrainState, enc_carry, env_state, w):
-    """The online encoder's policy envs' observation of `env_state` (the state a rollout reached, its carry
-    `enc_carry`) as the next rollout's first step reads it, with this rollout's encoder parameters."""
-    _, pred, _, _ = self.online.step(ts.encoder.params, enc_carry, env_state)
-    return self.online.mix(env_state.obs, pred, self.online.env_weights(env_state, w))[:self.cfg.ppo.num_envs]
-
   def _bootstrap_values(self, ts: TrainState, normalizer, obs_n, env_state, traj, last_obs=None):
     """V(obs[t]) and V(terminal obs[t]) [T, B] of a rollout (`losses.compute_gae` says what each is for);
     `env_state` is the state after the rollout, `obs_n` its observations normalized by `normalizer`.
 
-    With the online encoder, `last_obs` is the policy's view of `env_state` (its code part mixed with the
-    encoder's prediction there), and the value of a step that did not end an episode is V(obs[t + 1]), the
-    observation the policy read next: the env's terminal observation has the code of the pose reached, but
-    the prediction mixed into it is the one of the pose left (the encoder has not read the new pose's
-    landmarks yet), a code one step stale that would hide the progress of every step from the critic."""
-    if self.online is not None:  # MLP policy only (validate refuses the recurrent one and images with it)
+    Where the code read has a stale terminal code (the online encoder: `GroundTruthCode.stale_terminal_code`),
+    `last_obs` is the policy's view of `env_state` (its code part mixed with the encoder's prediction there), and
+    the value of a step that did not end an episode is V(obs[t + 1]), the observation the policy read next: the
+    env's terminal observation has the code of the pose reached, but the prediction mixed into it is the one of
+    the pose left (the encoder has not read the new pose's landmarks yet), a code one step stale that would hide
+    the progress of every step from the critic."""
+    if self.code.stale_terminal_code:  # MLP policy only (validate refuses the recurrent one and images with it)
       values = self._values(ts.params, obs_n)
       last = self._values(ts.params, self.normalize(normalizer, last_obs))
       ended = self._values(ts.params, self.normalize(normalizer, traj["terminal_obs"]))
@@ -285,10 +264,10 @@ class Trainer:
   def iteration(self, ts: TrainState, hp: HParams | None = None):
     """One PPO iteration for one seed under the settings `hp` (default: the config's): (new TrainState,
     metrics dict of scalars)."""
-    cfg, online = self.cfg, self.online
+    cfg, code = self.cfg, self.code
     hp = HParams.of(cfg) if hp is None else hp
     rng, k_roll, k_sgd = jax.random.split(ts.rng, 3)
-    w = jnp.zeros(()) if online is None else online.mix_weight(ts.iteration)
+    w = code.weight(ts.iteration)
     env_state, ep_ret, (enc_carry, pol_carry), traj = self._rollout(ts, k_roll, w)
     full_traj = traj  # the encoder's update reads every env's sequence; PPO and the metrics the policy's envs
     if self.explore_envs:
@@ -302,7 +281,8 @@ class Trainer:
       vec = self._vector(traj["obs"])
       normalizer = running_statistics.update(normalizer, vec.reshape(-1, vec.shape[-1]))
     obs_n = self.normalize(normalizer, traj["obs"])
-    last_obs = None if online is None else self._policy_view(ts, enc_carry, env_state, w)
+    last_obs = code.policy_view(None if ts.encoder is None else ts.encoder.params, enc_carry, env_state, w,
+                                cfg.ppo.num_envs)
     values, next_values = self._bootstrap_values(ts, normalizer, obs_n, env_state_policy, traj, last_obs)
     adv, target = compute_gae(traj["reward"], values, next_values, traj["done"], traj["truncation"],
                               hp.gamma, hp.gae_lambda)
@@ -312,19 +292,15 @@ class Trainer:
                                 vf_coef=hp.vf_coef, ent_coef=hp.entropy_coef)
     lr = hp.learning_rate
 
-    encoder, enc_metrics = None, {}
-    if online is not None and cfg.online_encoder.rl_grad:
-      params, opt_state, enc_params, enc_opt, loss_metrics = self._joint_update(ts, traj, batch, normalizer, loss_fn,
-                                                                                 k_sgd, lr)
-      encoder = EncoderState(params=enc_params, opt_state=enc_opt, carry=enc_carry)
+    enc_metrics = {}
+    if code.joint:  # the PPO loss's gradient reaches the encoder: one update of both
+      params, opt_state, encoder, loss_metrics = self._joint_update(ts, traj, batch, normalizer, loss_fn, k_sgd, lr,
+                                                                    enc_carry)
     else:
       if self.family.sequences:
         batch["start"] = traj["start"]
       params, opt_state, loss_metrics = self._policy_update(ts, batch, loss_fn, k_sgd, lr)
-      if online is not None:
-        enc_params, enc_opt, enc_metrics = online.update(ts.encoder, ts.encoder.carry, full_traj,
-                                                         jax.random.fold_in(k_sgd, 1))
-        encoder = EncoderState(params=enc_params, opt_state=enc_opt, carry=enc_carry)
+      encoder, enc_metrics = code.update_state(ts.encoder, enc_carry, full_traj, jax.random.fold_in(k_sgd, 1))
 
     episodes = jnp.sum(traj["done"])
     per_episode = lambda x: jnp.sum(x) / jnp.maximum(episodes, 1.0)
@@ -340,12 +316,7 @@ class Trainer:
         "train/reward_per_step": jnp.mean(traj["reward"]),
         **{f"train/{k[6:]}_per_step": jnp.mean(v) for k, v in traj.items() if k.startswith("event/")},
     })
-    if online is not None:
-      # The error of the predictions the policy acted on in this rollout (before this iteration's update).
-      metrics["encoder/rollout_mse"] = jnp.mean(traj["enc_sq_error"])
-      if self.explore_envs:  # the error on the random agent's sequences
-        metrics["encoder/explore_mse"] = jnp.mean(full_traj["enc_sq_error"][:, cfg.ppo.num_envs:])
-      metrics["encoder/mix"] = w
+    metrics.update(code.rollout_metrics(traj, full_traj, w, cfg.ppo.num_envs))
     new = TrainState(params=params, opt_state=opt_state, normalizer=normalizer, env_state=env_state,
                      episode_return=ep_ret, rng=rng, iteration=ts.iteration + 1, encoder=encoder,
                      policy_carry=pol_carry)
@@ -422,8 +393,9 @@ class Trainer:
     (params, opt_state), metrics = self._minibatch_epochs((ts.params, ts.opt_state), batch, key, step, carry0)
     return params, opt_state, metrics
 
-  def _joint_update(self, ts: TrainState, traj: dict, batch: dict, normalizer, loss_fn, key, lr):
-    """PPO + encoder MSE on minibatches of whole env sequences, the policy's input recomputed by the encoder."""
+  def _joint_update(self, ts: TrainState, traj: dict, batch: dict, normalizer, loss_fn, key, lr, enc_carry):
+    """PPO + encoder MSE on minibatches of whole env sequences, the policy's input recomputed by the encoder;
+    (policy params, optimizer state, the new EncoderState with the carry `enc_carry`, metrics)."""
     cfg, online = self.cfg, self.online
     seqs = {**{k: v for k, v in batch.items() if k != "obs"}, "gt_obs": traj["gt_obs"],
             "mix_weight": traj["mix_weight"],
@@ -452,7 +424,7 @@ class Trainer:
 
     init = (ts.params, ts.opt_state, ts.encoder.params, ts.encoder.opt_state)
     (pp, po, ep, eo), metrics = self._minibatch_epochs(init, seqs, key, step, ts.encoder.carry)
-    return pp, po, ep, eo, metrics
+    return pp, po, EncoderState(params=ep, opt_state=eo, carry=enc_carry), metrics
 
   # -- many iterations, many seeds -------------------------------------------------------
 
