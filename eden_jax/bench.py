@@ -372,7 +372,7 @@ def bench_scale(preset_name: str, scene: str, modality: str, device_counts: list
 def bench_cache(train_args: list[str], processes: int) -> dict:
   """Wall time of the same `python -m eden_jax.train` run in `processes` fresh processes, each with its own
   PYTHONHASHSEED, sharing one persistent compilation cache that starts empty: the first compiles, the later ones
-  should load every program (as a warm GPU machine's next call does with experiments/gpu_common.sh's cache)."""
+  should load every program (as a warm GPU machine's next call does with tools/gpu/gpu_common.sh's cache)."""
   import os
   import subprocess
   import tempfile

@@ -455,7 +455,7 @@ def main(argv=None) -> int:
   if not args.merge:
     _write_figures(record, args.out, dev)
     return 0
-  # Pairs trained side by side (experiments/fig_gpu.sh with PARALLEL=1) merge into one record one at a time: the
+  # Pairs trained side by side (tools/gpu/fig_gpu.sh with PARALLEL=1) merge into one record one at a time: the
   # record is read again under the lock, after the training, so that none overwrites another's runs.
   with open(args.out / ".modalities.lock", "w") as lock:
     fcntl.flock(lock, fcntl.LOCK_EX)

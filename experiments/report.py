@@ -171,7 +171,7 @@ def _band_table(bands: list[str]) -> list[str]:
 
 def _online_line(path: Path, rec: dict) -> str:
   """One sentence for an online-encoder record: a pipeline run (`online`), a variant's evaluation
-  (`evaluation`, experiments/encoder_gpu.sh variants) or a set of CPU check runs (`runs`)."""
+  (`evaluation`, tools/gpu/encoder_gpu.sh variants) or a set of CPU check runs (`runs`)."""
   head = f"From `{path.name}` ({_device(rec, path)}): "
   if "online" in rec:
     on, a = rec["online"], rec.get("online_analysis") or {}

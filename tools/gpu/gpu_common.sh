@@ -1,4 +1,4 @@
-# Sourced by the experiments/*_gpu.sh scripts: `script.sh PART OUT ...` -> $part, $out, $res (= OUT/res, created).
+# Sourced by the tools/gpu/*_gpu.sh scripts: `script.sh PART OUT ...` -> $part, $out, $res (= OUT/res, created).
 set -uo pipefail
 part=$1
 out=$2
@@ -9,7 +9,7 @@ export PYTHONUNBUFFERED=1
 # the next call resumes loads its programs instead of compiling them again (`python -m eden_jax.bench cache`:
 # experiments/results/bench_cache_cpu-2core.json, a small office_open physics run 36.2 s cold, 16.4 s from the
 # cache in the next process). Short calls then cost little, and a call lost to a machine taken back mid-run
-# (session 14: ~460 s gone, nothing came back) loses less.
+# (~460 s gone once, nothing came back) loses less.
 export JAX_COMPILATION_CACHE_DIR=${JAX_COMPILATION_CACHE_DIR:-$PWD/runs/xla_cache}
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
 
@@ -38,13 +38,11 @@ run_pairs() {
   fi
 }
 
-source "$(dirname "${BASH_SOURCE[0]}")/unpack_archived.sh"
-
-# setup_egl: unpack the GL loader packages carried in .gl/ (experiments/fetch_gl_debs.sh) and point them at the
+# setup_egl: unpack the GL loader packages carried in .gl/ (tools/gpu/fetch_gl_debs.sh) and point them at the
 # NVIDIA driver's EGL and Vulkan files, so that mujoco.Renderer runs headless with MUJOCO_GL=egl.
 setup_egl() {
   local f
-  ls .gl/*.deb > /dev/null 2>&1 || { echo "no .gl/*.deb carried (experiments/fetch_gl_debs.sh, carry .gl)"; return 1; }
+  ls .gl/*.deb > /dev/null 2>&1 || { echo "no .gl/*.deb carried (tools/gpu/fetch_gl_debs.sh, carry .gl)"; return 1; }
   for f in .gl/*.deb; do dpkg -x "$f" /; done
   ldconfig
   export MUJOCO_GL=egl

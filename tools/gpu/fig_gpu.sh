@@ -2,7 +2,7 @@
 # The full-budget modality figure (issue 7, experiments/fig_modalities.py) in parts that each fit a 10-minute GPU
 # command:
 #
-#   experiments/fig_gpu.sh OUT SCENARIO:MODALITY ...     e.g. open_room:grid complex_room:image
+#   tools/gpu/fig_gpu.sh OUT SCENARIO:MODALITY ...     e.g. open_room:grid complex_room:image
 #
 # Each pair trains 5 seeds in one program at the figure's budget (fig_modalities.BUDGET; the offices with the
 # budget preset) and tests each over 1,000 episodes, the pairs one after the other within FIG_TIMEOUT seconds
@@ -12,23 +12,19 @@
 # experiments/results, run `python experiments/fig_modalities.py --combine` (every card's pairs in one set of
 # figures) and `python experiments/report.py`.
 #
-# A pair cut by the time limit resumes when it is given again: its folder stays in runs/fig on a warm machine;
-# for a later session archive it (experiments/archive_run.sh runs/fig/<scenario>-<modality> fig, commit
-# experiments/runs/fig/...), and this script unpacks experiments/runs/fig/<scenario>-<modality>.tgz before it
-# resumes. Everything comes back packed: OUT/fig_res.tgz (the record, figures, logs) and OUT/fig.tgz (the same and
-# the run folders without TensorBoard, and without the checkpoints of finished pairs).
+# A pair cut by the time limit resumes when it is given again on the same warm machine (its folder stays in
+# runs/fig there); a later session trains it again (run folders are not kept in git). Everything comes back packed:
+# OUT/fig_res.tgz (the record, figures, logs) and OUT/fig.tgz (the same and the run folders without TensorBoard and
+# checkpoints, from which `fig_modalities.py --from-runs` rebuilds the record).
 # FIG_GRACE (30 s): how long a pair may finish its call in flight and checkpoint after FIG_TIMEOUT's SIGINT before
-# it is killed. 5 image seeds take ~100 s a call (H200, session 36): give them FIG_GRACE=120, and the device
-# command FIG_TIMEOUT + FIG_GRACE + ~40 s. Their checkpoint (params and Adam moments of 5 CNNs) is ~65 MB: it
-# neither comes back in one call nor travels to a later machine whole (the device's 16 MiB a file back, 64 MiB
-# out), so it moves in parts (experiments/parts.sh): fig.tgz comes back in 15 MiB parts, and a later session
-# carries the run's archive in parts to runs/upload/ (NOTES: sizes that fit a call), which fig_pair joins and resumes.
+# it is killed. 5 image seeds take ~100 s a call (H200): give them FIG_GRACE=120, and the device command
+# FIG_TIMEOUT + FIG_GRACE + ~40 s.
 # PARALLEL=1: the pairs side by side instead (their records merge under a lock); it does not pay on one card (below).
 # FIG_ARGS: more fig_modalities options, e.g. "--steps open_room=16384 --seeds 2 --episodes 20" for a CPU check
 # (the record is merged only with one of the same seeds and episodes).
 source "$(dirname "$0")/gpu_common.sh" fig "$1"
 shift 1
-(( $# )) || { echo "usage: experiments/fig_gpu.sh OUT SCENARIO:MODALITY ..." >&2; exit 2; }
+(( $# )) || { echo "usage: tools/gpu/fig_gpu.sh OUT SCENARIO:MODALITY ..." >&2; exit 2; }
 card=$(card_tag)
 cp experiments/results/modalities_"$card".json "$res"/ 2>/dev/null && cp -r experiments/results/modalities_runs "$res"/ \
   && echo "merging into the committed modalities_$card.json"
@@ -43,8 +39,6 @@ fi
 mkdir -p runs/fig
 fig_pair() {  # scenario:modality seconds
   local scene=${1%%:*} mod=${1#*:}
-  unpack_uploaded "runs/upload/$scene-$mod.tgz" runs/fig || { echo "$1: not started"; return 1; }
-  unpack_archived "experiments/runs/fig/$scene-$mod.tgz" runs/fig
   timeout -s INT -k "${FIG_GRACE:-30}" "$2" python experiments/fig_modalities.py --scenarios "$scene" --modalities "$mod" --merge \
     --resume --out "$res" --work runs/fig ${FIG_ARGS:-} > "$out/fig_$scene-$mod.log" 2>&1
   local rc=$?
@@ -56,7 +50,7 @@ fig_pair() {  # scenario:modality seconds
   tail -6 "$out/fig_$scene-$mod.log"
 }
 # PARALLEL=1 does not pay on one card, not even for the latency-bound offices at 1 M (budget preset, 16 envs a seed),
-# where it was meant to fill the idle card: the processes' CUDA contexts take turns on the GPU. Session 51 (H200), all
+# where it was meant to fill the idle card: the processes' CUDA contexts take turns on the GPU. On an H200, all
 # eight office pairs side by side: 1.1-1.7 k env steps/s a pair (5 seeds), so the four that checkpointed reached
 # 123-164 k of 1 M steps in 480 s and the other four none. One pair alone (H100, 5 seeds): 328 k of 1 M in 130 s
 # with the compile, then 3.3-4.3 k a seed, ~330-360 s for the pair. Give the office pairs one after the other, one
@@ -64,33 +58,14 @@ fig_pair() {  # scenario:modality seconds
 # (For the big-batch runs, two 100 M office runs side by side made 0.78x the env steps/s of one alone: NOTES.)
 run_pairs "${FIG_TIMEOUT:-540}" fig_pair "$@"
 rm -rf runs/fig_record && cp -r "$res" runs/fig_record  # for the next call on this machine (above)
-# The device tool brings back files of at most 16 MiB each (session 22 lost a 61 MB fig.tgz that way). So the record
-# and figures come back on their own in fig_res.tgz, and fig.tgz leaves out the checkpoints of finished pairs (what
-# the record needs is their eval.json, metrics and trajectories: `fig_modalities.py --from-runs` rebuilds the record
-# from those); a pair cut by the time limit keeps its last checkpoint (the one --resume reads; orbax keeps two, and
-# the older would double a cut image run's parts, session 56: 121 MB instead of 61), to be archived and resumed in a
-# later session.
+# The device tool brings back files of at most 16 MiB each: the record and figures come back on their own in
+# fig_res.tgz, and fig.tgz leaves out every checkpoint (what the record needs is the runs' eval.json, metrics and
+# trajectories).
 tar czf "$out/fig_res.tgz" -C "$out" res $(cd "$out" && ls fig_*.log)
-skip=()
-for d in runs/fig/*/; do
-  if [[ -f $d/eval.json ]]; then
-    skip+=(--exclude="${d%/}/checkpoints")
-  elif [[ -d $d/checkpoints ]]; then
-    steps=$(ls "$d/checkpoints" | grep -E '^[0-9]+$' | sort -n)
-    for c in $(head -n -1 <<< "$steps"); do skip+=(--exclude="${d}checkpoints/$c"); done
-  fi
+tar czf "$out/fig.tgz" --exclude=tb --exclude=checkpoints -C "$out" res $(cd "$out" && ls fig_*.log) -C "$PWD" runs/fig \
+  && rm -rf "$res"
+for f in fig_res.tgz fig.tgz; do
+  (( $(stat -c %s "$out/$f") <= 16 * 1024 * 1024 )) || echo "warning: $f is over the 16 MiB a device call brings back" >&2
 done
-tar czf "$out/fig.tgz" --exclude=tb "${skip[@]}" -C "$out" res $(cd "$out" && ls fig_*.log) -C "$PWD" runs/fig && rm -rf "$res"
-(( $(stat -c %s "$out/fig_res.tgz") <= 16 * 1024 * 1024 )) \
-  || echo "warning: fig_res.tgz is over the 16 MiB a device call brings back" >&2
-# A cut image pair's checkpoint makes fig.tgz larger than one file that comes back (16 MiB): it comes back in
-# 15 MiB parts, the first three now and the rest by a next call on this warm machine (the device brings back
-# 64 MiB a call); here, `experiments/parts.sh join DIR/fig.tgz fig.tgz` with all parts and fig.tgz.sha256 in DIR.
-if (( $(stat -c %s "$out/fig.tgz") > 16 * 1024 * 1024 )); then
-  bash experiments/parts.sh split "$out/fig.tgz" runs/parts 15 > /dev/null && rm "$out/fig.tgz"
-  cp runs/parts/fig.tgz.sha256 runs/parts/fig.tgz.part_0[0-2] "$out"/
-  rest=$(cd runs/parts && ls fig.tgz.part_* | tail -n +4 | tr '\n' ' ')
-  [[ -n $rest ]] && echo "fig.tgz is in parts; bring back the rest with a next call: cd runs/parts && cp $rest\$OUT/"
-fi
 ls -la "$out"
 exit 0

@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
 # The high-fidelity tier's GPU results (issue 6), in parts that each fit a 10-minute GPU command:
 #
-#   experiments/office_gpu.sh bench OUT            # env steps/s of the physics tier vs the kinematic one, and the
+#   tools/gpu/office_gpu.sh bench OUT            # env steps/s of the physics tier vs the kinematic one, and the
 #                                                  # training loop on physics, office_complex, same card
-#   experiments/office_gpu.sh train OUT BUDGET [MODALITIES...]
+#   tools/gpu/office_gpu.sh train OUT BUDGET [MODALITIES...]
 #                                                  # every modality (default grid position detector image), with the
 #                                                  # tier's LiDAR and physics, in both offices, at BUDGET env steps
 #                                                  # per seed (1e6: the paper's; 1e8), SEEDS seeds (3), 1,000 test
@@ -14,17 +14,17 @@
 #                                                  # the 100 M runs: NOTES); each run is tested twice, the
 #                                                  # deterministic policy and sampled actions from the same
 #                                                  # starts (..._stochastic.json; STOCHASTIC_TOO=0: only the first)
-#   GT_RUNS="office_open=RUN office_complex=RUN" experiments/office_gpu.sh encoder OUT
+#   GT_RUNS="office_open=RUN office_complex=RUN" tools/gpu/office_gpu.sh encoder OUT
 #                                                  # the grid modality read through the Gazebo-tier encoder: for
 #                                                  # each scene, collect with that ground-truth policy (e.g. a 1 M
 #                                                  # CPU run, carried) and a random agent, train the encoder
 #                                                  # (MINUTES each), evaluate the drop-in over 1,000 episodes, analyze
 #                                                  # (ENCODER_TAG=_100M: results encoder_<scene>_100M_<card>.*;
-#                                                  # a RUN archived as experiments/runs/<name>.tgz is unpacked
-#                                                  # first, e.g. office_open=runs/office/office_open-grid_100M)
+#                                                  # a RUN trained on this machine, e.g.
+#                                                  # office_open=runs/office/office_open-grid_100M)
 #
 # Runs live in runs/office (kept on a warm machine between commands; running the same part again resumes a run
-# cut by the time limit; a run archived as experiments/runs/<run>.tgz is unpacked there and resumed). Results
+# cut by the time limit; a later session trains it again). Results
 # go to OUT/res as ppo_<scene>_<modality>_<budget>_<card>.json + figures, and the train and encoder parts
 # pack OUT/res, their logs and run folders into OUT/<part>[_<budget>].tgz (train: each run's last checkpoint
 # only, and OUT/train_<budget>_res.tgz, the results and logs alone, in case the first is over 16 MiB).
@@ -58,16 +58,15 @@ elif [[ $part == train ]]; then
   }
   pairs=(); for sc in $scenes; do for m in $mods; do pairs+=("$sc:$m"); done; done
   [[ -n ${PAIRS:-} ]] && read -ra pairs <<< "$PAIRS"
-  for pr in "${pairs[@]}"; do unpack_archived "experiments/runs/${pr/:/-}$tag.tgz" runs/office; done
   train_pair() {  # scene:modality seconds [processes side by side]
     TRAIN_TIMEOUT=$2 train_runs "${1%%:*}" "${1#*:}" "train${tag}_${1/:/-}.log" "${3:-1}"
   }
-  # PARALLEL=1 does not pay for the 100 M physics runs (session 11, H100: two office_open runs 228 k env steps/s
+  # PARALLEL=1 does not pay for the 100 M physics runs (H100: two office_open runs 228 k env steps/s
   # together, one alone 293 k): their env steps/s are shared, not each's own.
   run_pairs "${TRAIN_TIMEOUT:-560}" train_pair "${pairs[@]}"
   # What comes back from a GPU call is a few files of at most 16 MiB each: the results and logs on their own
   # (train<tag>_res.tgz), and the same with the run folders (train<tag>.tgz: without TensorBoard and with only each
-  # run's last checkpoint; session 36's office_open image run with all of its came to 28 MB and did not come
+  # run's last checkpoint; an office_open image run with all of its came to 28 MB and did not come
   # back). A cut run resumes from its folder: put it back under runs/office and run the part again.
   runs=(); for pr in "${pairs[@]}"; do [[ -d runs/office/${pr/:/-}$tag ]] && runs+=("runs/office/${pr/:/-}$tag"); done
   logs=$(cd "$out" && ls train"$tag"*.log)
@@ -84,15 +83,14 @@ elif [[ $part == train ]]; then
 elif [[ $part == encoder ]]; then
   for spec in ${GT_RUNS:?GT_RUNS="scene=run_dir ..."}; do
     scene=${spec%%=*}; run=${spec#*=}
-    # A policy archived in git (experiments/runs/<run>.tgz, e.g. the 100 M grid runs) is unpacked where GT_RUNS says.
-    unpack_archived "experiments/runs/$(basename "$run").tgz" "$(dirname "$run")"
+    [[ -f $run/config.json ]] || { echo "$scene: no run in $run (train it on this machine first)"; continue; }
     opts=(--scene "$scene" --gt-run "$run" --work "runs/office_ep${ENCODER_TAG:-}" --tag "${ENCODER_TAG:-}" --results "$res")
     timeout "${ENCODER_TIMEOUT:-280}" python experiments/encoder_pipeline.py "${opts[@]}" --skip online \
       --encoder-minutes "${MINUTES:-2}" --collect-args "${COLLECT_ARGS:---length 400}" > "$out/encoder_$scene.log" 2>&1
     rc=$?
     echo "$scene: pipeline exit $rc"
     # Cut by ENCODER_TIMEOUT after the drop-in evaluation (a 1 M policy's failing episodes run to the step limit, and
-    # the analysis comes last; session 52): the record of what finished, assembled from the encoder folder (~20 s).
+    # the analysis comes last): the record of what finished, assembled from the encoder folder (~20 s).
     if (( rc == 124 )) && [[ -f runs/office_ep${ENCODER_TAG:-}/$scene/encoder/dropin_eval.json ]]; then
       python experiments/encoder_pipeline.py "${opts[@]}" --skip collect train dropin online >> "$out/encoder_$scene.log" 2>&1
       echo "$scene: the record of the stages that finished, exit $?"

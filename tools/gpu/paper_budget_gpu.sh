@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The paper-budget experiment on one GPU machine, from the repository root (after the wheels' prelude):
 #
-#   experiments/paper_budget_gpu.sh SECONDS OUT
+#   tools/gpu/paper_budget_gpu.sh SECONDS OUT
 #
 # Trains every row of experiments/paper_budget.py and the two office_complex sweeps of experiments/sweeps/ side by
 # side on the one GPU (the paper preset's 6-10 envs a seed leave it mostly idle, so processes share it), each

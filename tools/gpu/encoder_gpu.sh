@@ -2,12 +2,12 @@
 # What produced experiments/results/encoder_complex_room_<card>.json and bench_online_encoder_*<card>.json,
 # in two parts that each fit a 10-minute GPU command:
 #
-#   experiments/encoder_gpu.sh sequential OUT   # ground-truth policy, collect, supervised encoder, drop-in, analysis
-#   experiments/encoder_gpu.sh online OUT       # bench the online encoder's settings, train with the heaviest
+#   tools/gpu/encoder_gpu.sh sequential OUT   # ground-truth policy, collect, supervised encoder, drop-in, analysis
+#   tools/gpu/encoder_gpu.sh online OUT       # bench the online encoder's settings, train with the heaviest
 #                                               # one within 1.5x the ground-truth time, evaluate, analyze
 #                                               # (ONLINE_EXTRA: more training options, e.g. "--encoder-mix 0.25 0.6";
 #                                               # SETTINGS_4096, SETTINGS_16384: the settings benched)
-#   VARIANTS="anneal=--anneal-lr;episode=--encoder-mix-mode episode" experiments/encoder_gpu.sh variants OUT
+#   VARIANTS="anneal=--anneal-lr;episode=--encoder-mix-mode episode" tools/gpu/encoder_gpu.sh variants OUT
 #                                               # online runs side by side on the one GPU (each its own process
 #                                               # with a share of its memory), each with ONLINE_BASE + its options,
 #                                               # into OUT/res_<name> and runs/ep_<name>

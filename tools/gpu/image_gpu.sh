@@ -1,12 +1,12 @@
 #!/usr/bin/env bash
 # The image modality's GPU results (issue 5), in parts that each fit a 10-minute GPU command:
 #
-#   experiments/image_gpu.sh bench OUT   # bench train --modality image for the CNN variants, same card
-#   experiments/image_gpu.sh epochs OUT  # bf16 + space-to-depth at 4, 3 and 2 PPO epochs (EPOCHS: which), and the
+#   tools/gpu/image_gpu.sh bench OUT   # bench train --modality image for the CNN variants, same card
+#   tools/gpu/image_gpu.sh epochs OUT  # bf16 + space-to-depth at 4, 3 and 2 PPO epochs (EPOCHS: which), and the
 #                                        # rollout's share
-#   experiments/image_gpu.sh seeds OUT   # open_room image at 1 seed and at 5 seeds, vmapped and lax.mapped
+#   tools/gpu/image_gpu.sh seeds OUT   # open_room image at 1 seed and at 5 seeds, vmapped and lax.mapped
 #                                        # (--seed-loop; the modality figure trains 5 seeds in one program)
-#   CNN_ARGS="--cnn-dtype bfloat16" experiments/image_gpu.sh train OUT [SCENE] [SEEDS]
+#   CNN_ARGS="--cnn-dtype bfloat16" tools/gpu/image_gpu.sh train OUT [SCENE] [SEEDS]
 #                                        # the image modality at the grid modality's budget
 #                                        # (open_room 20 M, complex_room 120 M env steps per seed)
 #
@@ -30,7 +30,7 @@ elif [[ $part == epochs ]]; then
       --cnn-dtype bfloat16 --cnn-space-to-depth --out "$res/bench_train_image_bf16_s2d_epochs${e}_$card.json" 2>&1 | grep -v "^wrote"
   done
 elif [[ $part == seeds ]]; then
-  # Session 36 (H200): 5 seeds vmapped in one program trained at 127 k env steps/s, where one seed alone had
+  # On the H200: 5 seeds vmapped in one program trained at 127 k env steps/s, where one seed alone had
   # made ~300 k on the H100: vmap turns the CNN's convolutions into convolutions grouped over the seeds.
   # Each case ~70-150 s with compile; the three within 500 s (give the device command 560).
   for case in "1 vmap 100" "5 vmap 200" "5 map 200"; do

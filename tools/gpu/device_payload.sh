@@ -2,17 +2,17 @@
 # What a GPU call sends, against the device tool's 64 MiB limit (tracked files, untracked files git does not
 # ignore, and the carried paths), and the slimmer wheel folder for calls that do not render:
 #
-#   experiments/device_payload.sh [CARRY...]     # e.g. .whl_train, or .whl .gl for experiments/render_gpu.sh
+#   tools/gpu/device_payload.sh [CARRY...]     # e.g. .whl_train, or .whl .gl for tools/gpu/render_gpu.sh
 #
-# Session 19 found the limit the hard way: the committed run archives (the CPU image route's is ~12.6 MB per
+# The limit was found the hard way: committed run archives (the CPU image route's is ~12.6 MB per
 # scene) plus the full .whl (38.8 MB) came to 68.7 MB and the call was refused. Training never renders with
 # mujoco.Renderer (the image modality is eden_jax's own ray-cast camera), and `import mujoco` goes on without
 # PyOpenGL and glfw (it only skips mujoco.Renderer), so this script hard-links .whl minus those two into
-# .whl_train (in .gitignore; 35.5 MB): carry .whl_train and start the command with the prelude that
-# ../shared/tools/fetch-gpu-wheels prints, with .whl_train in place of .whl. Rendering calls need the full .whl.
+# .whl_train (in .gitignore; 35.5 MB): carry .whl_train and start the command with the prelude that the
+# project's wheel fetcher prints (tools/gpu/README.md), with .whl_train in place of .whl. Rendering calls need the full .whl.
 # Exit 1 when the payload is over the limit, naming the largest files.
 set -euo pipefail
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/../.."
 if [[ -d .whl ]]; then
   rm -rf .whl_train && mkdir .whl_train  # afresh: a wheel gone from .whl must not linger here
   for w in .whl/*.whl; do
