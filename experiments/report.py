@@ -28,10 +28,20 @@ def _pct(x) -> str:
   return "n/a" if x is None else f"{100 * x:.1f} %"
 
 
-def _card(name: str) -> str:
+def _card(name: str, cpu_model: str | None = None) -> str:
+  """The machine a file's name ends with, in words: the card (NVIDIA H100 80GB HBM3), or a CPU's cores and, where
+  the record names it, its model (2-core CPU, AMD EPYC)."""
   m = re.search(r"_(cpu-\d+core|NVIDIA_[A-Za-z0-9_]+?)"
                 r"(?:_(?:curve|trajectories|dropin|online|first_pass|eval|stochastic).*)?\.json$", name)
-  return m.group(1).replace("_", " ") if m else "?"
+  return _machine(m.group(1), cpu_model) if m else "?"
+
+
+def _machine(tag: str, cpu_model: str | None = None) -> str:
+  """A device tag (cpu-2core, NVIDIA_H200) in words."""
+  m = re.fullmatch(r"cpu-(\d+)core", tag)
+  if m:
+    return f"{m.group(1)}-core CPU" + (f", {cpu_model}" if cpu_model else "")
+  return tag.replace("_", " ")
 
 
 def _device(rec: dict, path: Path) -> str:
@@ -42,9 +52,11 @@ def _device(rec: dict, path: Path) -> str:
   if m:
     # The record's trained_on (every card of the run's devices.jsonl) over the file name, which has room for one.
     trained = " + ".join(rec.get("trained_on") or []) or _card(path.name)
-    return f"{trained} (evaluated on {m.group(1).replace('_', ' ')})"
+    return f"{trained} (evaluated on {_machine(m.group(1), rec.get('cpu_model'))})"
   d = rec.get("device")
-  return _card(path.name) if not d or d == "cpu" else d
+  if not d or d == "cpu":
+    return _card(path.name, rec.get("cpu_model"))
+  return _machine(d, rec.get("cpu_model"))
 
 
 def _preset_value(name: str | None, field: str, scene: str | None = None):
@@ -98,8 +110,10 @@ def section_figures(results: Path) -> list[str]:
     together = sorted(p.name for p in results.glob("modalities_*_all_cards.png")) if figure == MODALITY_FIGURE else []
     if together:  # fig_modalities.py --combine
       out += [f"Every card's pairs in one figure each: {', '.join(together)}", ""]
-    out += ["| scenario | method | ours | paper | card |", "| --- | --- | --- | --- | --- |"]
-    out += [f"| {l['scenario']} | {l['method']} | {l['ours']} | {l['paper']} | {l['device']} |" for l in lines]
+    out += ["| scenario | method | ours: test success, mean over seeds [95 % Student t across seeds, clipped to "
+            "0-100 %] | paper | card |", "| --- | --- | --- | --- | --- |"]
+    out += [f"| {l['scenario']} | {l['method']} | {l['ours']} | {l['paper']} | {_machine(l['device'])} |"
+            for l in lines]
     out.append("")
     if figure == MODALITY_FIGURE:
       out += _modality_gaps(lines)
@@ -156,7 +170,8 @@ def section_ppo(results: Path) -> list[str]:
              "epochs', so it is likely one of budget.", ""]
   return ["Per seed, test success over its episodes with the 95 % Wilson interval "
           "(`experiments/ppo_ground_truth.py`, files `ppo_<scene>_<modality>_<card>.json`).", "",
-          "| scenario | method | env steps x seeds | ours (per seed) | paper | card |",
+          "| scenario | method | env steps x seeds | ours: test success per seed [95 % Wilson over its episodes] | "
+          "paper | card |",
           "| --- | --- | --- | --- | --- | --- |", *rows, "", *notes, *_band_table(bands)]
 
 
@@ -283,18 +298,18 @@ def section_model_sizes(results: Path) -> list[str]:
 
 
 def section_speed(results: Path) -> list[str]:
-  out = ["| benchmark | setting | result | card |", "| --- | --- | --- | --- |"]
+  rows: list[tuple] = []  # (benchmark, setting, result, card, the record the row is read from)
   def dev(r: dict) -> str:
     if r.get("platform") == "cpu" or r.get("device") == "cpu":
-      model = f", {r['cpu_model']}" if r.get("cpu_model") else ""
-      return f"cpu ({r.get('cpu_count')} cores{model})"
+      return _machine(f"cpu-{r.get('cpu_count')}core", r.get("cpu_model"))
     return r.get("device")
   for path in sorted(results.glob("bench_*.json")):
     rec = json.loads(path.read_text())
     recs = rec if isinstance(rec, list) else [rec]
     for r in recs:
+      r = {**r, "_file": path.name} if isinstance(r, dict) else r
       if "frames_per_s" in r:
-        out.append(f"| render | {r.get('num_envs')} envs | {r['frames_per_s']:,.0f} frames/s | {dev(r)} |")
+        rows.append(("render", f"{r.get('num_envs')} envs", f"{r['frames_per_s']:,.0f} frames/s", dev(r), r))
       elif r.get("bench") == "train" or "network_flops_per_env_step" in r:
         c = r.get("config", {})
         extra = " bf16" if c.get("cnn_dtype") == "bfloat16" else ""
@@ -303,29 +318,70 @@ def section_speed(results: Path) -> list[str]:
         extra += f", {c['epochs']} epochs" if c.get("epochs", 4) != 4 else ""
         seeds = r.get("num_seeds", 1)
         loop = "" if seeds == 1 else " in turn" if c.get("seed_loop") == "map" else " vmapped"
-        out.append(f"| train | {r.get('scene')} / {r.get('modality')}{extra}, {c.get('num_envs')} envs x "
-                   f"{seeds} seeds{loop} | {r['env_steps_per_s']:,.0f} env steps/s | {dev(r)} |")
+        rows.append(("train", f"{r.get('scene')} / {r.get('modality')}{extra}, {c.get('num_envs')} envs x "
+                     f"{seeds} seeds{loop}", f"{r['env_steps_per_s']:,.0f} env steps/s", dev(r), r))
       elif r.get("bench") == "env":
-        out.append(f"| env | {r.get('scene')}, {r.get('tier', 'kinematic')}, sensors: {r.get('sensors')}, "
-                   f"{r.get('num_envs')} envs | {r['steps_per_s_median']:,.0f} env steps/s | {dev(r)} |")
+        rows.append(("env", f"{r.get('scene')}, {r.get('tier', 'kinematic')}, sensors: {r.get('sensors')}, "
+                     f"{r.get('num_envs')} envs", f"{r['steps_per_s_median']:,.0f} env steps/s", dev(r), r))
       elif r.get("bench") == "smokes":
         for name, t in r["summary"].items():
           script, level = name.rsplit(" ", 1)
           lo, hi = f"{t['wall_s_min']:.0f}", f"{t['wall_s_max']:.0f}"
-          out.append(f"| `--smoke` (a CPU check; aim: about a minute) | experiments/{script}.py, XLA {level} | "
-                     f"{lo if lo == hi else f'{lo}-{hi}'} s wall | {dev(r)} |")
+          rows.append(("`--smoke` (a CPU check; aim: about a minute)", f"experiments/{script}.py, XLA {level}",
+                       f"{lo if lo == hi else f'{lo}-{hi}'} s wall", dev(r), r))
       elif r.get("bench") == "online_encoder_cost":
         settings = r.get("settings") or [  # the earliest records' one-setting files
             {**{k: r["online"]["config"][k] for k in ("encoder_envs", "encoder_epochs", "encoder_minibatches")},
              "time_per_env_step_ratio_online_over_ground_truth": r["time_per_env_step_ratio_online_over_ground_truth"]}]
         for row in settings:
           explore = f" + {row['encoder_explore_envs']} explorer envs" if row.get("encoder_explore_envs") else ""
-          out.append(f"| online encoder cost | {row['encoder_envs'] or 'all'} envs x {row['encoder_epochs']} epochs x "
-                     f"{row['encoder_minibatches']} minibatches{explore} | "
-                     f"{row['time_per_env_step_ratio_online_over_ground_truth']:.3f}x the ground truth's time per "
-                     f"env step (target <= 1.5x) | {dev(r['ground_truth'])} |")
+          rows.append(("online encoder cost", f"{row['encoder_envs'] or 'all'} envs x {row['encoder_epochs']} epochs x "
+                       f"{row['encoder_minibatches']} minibatches{explore}",
+                       f"{row['time_per_env_step_ratio_online_over_ground_truth']:.3f}x the ground truth's time per "
+                       "env step (target <= 1.5x)", dev(r["ground_truth"]), {**r, **row}))
+  out = ["| benchmark | setting | result | card |", "| --- | --- | --- | --- |"]
+  out += [f"| {b} | {setting} | {result} | {card} |" for b, setting, result, card in _distinct_labels(rows)]
   out += ["", "The paper: 91 env steps/s with images, 455 with vectors (MiniWorld, SB3, a 2-core CPU).", ""]
   return out
+
+
+# What a benchmark measured, not how it was set up: left out when telling apart rows of one label.
+_RESULT_KEYS = ("steps_per_s", "env_steps_per_s", "frames_per_s", "compile_s", "seconds", "time", "flop", "wall",
+                "fraction", "ratio", "median", "repeats_s", "host", "summary", "rows", "ground_truth", "online")
+
+
+def _settings_of(rec: dict) -> dict:
+  """A record's settings, one level of nesting flattened (config.num_envs, versions.jax), results left out."""
+  out = {}
+  for k, v in rec.items():
+    if any(r in k for r in _RESULT_KEYS):
+      continue
+    if isinstance(v, dict):
+      out.update({f"{k}.{kk}": vv for kk, vv in v.items() if not isinstance(vv, (dict, list))
+                  and not any(r in kk for r in _RESULT_KEYS)})
+    elif not isinstance(v, list):
+      out[k] = v
+  return out
+
+
+def _distinct_labels(rows: list[tuple]) -> list[tuple]:
+  """(benchmark, setting, result, card) rows where rows of one (benchmark, setting, card) label also name the
+  settings their records differ in (another version of jax, the sensors, a flag), so no two rows share a label."""
+  groups: dict[tuple, list[int]] = {}
+  for i, (b, setting, _, card, _) in enumerate(rows):
+    groups.setdefault((b, setting, card), []).append(i)
+  out = [list(r[:4]) for r in rows]
+  for members in groups.values():
+    if len(members) < 2:
+      continue
+    settings = [_settings_of(rows[i][4]) for i in members]
+    # Settings every record of the group has and that differ (a field a record predates says nothing).
+    keys = sorted({k for s in settings for k in s if k != "_file" and all(x.get(k) is not None for x in settings)
+                   and len({repr(x.get(k)) for x in settings}) > 1})
+    for i, s in zip(members, settings):
+      what = ", ".join(f"{k.removeprefix('config.')} {s.get(k)}" for k in keys) if keys else f"`{s['_file']}`"
+      out[i][1] = f"{out[i][1]} ({what})"
+  return [tuple(r) for r in out]
 
 
 def _ci(d: dict) -> str:
@@ -375,7 +431,7 @@ def section_paper_budget(results: Path) -> list[str]:
             f"Every row: `--preset paper`, {rec['rows'][0]['env_steps_per_seed']:,} env steps a seed, "
             f"{len(rec['rows'][0]['seeds'])} seeds in one program, {rec['rows'][0]['episodes_per_seed']:,} test "
             "episodes a seed (deterministic policy). Interval: " + rec["interval"] + ".", "",
-            "| row | reading | policy, envs x rollout, gamma, max steps | test success | normalized steps | SPL | "
+            "| row | reading | policy, envs x rollout, gamma, max steps | test success, mean over seeds [95 % Student t across seeds, clipped to 0-100 %] | normalized steps | SPL | "
             "steps to 95 % training success (median over seeds) | paper | verdict |",
             "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for r in rec["rows"]:
@@ -526,7 +582,7 @@ def section_sample_efficiency(results: Path) -> list[str]:
   for name, setting, dev, per in sorted(rows):
     x = sorted(math.inf if v is None else v for v in per)
     m = x[len(x) // 2] if len(x) % 2 else 0.5 * (x[len(x) // 2 - 1] + x[len(x) // 2])
-    out.append(f"| {name} | {setting} | {dev} | {_steps(None if not math.isfinite(m) else m)} | "
+    out.append(f"| {name} | {setting} | {_machine(dev)} | {_steps(None if not math.isfinite(m) else m)} | "
                f"{', '.join(_steps(v) for v in per)} |")
   return out + [""]
 

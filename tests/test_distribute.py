@@ -115,7 +115,12 @@ def test_a_checkpoint_written_on_four_devices_resumes_on_one_and_on_two(forced):
 def test_the_scale_bench_runs_on_forced_devices(forced):
   rows = forced["scale"]
   assert [r["devices"] for r in rows] == [1, 4] and [r["num_envs"] for r in rows] == [16, 64]  # weak scaling
-  assert rows[0]["scaling_efficiency"] == 1.0 and rows[1]["env_steps_per_s"] > 0
+  assert rows[1]["env_steps_per_s"] > 0
+  # Weak-scaling efficiency, by hand from the rows' own rates: (4-device rate) / (4 x 1-device rate).
+  want = rows[1]["env_steps_per_s"] / (4 * rows[0]["env_steps_per_s"])
+  assert rows[1]["scaling_efficiency"] == pytest.approx(want, rel=1e-12) and 0 < want
+  # Each row's rate is its own training record's (the bench's timing, not recomputed here).
+  assert all(r["env_steps_per_s"] == r["train"]["env_steps_per_s"] for r in rows)
 
 
 def test_a_batch_that_does_not_split_over_the_devices_is_named(capsys):

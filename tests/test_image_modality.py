@@ -91,8 +91,9 @@ def test_truncated_steps_bootstrap_from_their_terminal_image():
   step = jax.jit(jax.vmap(dense.step))
   value = jax.jit(lambda o: tr._values(ts.params, tr.normalize(ts.normalizer, o)))
   s = ts.env_state
-  ref = []
+  ref, ref_values = [], []
   for t in range(12):
+    ref_values.append(value(s.obs))  # V(obs[t]) of the replayed state, independent of the rollout's own passes
     s = step(s, tr.dist.postprocess(traj["raw_action"][t]))
     ref.append(value(s.info["terminal_obs"]))
   ref = np.stack([np.asarray(r) for r in ref])
@@ -100,7 +101,7 @@ def test_truncated_steps_bootstrap_from_their_terminal_image():
   assert trunc.sum() >= 8 and (~done).sum() > 0  # every env truncated at step 5 and 10, most steps go on
   boots = trunc | ~done
   np.testing.assert_allclose(np.asarray(next_values)[boots], ref[boots], rtol=1e-5, atol=1e-5)
-  np.testing.assert_allclose(np.asarray(values), np.asarray(traj["value"]))
+  np.testing.assert_allclose(np.asarray(values), np.stack([np.asarray(v) for v in ref_values]), rtol=1e-5, atol=1e-5)
 
 
 def test_fast_cnn_variants_train():

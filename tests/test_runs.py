@@ -1,7 +1,7 @@
 """load_run: a run directory opened the one way every tool opens it, its policy, its evaluation, its errors."""
 
 import json
-import tarfile
+import shutil
 from pathlib import Path
 
 import jax
@@ -15,7 +15,7 @@ from eden_jax.runs import RunError, load_run
 TINY = ["--num-envs", "8", "--rollout-length", "8", "--minibatch-size", "32", "--iterations-per-call", "2",
         "--checkpoint-every", "1", "--eval-episodes", "8", "--max-steps", "50", "--total-steps", str(4 * 64),
         "--num-seeds", "2"]
-ARCHIVES = Path(__file__).resolve().parent.parent / "experiments" / "runs"
+COMMITTED_RUN = Path(__file__).resolve().parent / "data" / "run_9eeccd5"
 
 
 @pytest.fixture(scope="module")
@@ -62,16 +62,19 @@ def test_bad_run_directories_are_named_errors(tmp_path, tiny_run):
   assert evaluate.main([str(empty)]) == 2
 
 
-def test_a_committed_run_from_before_the_settings_opens_and_drives(tmp_path):
-  # office_open position at 100 M on the H100 (1,000 test episodes: 100 %), written before position_encoding
-  # existed: it reads the heading reading, and its policy still reaches the goal.
-  with tarfile.open(ARCHIVES / "office_open-position_100M.tgz") as tar:
-    tar.extractall(tmp_path, filter="data")
-  run_dir = tmp_path / "office_open-position_100M"
+def test_a_committed_run_from_before_the_redesign_evaluates_to_its_record(tmp_path):
+  """tests/data/run_9eeccd5: a tiny open_room grid run trained by commit 9eeccd5 (the flat config.json, before the
+  config tree and the one PPO loop), kept with its checkpoint (~0.2 MB). It opens, and its own test episodes give
+  its eval.json again."""
+  run_dir = tmp_path / "run"
+  shutil.copytree(COMMITTED_RUN, run_dir)
   stored = json.loads((run_dir / "eval.json").read_text())
-  assert stored["success_rate_mean_over_seeds"] > 0.99
+  assert "env" not in json.loads((run_dir / "config.json").read_text())  # the flat form
+  assert 0 < stored["success_rate_mean_over_seeds"] < 1  # a record with successes and failures to reproduce
   run = load_run(run_dir)
-  assert run.cfg.env.position_encoding == "heading" and run.step == stored["env_steps_per_seed"]
-  summaries, _ = evaluate.evaluate_seeds(run.trainer, run.state, evaluate.eval_key(run.cfg.ppo.seed), 8)
-  assert summaries[0]["success_rate"] >= 6 / 8  # P(< 6 of 8) < 4e-6 even at its interval's low end, 99.6 %
-
+  assert run.cfg.network.hidden == (32, 32) and run.step == stored["env_steps_per_seed"]
+  record = eden_jax.evaluate(run)  # its own starts and episode count
+  assert record["success_rate_mean_over_seeds"] == stored["success_rate_mean_over_seeds"]
+  for got, want in zip(record["per_seed"], stored["per_seed"]):
+    assert (got["success_rate"], got["episodes"]) == (want["success_rate"], want["episodes"])
+    assert got["mean_reward"]["mean"] == pytest.approx(want["mean_reward"]["mean"], rel=1e-5)
