@@ -71,6 +71,18 @@ def _write(out: Path | None, default_stem: str, record, quiet: bool = False) -> 
   return out
 
 
+def bench_env_sensors(sensors: str) -> tuple[str, ...]:
+  """The extra sensors `bench env --sensors` computes besides the modality's."""
+  if sensors in ("all", "vector"):  # vector: all but the camera's features (what "all" read before "visual")
+    skip = ("velocity", "image") + (("visual",) if sensors == "vector" else ())
+    return tuple(n for n in SENSOR_NAMES if n not in skip)
+  if sensors == "encoder":
+    from eden_jax.encoder.online import ENCODER_SENSORS
+
+    return tuple(ENCODER_SENSORS)  # what the online encoder's env adds
+  return ()
+
+
 def bench_env(scene: str, num_envs: int, steps: int, modality: str, sensors: str, lidar: bool,
               repeats: int, seed: int = 0, physics: bool = False) -> dict:
   """Env steps/s of a jitted `lax.scan` of `steps` vmapped steps with random actions.
@@ -79,14 +91,7 @@ def bench_env(scene: str, num_envs: int, steps: int, modality: str, sensors: str
   """
   from eden_jax.envs import RobotConfig
 
-  if sensors == "all":
-    extra = tuple(n for n in SENSOR_NAMES if n not in ("velocity", "image"))
-  elif sensors == "encoder":
-    from eden_jax.encoder.online import ENCODER_SENSORS
-
-    extra = ENCODER_SENSORS  # what the online encoder's env adds
-  else:
-    extra = ()
+  extra = bench_env_sensors(sensors)
   env = make_env(scene, modality=modality, lidar=lidar, extra_sensors=extra,
                  physics=RobotConfig() if physics else None)
 
@@ -125,7 +130,10 @@ def bench_env(scene: str, num_envs: int, steps: int, modality: str, sensors: str
       "scene": scene,
       "modality": modality,
       "lidar": lidar,
-      "sensors": "all (grid, head_direction, position, detector, landmarks, lidar)" if sensors == "all" else modality,
+      # What the scan computed, named: a label stays true when an option's meaning grows.
+      "sensors": f"{sensors} ({', '.join(extra)})" if sensors in ("all", "vector") else
+                 f"encoder inputs ({', '.join(extra)})" if sensors == "encoder" else modality,
+      "extra_sensors": list(extra),
       "num_envs": num_envs,
       "scan_steps": steps,
       "repeats": repeats,
@@ -321,6 +329,30 @@ def bench_train(preset_name: str, scene: str, modality: str, num_seeds: int, ite
   return rec
 
 
+def bench_recurrent(scene: str, unrolls: list[int], num_seeds: int, iterations: int, repeats: int,
+                    overrides: dict) -> dict:
+  """The recurrent policy's training loop at the paper's office setting (`--preset paper`: 6 envs, rollout 512,
+  10 epochs of whole sequences) for each unroll of its LSTM scan (`networks.recurrent.SCAN_UNROLL`), one
+  `bench_train` each, in this process."""
+  from eden_jax.networks import recurrent
+
+  platform = "cpu" if jax.default_backend() == "cpu" else "gpu"
+  default = recurrent.SCAN_UNROLL.get(platform, 1)
+  rows = []
+  try:
+    for u in unrolls:
+      recurrent.SCAN_UNROLL[platform] = u
+      r = bench_train("paper", scene, "grid", num_seeds, iterations, repeats, overrides)
+      rows.append({"unroll": u, "compile_s": r["compile_s"], "seconds_median": r["seconds_median"],
+                   "env_steps_per_s": r["env_steps_per_s"], "env_steps_per_s_per_seed": r["env_steps_per_s"] / num_seeds,
+                   "rollout_fraction": r["rollout_fraction"]})
+  finally:
+    recurrent.SCAN_UNROLL[platform] = default
+  return {"bench": "recurrent", "scene": scene, "num_seeds": num_seeds, "iterations_per_call": iterations,
+          "overrides": overrides, "config": r["config"], "default_unroll": default, "unrolls": rows,
+          **_device_record()}
+
+
 def _rollout_seconds(trainer, state, iterations: int, repeats: int) -> float:
   """Median seconds of `iterations` rollouts alone (env steps, sensors, policy forward; no GAE, no update):
   what the rollout costs of a timed call. The state is not advanced (the same rollout each time)."""
@@ -459,9 +491,10 @@ def main(argv: list[str] | None = None) -> None:
   e.add_argument("--steps", type=int, default=400, help="steps per timed scan")
   e.add_argument("--modality", default="grid")
   e.add_argument("--lidar", action="store_true", help="LiDAR in the observation")
-  e.add_argument("--sensors", choices=("modality", "all", "encoder"), default="modality",
-                 help="'all': also compute every other sensor each step (into info); 'encoder': also the online "
-                      "encoder's inputs (landmarks, velocity)")
+  e.add_argument("--sensors", choices=("modality", "vector", "all", "encoder"), default="modality",
+                 help="'all': also compute every other sensor each step (into info), the camera's visual features "
+                      "included; 'vector': all but those; 'encoder': also the online encoder's inputs (landmarks, "
+                      "velocity). The record names the sensors computed")
   e.add_argument("--repeats", type=int, default=5)
   e.add_argument("--physics", action="store_true", help="the high-fidelity tier: the base moved by mjx.step")
   e.add_argument("--out", type=Path, default=None, help="JSON file (default: experiments/results/bench_env_<device>.json)")
@@ -484,6 +517,17 @@ def main(argv: list[str] | None = None) -> None:
                  help="how the program computes --num-seeds seeds: vmap (batched) or map (in turn); "
                       "default: the preset's")
   t.add_argument("--out", type=Path, default=None)
+  rc = sub.add_parser("recurrent", help="the recurrent policy's training loop (paper preset, an office) per unroll "
+                                        "of its LSTM scan")
+  rc.add_argument("--scene", default="office_complex")
+  rc.add_argument("--unrolls", type=int, nargs="+", default=[1, 4, 16])
+  rc.add_argument("--num-seeds", type=int, default=5)
+  rc.add_argument("--iterations", type=int, default=1)
+  rc.add_argument("--repeats", type=int, default=2)
+  rc.add_argument("--physics", action=argparse.BooleanOptionalAction, default=False,
+                  help="the physics tier (default: the kinematic one)")
+  rc.add_argument("--control-period", type=float, default=1.0)
+  rc.add_argument("--out", type=Path, default=None)
   r = sub.add_parser("render", help="camera frames/s (vmapped ray-cast renders)")
   r.add_argument("--scene", default="complex_room")
   r.add_argument("--num-envs", type=int, nargs="+", default=[256])
@@ -554,6 +598,18 @@ def main(argv: list[str] | None = None) -> None:
       print(f"{rec['device']}: {k}: {v['wall_s_min']:.1f}-{v['wall_s_max']:.1f} s wall, "
             f"{v['cpu_s_min']:.0f}-{v['cpu_s_max']:.0f} s CPU")
     _write(args.out, f"bench_smokes_{device_tag(rec)}", rec)
+    return
+
+  if args.what == "recurrent":
+    if min(args.unrolls) < 1 or args.num_seeds < 1 or args.iterations < 1 or args.repeats < 1:
+      p.error("--unrolls, --num-seeds, --iterations and --repeats must be >= 1")
+    over = {"physics": args.physics, "control_period": args.control_period,
+            **({"physics_timestep": 0.05} if args.physics and args.control_period >= 0.5 else {})}
+    rec = bench_recurrent(args.scene, args.unrolls, args.num_seeds, args.iterations, args.repeats, over)
+    for r in rec["unrolls"]:
+      print(f"{rec['device']}: unroll {r['unroll']}: {r['env_steps_per_s_per_seed']:.0f} env steps/s a seed "
+            f"({args.num_seeds} seeds), compile {r['compile_s']:.1f} s")
+    _write(args.out, f"bench_recurrent_{args.scene}_{device_tag(rec)}", rec)
     return
 
   if args.what == "control-period":

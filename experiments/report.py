@@ -40,7 +40,8 @@ def _machine(tag: str, cpu_model: str | None = None) -> str:
   """A device tag (cpu-2core, NVIDIA_H200) in words."""
   m = re.fullmatch(r"cpu-(\d+)core", tag)
   if m:
-    return f"{m.group(1)}-core CPU" + (f", {cpu_model}" if cpu_model else "")
+    # Records from before the model was recorded: the VM behind the name has been an Intel Xeon and an AMD EPYC.
+    return f"{m.group(1)}-core CPU, " + (cpu_model if cpu_model else "model not recorded")
   return tag.replace("_", " ")
 
 
@@ -323,6 +324,16 @@ def section_speed(results: Path) -> list[str]:
       elif r.get("bench") == "env":
         rows.append(("env", f"{r.get('scene')}, {r.get('tier', 'kinematic')}, sensors: {r.get('sensors')}, "
                      f"{r.get('num_envs')} envs", f"{r['steps_per_s_median']:,.0f} env steps/s", dev(r), r))
+      elif r.get("bench") == "recurrent":
+        c = r.get("config", {})
+        seen: dict = {}
+        for u in r["unrolls"]:  # an unroll timed again later in the same call (alternated): its pass named
+          seen[u["unroll"]] = seen.get(u["unroll"], 0) + 1
+          again = f", pass {seen[u['unroll']]}" if [v["unroll"] for v in r["unrolls"]].count(u["unroll"]) > 1 else ""
+          rows.append(("train, recurrent policy", f"{r.get('scene')} / grid, {'physics' if c.get('physics') else 'kinematic'}, "
+                       f"paper preset ({c.get('num_envs')} envs x {r.get('num_seeds')} seeds), LSTM scan unroll "
+                       f"{u['unroll']}{again}",
+                       f"{u['env_steps_per_s_per_seed']:,.0f} env steps/s a seed", dev(r), {**r, **u}))
       elif r.get("bench") == "smokes":
         for name, t in r["summary"].items():
           script, level = name.rsplit(" ", 1)

@@ -67,6 +67,7 @@ def test_bench_smokes_times_each_script_in_turn_with_o3_right_after(tmp_path, mo
     (["render", "--num-envs", "0"], "--num-envs"),
     (["cache", "--processes", "0"], "--processes"),
     (["smokes", "--repeats", "0"], "--repeats"),
+    (["recurrent", "--unrolls", "0"], "--unrolls"),
 ])
 def test_bench_bad_input_exits_2(args, message, capsys):
   with pytest.raises(SystemExit) as e:
@@ -81,3 +82,13 @@ def test_a_record_goes_to_a_file_or_into_a_folder(tmp_path):
   assert _write(tmp_path / "new", "bench_y", {"a": 2}, quiet=True) == tmp_path / "new" / "bench_y.json"
   assert _write(tmp_path / "r.json", "bench_z", {"a": 3}, quiet=True) == tmp_path / "r.json"
   assert json.loads((tmp_path / "r.json").read_text()) == {"a": 3} and not list(tmp_path.glob("*.tmp"))
+
+
+def test_the_env_bench_names_the_sensors_it_computes():
+  # "all" grew the camera's visual features; "vector" is every sensor but those (what "all" meant before).
+  from eden_jax.envs.sensors import SENSOR_NAMES
+
+  every, vector = bench.bench_env_sensors("all"), bench.bench_env_sensors("vector")
+  assert "visual" in every and "visual" not in vector and set(every) - set(vector) == {"visual"}
+  assert set(every) == set(SENSOR_NAMES) - {"velocity", "image"}
+  assert bench.bench_env_sensors("modality") == ()

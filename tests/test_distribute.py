@@ -84,7 +84,10 @@ SCRIPT = textwrap.dedent(r"""
 @pytest.fixture(scope="module")
 def forced(tmp_path_factory):
   work = tmp_path_factory.mktemp("dist")
-  env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=4", "JAX_PLATFORMS": "cpu"}
+  # XLA's quickest compiles (LLVM -O0, as the experiments' smokes): every program here is compiled, run once or
+  # twice and compared with another of the same process, which the rounding of -O0 does not separate.
+  env = {**os.environ, "JAX_PLATFORMS": "cpu",
+         "XLA_FLAGS": "--xla_force_host_platform_device_count=4 --xla_backend_optimization_level=0"}
   proc = subprocess.run([sys.executable, "-c", SCRIPT, str(work)], env=env, capture_output=True, text=True,
                         timeout=1200, cwd=Path(__file__).parent.parent)
   line = next((l for l in proc.stdout.splitlines() if l.startswith("RESULT")), None)

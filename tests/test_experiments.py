@@ -3,6 +3,8 @@
 import importlib.util
 import json
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -20,16 +22,23 @@ def _script(name):
 _WORK = {}  # the smoke fixture's run folders, for the tests that read them again
 
 
+def _smoke(name, *args):
+  """`python experiments/<name>.py --smoke ARGS` as a user runs it: its own process, which asks XLA for quick
+  compiles (smoke_flags), from the repository's root."""
+  proc = subprocess.run([sys.executable, str(EXPERIMENTS / f"{name}.py"), "--smoke", *args], capture_output=True,
+                        text=True, cwd=EXPERIMENTS.parent, timeout=900)
+  assert proc.returncode == 0, f"{name} --smoke exited {proc.returncode}:\n{proc.stdout[-2000:]}\n{proc.stderr[-3000:]}"
+
+
 @pytest.fixture(scope="module")
 def smoke_results(tmp_path_factory):
   out = tmp_path_factory.mktemp("results")
   work = _WORK["root"] = tmp_path_factory.mktemp("work")
   # --merge with no earlier record: the path fig_gpu.sh takes (merged under a lock), drawn from this run alone.
-  assert _script("fig_modalities").main(["--smoke", "--merge", "--out", str(out), "--work", str(work / "fig")]) == 0
-  assert _script("ppo_ground_truth").main(["--smoke", "--scenes", "open_room", "--modalities", "grid",
-                                           "--num-seeds", "1", "--out", str(out), "--work", str(work / "ppo"),
-                                           "--also-stochastic"]) == 0
-  assert _script("encoder_pipeline").main(["--smoke", "--work", str(work / "enc"), "--results", str(out)]) == 0
+  _smoke("fig_modalities", "--merge", "--out", str(out), "--work", str(work / "fig"))
+  _smoke("ppo_ground_truth", "--scenes", "open_room", "--modalities", "grid", "--num-seeds", "1", "--out", str(out),
+         "--work", str(work / "ppo"), "--also-stochastic")
+  _smoke("encoder_pipeline", "--work", str(work / "enc"), "--results", str(out))
   return out
 
 
@@ -144,7 +153,7 @@ def test_report_reads_every_committed_result(tmp_path):
   assert re.search(r"\| `--smoke` \(a CPU check; aim: about a minute\) \| experiments/encoder_pipeline.py, XLA -O0 \| \d+(-\d+)? s wall "
                    r"\| 2-core CPU, .+ \|", text)
   # A run evaluated again with sampled actions is labelled so, beside its deterministic test, and keeps its card.
-  assert re.search(r"\| office_open \| image \(10 PPO epochs\) \(budget preset\), stochastic policy \| 1,003,520 x 1 \| .* \| 2-core CPU \|",
+  assert re.search(r"\| office_open \| image \(10 PPO epochs\) \(budget preset\), stochastic policy \| 1,003,520 x 1 \| .* \| 2-core CPU, model not recorded \|",
                    text)
   # A drop-in's success comes with its interval and the same policy's on the ground truth from the same starts.
   assert "| drop-in encoder, complex_room, policy of 60,030,976 env steps: test success | 98.9 % [98.0 %, 99.4 %] (the policy reading the ground " \
@@ -258,10 +267,10 @@ def test_combine_draws_every_cards_pairs_in_one_figure_and_refuses_two_experimen
 def test_report_names_the_card_a_run_was_trained_on_and_the_one_it_was_evaluated_on():
   report = _script("report")
   trained_elsewhere = Path("ppo_office_open_grid_100M_NVIDIA_H100_80GB_HBM3_eval_cpu-2core.json")
-  assert report._device({"device": "cpu"}, trained_elsewhere) == "NVIDIA H100 80GB HBM3 (evaluated on 2-core CPU)"
+  assert report._device({"device": "cpu"}, trained_elsewhere) == "NVIDIA H100 80GB HBM3 (evaluated on 2-core CPU, model not recorded)"
   both = {"device": "cpu", "trained_on": ["NVIDIA H100 80GB HBM3", "NVIDIA H200"]}  # resumed on another card
-  assert report._device(both, trained_elsewhere) == "NVIDIA H100 80GB HBM3 + NVIDIA H200 (evaluated on 2-core CPU)"
-  assert report._device({"device": "cpu"}, Path("ppo_office_open_grid_1M_cpu-2core.json")) == "2-core CPU"
+  assert report._device(both, trained_elsewhere) == "NVIDIA H100 80GB HBM3 + NVIDIA H200 (evaluated on 2-core CPU, model not recorded)"
+  assert report._device({"device": "cpu"}, Path("ppo_office_open_grid_1M_cpu-2core.json")) == "2-core CPU, model not recorded"
   assert report._device({"device": "NVIDIA H200"}, Path("ppo_open_room_grid_NVIDIA_H200.json")) == "NVIDIA H200"
 
 
@@ -302,7 +311,7 @@ def test_report_names_the_policy_budget_and_card_of_a_dropin(tmp_path):
                              "gridness_fraction_within_0.2": 0.847, "heatmap_correlation_mean": 0.958}}
   (tmp_path / "encoder_office_open_100M_cpu-2core.json").write_text(json.dumps(rec))
   text = "\n".join(report.section_encoder(tmp_path))
-  assert "(2-core CPU; the policy trained on NVIDIA H100 80GB HBM3)" in text
+  assert "(2-core CPU, model not recorded; the policy trained on NVIDIA H100 80GB HBM3)" in text
   assert "| drop-in encoder, office_open, policy of 100,007,936 env steps: test success | 99.3 % [98.6 %, 99.7 %] " \
          "(the policy reading the ground truth, same starts: 100.0 %) |" in text
 

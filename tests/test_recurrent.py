@@ -45,24 +45,24 @@ def test_a_tiny_recurrent_run_raises_the_return():
   from eden_jax.ppo.config import preset, validate
   from eden_jax.ppo.training import Trainer
 
-  cfg = preset("fast", "cpu", scene="open_room", policy="recurrent")  # 64 envs x 64 steps, 16 envs per minibatch
+  # 64 envs x 64 steps, 16 envs per minibatch, at a learning rate of 1e-3: 40 iterations (164 k steps) of two
+  # seeds in one program. A fixed budget and the mean of the two seeds: XLA:CPU's rounding differs by
+  # instruction set and moves a run as another seed would, which a mean over seeds and a wide margin absorb
+  # (on the 2-core AMD EPYC: return -4.1 -> -0.75, success 97 %). Iterations 6-10 are the start: the first
+  # ones count only the episodes short enough to end in them, successes by construction.
+  cfg = preset("fast", "cpu", scene="open_room", policy="recurrent", num_seeds=2, learning_rate=1e-3)
   validate(cfg)
   tr = Trainer(make_env("open_room"), cfg)
-  ts = tr.init_seeds([0])
-  # Up to 8 x 10 iterations x 4,096 steps = 328k steps, stopping once the return has risen by 2 and 80 % of
-  # episodes succeed. The step at which it learns depends on the CPU model (XLA:CPU's float rounding differs by
-  # instruction set): an Intel Xeon got there after 50 iterations (-2.9 -> -0.17, success 99.7 %), CI's CPU had
-  # only -2.4 -> -1.2 by then.
-  returns, success = [], 0.0
-  for _ in range(8):
+  ts = tr.init_seeds([0, 1])
+  calls = []
+  for _ in range(4):
     ts, m = tr.run(ts, 10)
-    returns.append(float(np.mean(np.asarray(m["train/episode_return"]))))
-    success = float(np.asarray(m["train/success_rate"]).mean())
-    if returns[-1] > returns[0] + 2.0 and success > 0.8:
-      break
-  assert returns[-1] > returns[0] + 2.0, returns
-  assert success > 0.8, (success, returns)
-  assert ts.policy_carry[0][1].shape == (1, 64, 128)  # per seed, per env: the actor's h
+    calls.append((np.asarray(m["train/episode_return"]), np.asarray(m["train/success_rate"])))  # [10, seeds]
+  start = float(calls[0][0][5:].mean())
+  end, success = float(calls[-1][0][5:].mean()), float(calls[-1][1][5:].mean())
+  assert end > start + 2.0, (start, end)
+  assert success > 0.8, (success, start, end)
+  assert ts.policy_carry[0][1].shape == (2, 64, 128)  # per seed, per env: the actor's h
 
 
 def test_recurrent_cli_trains_evaluates_and_names_bad_settings(tmp_path, capsys):
@@ -90,3 +90,22 @@ def test_recurrent_cli_trains_evaluates_and_names_bad_settings(tmp_path, capsys)
   b = preset("budget", "gpu", scene="office_open")
   assert -(-1_000_000 // b.ppo.batch_size) == 245 and b.ppo.epochs == 10 and b.env.physics and b.env.lidar
   assert b.ppo.gamma == 0.995 and preset("paper", scene="office_open").ppo.gamma == 0.99  # the paper's stays 0.99
+
+
+def test_the_unroll_of_the_lstm_scan_changes_no_number(monkeypatch):
+  # recurrent.SCAN_UNROLL picks the scan's unroll by platform (16 on a GPU): the same outputs for any value,
+  # a sequence length that is not a multiple of it included.
+  from eden_jax.networks import recurrent
+
+  net = RecurrentActorCritic(2)
+  T, B = 13, 3
+  x = jax.random.normal(jax.random.PRNGKey(3), (T, B, 9))
+  start = (jax.random.uniform(jax.random.PRNGKey(4), (T, B)) < 0.2).astype(jnp.float32)
+  params = net.init(jax.random.PRNGKey(5), initial_carry(B), x[:1], start[:1])
+  outs = {}
+  for u in (1, 5):
+    monkeypatch.setitem(recurrent.SCAN_UNROLL, jax.default_backend(), u)
+    assert recurrent.scan_unroll() == u
+    outs[u] = net.apply(params, initial_carry(B), x, start)
+  for a, b in zip(jax.tree.leaves(outs[1]), jax.tree.leaves(outs[5])):
+    np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-6, atol=1e-7)

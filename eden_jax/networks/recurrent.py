@@ -24,6 +24,19 @@ EXTRACTOR = (256, 256, 128)
 LSTM = 128
 HEAD = (128, 64)
 
+# How many time steps each iteration of the unroll's scan computes (`lax.scan`'s `unroll`; the same numbers for
+# any value), by platform. At the paper's office setting (6 envs, rollout 512, 10 epochs of whole sequences) PPO's
+# update is 30 unrolls of 512 steps forward and back per iteration, 96 % of an iteration's time on the 2-core CPU,
+# and the LSTM step of two envs is almost no work: on a GPU each iteration of a loop costs its kernel launches and
+# the loop's own bookkeeping whatever it computes, which unrolling divides. On the CPU unrolling only lengthens
+# compiling. The GPU's 16 is not measured yet: `python -m eden_jax.bench recurrent` times the choices.
+SCAN_UNROLL = {"cpu": 1, "gpu": 16}
+
+
+def scan_unroll() -> int:
+  """The unroll of this process's default backend (1 on platforms `SCAN_UNROLL` does not name)."""
+  return SCAN_UNROLL.get(jax.default_backend(), 1)
+
 
 class _Tower(nn.Module):
   out: int
@@ -66,7 +79,7 @@ class RecurrentActorCritic(nn.Module):
       cc, hc = mdl.critic(c[1], c_t, "cell")
       return (ca, cc), (ha, hc)
 
-    scan = nn.scan(step, variable_broadcast="params", split_rngs={"params": False})
+    scan = nn.scan(step, variable_broadcast="params", split_rngs={"params": False}, unroll=scan_unroll())
     carry, (ha, hc) = scan(self, carry, (za, zc, start))
     return carry, self.actor(None, ha, "out"), self.critic(None, hc, "out")[..., 0]
 
@@ -88,4 +101,5 @@ def step(net: RecurrentActorCritic, params, carry, obs, start):
   return carry, logits[0], value[0]
 
 
-__all__ = ("RecurrentActorCritic", "initial_carry", "reset", "step", "EXTRACTOR", "LSTM", "HEAD")
+__all__ = ("RecurrentActorCritic", "initial_carry", "reset", "step", "EXTRACTOR", "LSTM", "HEAD", "SCAN_UNROLL",
+           "scan_unroll")
