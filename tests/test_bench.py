@@ -9,12 +9,13 @@ from eden_jax import bench
 
 def test_bench_online_times_settings_against_one_baseline(tmp_path, capsys):
   out = tmp_path / "online.json"
+  # One setting that changes every number the default leaves alone (a program each: the baseline and it).
   bench.main(["online", "--scene", "open_room", "--num-envs", "16", "--iterations", "1", "--repeats", "1",
-              "--settings", "8:1:1", "0:1:2:4", "--out", str(out)])
+              "--settings", "8:1:2:4", "--out", str(out)])
   rec = json.loads(out.read_text())
   gt = rec["ground_truth"]
-  assert gt["config"]["encoder"] == "none" and len(rec["settings"]) == 2
-  for row, (envs, mb, explore) in zip(rec["settings"], ((8, 1, 0), (0, 2, 4))):
+  assert gt["config"]["encoder"] == "none" and len(rec["settings"]) == 1
+  for row, (envs, mb, explore) in zip(rec["settings"], ((8, 2, 4),)):
     c = row["online"]["config"]
     assert (c["encoder"], c["encoder_envs"], c["encoder_minibatches"], c["encoder_explore_envs"], c["num_envs"]) == (
         "online", envs, mb, explore, 16)

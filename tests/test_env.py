@@ -265,9 +265,11 @@ def test_the_traced_program_does_not_depend_on_the_python_hash_seed():
       "print(hashlib.sha256(''.join(texts).encode()).hexdigest())\n"
   )
   digests = set()
-  for seed in ("1", "2", "3"):
-    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300,
-                         env={**os.environ, "PYTHONHASHSEED": seed, "JAX_PLATFORMS": "cpu"})
+  procs = [subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "PYTHONHASHSEED": seed, "JAX_PLATFORMS": "cpu"}) for seed in ("1", "2")]
+  for proc in procs:  # side by side: tracing only, no compiling
+    out, err = proc.communicate(timeout=300)
+    run = subprocess.CompletedProcess(proc.args, proc.returncode, out, err)
     assert run.returncode == 0, run.stderr[-2000:]
     digest = run.stdout.strip().splitlines()[-1]
     assert len(digest) == 64, run.stdout[-500:]

@@ -4,6 +4,7 @@ sample-efficiency arithmetic against hand-made logs."""
 import importlib.util
 import json
 import math
+import subprocess
 import sys
 from pathlib import Path
 
@@ -28,7 +29,10 @@ def pb():
 @pytest.fixture(scope="module")
 def smoke(pb, tmp_path_factory):
   out, work = tmp_path_factory.mktemp("pb_out"), tmp_path_factory.mktemp("pb_work")
-  assert pb.main(["--smoke", "--out", str(out), "--work", str(work)]) == 0
+  # As a user runs it: its own process, which asks XLA for quick compiles (experiments/smoke_flags.py).
+  proc = subprocess.run([sys.executable, str(EXPERIMENTS / "paper_budget.py"), "--smoke", "--out", str(out), "--work",
+                         str(work)], capture_output=True, text=True, cwd=EXPERIMENTS.parent, timeout=900)
+  assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]
   assert pb.main(["--collect", "--out", str(out)]) == 0
   return out
 
