@@ -36,7 +36,7 @@ __all__ = ["EnvConfig", "TrainResult", "analyze_encoder", "collect_dataset", "ev
 # `evaluate` are the CLIs' modules, callable as the API's functions.
 _API = {"preset": "eden_jax.api", "load_run": "eden_jax.api", "TrainResult": "eden_jax.api",
         "resume_config": "eden_jax.api",
-        "ConfigError": "eden_jax.api", "RunError": "eden_jax.api", "train": None, "evaluate": None,
+        "ConfigError": "eden_jax.api", "RunError": "eden_jax.api", "RunInUse": "eden_jax.api", "train": None, "evaluate": None,
         **{n: "eden_jax.encoder_pipeline" for n in ("collect_dataset", "train_encoder", "evaluate_dropin",
                                                     "analyze_encoder")}}
 

@@ -32,9 +32,9 @@ from eden_jax.ppo import checkpoint
 from eden_jax.ppo.build import build_trainer
 from eden_jax.ppo.config import ConfigError, TrainConfig, check_resume, load_run_config, validate
 from eden_jax.ppo.config import preset as _preset
-from eden_jax.runs import CONFIG_FILE, MetricsLog, Run, RunError, load_run, note_devices
+from eden_jax.runs import CONFIG_FILE, MetricsLog, Run, RunError, RunInUse, load_run, note_devices, run_lock
 
-__all__ = ["ConfigError", "NonFiniteLoss", "RunError", "TrainResult", "TrainingError", "TrainingStopped",
+__all__ = ["ConfigError", "NonFiniteLoss", "RunError", "RunInUse", "TrainResult", "TrainingError", "TrainingStopped",
            "evaluate", "load_run", "preset", "resume_config", "train"]
 
 
@@ -186,7 +186,12 @@ def train(config: TrainConfig, *, progress_fn: Callable[[int, dict], None] | Non
   validate(cfg)
   trainer = build_trainer(cfg)
   run_dir = Path(cfg.run.run_dir)
-  run_dir.mkdir(parents=True, exist_ok=True)
+  with run_lock(run_dir):  # RunInUse while another process trains there
+    return _train_in(cfg, trainer, run_dir, progress_fn, resume, start_fn)
+
+
+def _train_in(cfg: TrainConfig, trainer, run_dir: Path, progress_fn, resume: bool, start_fn) -> TrainResult:
+  """`train`'s work, in `run_dir`, whose writer lock the caller holds."""
   (run_dir / CONFIG_FILE).write_text(cfg.to_json() + "\n")
   seeds = cfg.ppo.seeds
   mngr = checkpoint.manager(run_dir)

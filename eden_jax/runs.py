@@ -15,6 +15,7 @@ checkpoint into a template of shapes (nothing is initialized or compiled for it)
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import os
@@ -81,6 +82,50 @@ class MetricsLog:
 
 class RunError(ConfigError):
   """A run directory that cannot be opened (no config.json, no checkpoint, or a seed it does not have)."""
+
+
+class RunInUse(RunError):
+  """Another process is training in this run directory."""
+
+
+LOCK_FILE = "train.lock"
+
+
+@contextlib.contextmanager
+def run_lock(run_dir: Path):
+  """Holds `run_dir`'s writer lock while training: a second `train` there raises RunInUse, naming the holder.
+
+  An advisory `fcntl.flock` on `run_dir/train.lock`, which the kernel releases when its process ends however it
+  ends: a lock file left by a killed process holds no lock, so it is stale by construction and the next writer
+  takes it over (and says so). The file keeps the holder's pid, host and start time, for the message. Not a
+  lock across hosts on filesystems without flock (some network mounts)."""
+  import fcntl
+  import socket
+  import sys
+  import time
+
+  run_dir.mkdir(parents=True, exist_ok=True)
+  path = run_dir / LOCK_FILE
+  fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+  try:
+    fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+  except OSError:
+    holder = os.pread(fd, 1024, 0).decode(errors="replace").strip() or "another process"
+    os.close(fd)
+    raise RunInUse(f"{run_dir} is in use by {holder}: one writer per run directory (wait for it to end, or train "
+                   f"into another --run-dir)") from None
+  try:
+    left = os.pread(fd, 1024, 0).decode(errors="replace").strip()
+    if left:
+      print(f"note: {path} was left by {left}, which no longer holds it; taking it over", file=sys.stderr)
+    os.ftruncate(fd, 0)
+    os.pwrite(fd, f"pid {os.getpid()} on {socket.gethostname()} since {time.strftime('%Y-%m-%d %H:%M:%S')}"
+              .encode(), 0)
+    yield path
+  finally:
+    os.ftruncate(fd, 0)  # an empty file: released cleanly (a killed holder leaves its line, read as stale above)
+    fcntl.flock(fd, fcntl.LOCK_UN)
+    os.close(fd)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

@@ -614,6 +614,19 @@ def build(results: Path) -> str:
   return "\n".join(parts) + "\n"
 
 
+# Scripts that moved since a record named them in its notes (the same scripts): the report gives today's paths.
+MOVED = {"experiments/encoder_gpu.sh": "tools/gpu/encoder_gpu.sh",
+         "experiments/paper_budget_gpu.sh": "tools/gpu/paper_budget_gpu.sh",
+         "experiments/fig_gpu.sh": "tools/gpu/fig_gpu.sh", "experiments/office_gpu.sh": "tools/gpu/office_gpu.sh",
+         "experiments/image_gpu.sh": "tools/gpu/image_gpu.sh", "experiments/render_gpu.sh": "tools/gpu/render_gpu.sh"}
+
+
+def _current_paths(text: str) -> str:
+  for old, new in MOVED.items():
+    text = text.replace(old, new)
+  return text
+
+
 def main(argv=None) -> int:
   p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
   p.add_argument("--results", type=Path, default=Path("experiments/results"))
@@ -625,7 +638,7 @@ def main(argv=None) -> int:
   if not args.results.is_dir():
     p.error(f"results folder {args.results} does not exist")
   out = args.out or args.results.parent / "REPORT.md"
-  out.write_text(build(args.results))
+  out.write_text(_current_paths(build(args.results)))
   print(f"wrote {out}")
   return 0
 

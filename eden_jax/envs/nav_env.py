@@ -242,6 +242,7 @@ class NavEnv(Env):
         "rng": jax.random.split(info["rng"])[0],
     }
     metrics = {
+        **state.metrics,  # keys a wrapper added at reset stay (brax's wrappers keep every key across steps)
         "collision": f(collided),
         "success": f(success),
         "reward/step": r_step,
