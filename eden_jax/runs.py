@@ -45,18 +45,48 @@ def note_devices(run_dir: Path, cfg: TrainConfig, from_step: int) -> None:
 def training_devices(run_dir: Path) -> list[dict]:
   """The lines `note_devices` wrote into the run (empty for a run trained before they were written)."""
   path = Path(run_dir) / DEVICES_FILE
-  return [json.loads(l) for l in path.read_text().splitlines() if l.strip()] if path.is_file() else []
+  return read_log(path) if path.is_file() else []
 
+
+def read_log(path: Path) -> list[dict]:
+  """The rows of the JSON-lines log `path`. A torn last line (a process killed mid-write leaves one: no newline
+  at its end, or not JSON) is dropped with a warning on stderr; an unreadable line before it is a RunError that
+  names the file and the line."""
+  import sys
+
+  text = Path(path).read_text(errors="replace")
+  lines = text.split("\n")
+  rows = []
+  for i, line in enumerate(lines):
+    if not line.strip():
+      continue
+    last = all(not l.strip() for l in lines[i + 1:])
+    try:
+      row = json.loads(line)
+      if not isinstance(row, dict):
+        raise ValueError("not a JSON object")
+      if last and not text.endswith("\n"):
+        raise ValueError("no newline at its end")
+    except ValueError as e:
+      if last:
+        print(f"warning: {path}: dropping its torn last line {i + 1} ({e}), as a process stopped mid-write "
+              f"leaves it", file=sys.stderr)
+        break
+      raise RunError(f"{path}: line {i + 1} is not a JSON object ({e}); the log is damaged") from None
+    rows.append(row)
+  return rows
 
 
 def truncate_log(path: Path, step: int) -> list[dict]:
   """Drop the lines of the JSON-lines log `path` written after `step` (a resume from the checkpoint at `step`
-  redoes them); the lines kept."""
+  redoes them) and a torn last line; the lines kept. The file is replaced whole (written beside it, then
+  renamed), so that a crash here leaves it as it was."""
   if not path.exists():
     return []
-  keep = [json.loads(l) for l in path.read_text().splitlines() if l]
-  keep = [r for r in keep if r["step"] <= step]
-  path.write_text("".join(json.dumps(r) + "\n" for r in keep))
+  keep = [r for r in read_log(path) if r.get("step", 0) <= step]
+  tmp = path.with_name(path.name + ".tmp")
+  tmp.write_text("".join(json.dumps(r) + "\n" for r in keep))
+  os.replace(tmp, path)
   return keep
 
 
