@@ -56,11 +56,12 @@ def read_log(path: Path) -> list[dict]:
 
   text = Path(path).read_text(errors="replace")
   lines = text.split("\n")
+  last_i = max((i for i, l in enumerate(lines) if l.strip()), default=-1)
   rows = []
   for i, line in enumerate(lines):
     if not line.strip():
       continue
-    last = all(not l.strip() for l in lines[i + 1:])
+    last = i == last_i
     try:
       row = json.loads(line)
       if not isinstance(row, dict):

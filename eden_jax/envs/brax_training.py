@@ -98,8 +98,9 @@ class BraxTrainingEnv(Env):
     # Termination only: the goal (success), or a step the env could not take (a truncation before the limit).
     ended_early = (nxt.info["truncation"] > 0) & (nxt.info["steps"] < self.episode_length)
     done = jnp.maximum(nxt.metrics["success"], ended_early.astype(jnp.float32))
-    # brax's wrappers own `info` (their step counter, cached first state): passed through untouched.
-    return self._outer(nxt, done, dict(state.info)).replace(metrics={**state.metrics, **nxt.metrics})
+    # brax's wrappers own `info` (their step counter, cached first state): passed through untouched. The env's
+    # step keeps the metrics keys a wrapper added at reset.
+    return self._outer(nxt, done, dict(state.info))
 
 
 def for_brax(env) -> BraxTrainingEnv:
