@@ -32,7 +32,9 @@ from eden_jax.ppo import checkpoint
 from eden_jax.ppo.build import build_trainer
 from eden_jax.ppo.config import ConfigError, TrainConfig, check_resume, load_run_config, validate
 from eden_jax.ppo.config import preset as _preset
-from eden_jax.runs import CONFIG_FILE, MetricsLog, Run, RunError, RunInUse, load_run, note_devices, run_lock
+from eden_jax.atomic_write import write_atomic
+from eden_jax.runs import (CONFIG_FILE, DEVICES_FILE, METRICS_FILE, MetricsLog, Run, RunError, RunInUse, load_run,
+                           note_devices, read_log_if_any, run_lock, truncate_log)
 
 __all__ = ["ConfigError", "NonFiniteLoss", "RunError", "RunInUse", "TrainResult", "TrainingError", "TrainingStopped",
            "evaluate", "load_run", "preset", "resume_config", "train"]
@@ -192,12 +194,18 @@ def train(config: TrainConfig, *, progress_fn: Callable[[int, dict], None] | Non
 
 def _train_in(cfg: TrainConfig, trainer, run_dir: Path, progress_fn, resume: bool, start_fn) -> TrainResult:
   """`train`'s work, in `run_dir`, whose writer lock the caller holds."""
-  (run_dir / CONFIG_FILE).write_text(cfg.to_json() + "\n")
   seeds = cfg.ppo.seeds
-  mngr = checkpoint.manager(run_dir)
   start_step, state = 0, None
   if resume:  # into a template of shapes: the fresh init is built only when there is nothing to restore
-    start_step, state = checkpoint.restore(mngr, trainer.abstract_seeds(seeds))
+    # The logs first (RunError for a damaged line before the last), so that a refusal leaves everything in place.
+    logged = read_log_if_any(run_dir / METRICS_FILE)
+    read_log_if_any(run_dir / DEVICES_FILE)
+    if not (run_dir / "checkpoints").is_dir() and logged:
+      raise RunError(f"{run_dir}: checkpoints/ is missing, but {METRICS_FILE} logs training; refusing to start "
+                     f"over in it (train into another --run-dir, or delete {METRICS_FILE} to start over here)")
+    # A damaged newest checkpoint gives way to the one before it, and moves aside (CheckpointDamaged: none restores).
+    start_step, state = checkpoint.restore(checkpoint.manager(run_dir), trainer.abstract_seeds(seeds),
+                                           set_aside=True)
     if state is None:
       print(f"note: {run_dir} has no checkpoint yet; starting from scratch", file=sys.stderr)
       start_step = 0
@@ -205,6 +213,10 @@ def _train_in(cfg: TrainConfig, trainer, run_dir: Path, progress_fn, resume: boo
     state = trainer.init_seeds(seeds)
   state = trainer.distribute(state, cfg.run.devices, cfg.run.shard)  # DistributeError for a layout it cannot take
   log = MetricsLog(run_dir, start_step if resume else None)
+  if resume:  # the segments trained after the checkpoint are redone; a torn last line goes (note_devices appends)
+    truncate_log(run_dir / DEVICES_FILE, start_step, key="from_step")
+  write_atomic(run_dir / CONFIG_FILE, cfg.to_json() + "\n")
+  mngr = checkpoint.manager(run_dir)
   if start_fn is not None:
     start_fn(describe(cfg))
 

@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 
 from eden_jax import api
+from eden_jax.encoder.store import EncoderCheckpointError
 # The evaluation library, importable from here as before the API existed (scripts and tests use these names).
 from eden_jax.evaluation import (SHORTEST_PATH_BANDS_M, _wilson, eval_key, eval_record, evaluate_seeds,  # noqa: F401
                                  format_summary, make_episode_runner, normalized_steps, readings, save_eval, spl,
@@ -36,7 +37,7 @@ def main(argv: list[str] | None = None) -> int:
   try:  # the API checks --episodes and --name
     record = api.evaluate(api.load_run(args.run_dir), episodes=args.episodes, seed=args.seed,
                           stochastic=args.stochastic, name=args.name)
-  except api.ConfigError as e:  # RunError included
+  except (api.ConfigError, EncoderCheckpointError) as e:  # RunError included
     print(f"error: {e}", file=sys.stderr)
     return 2
   print(format_summary(record))

@@ -37,6 +37,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from eden_jax.analysis.floorplan import plot_trajectories
+from eden_jax.atomic_write import write_atomic
 from eden_jax.scenes import Scene, load_scene
 from eden_jax.scenes.shortest_path import shortest_path_length
 
@@ -248,7 +249,7 @@ def save_eval(run_dir: Path, cfg, record: dict, raws: list[dict], name: str = "e
   trajectories over the floorplan."""
   run_dir = Path(run_dir)
   run_dir.mkdir(parents=True, exist_ok=True)
-  (run_dir / f"{name}.json").write_text(json.dumps(record, indent=1) + "\n")
+  write_atomic(run_dir / f"{name}.json", json.dumps(record, indent=1) + "\n")
   raw = raws[0]
   paths, oks = [], []
   for j in range(raw["trajectory"].shape[1]):

@@ -8,27 +8,21 @@ view of the floorplan with the agent, the agent's camera view (the MJCF camera
 GIF (Pillow) or, for an ``.mp4`` path, an MP4 (needs ``imageio`` with
 ``imageio-ffmpeg``).
 
-MuJoCo's renderer needs an OpenGL backend, picked by ``MUJOCO_GL`` before
-mujoco is imported: ``egl`` on a GPU machine (and with Mesa's software EGL on a
-CPU one), ``osmesa`` on a CPU machine with libOSMesa (Debian: libosmesa6). This
-package (``eden_jax/__init__.py``) sets ``egl`` when ``MUJOCO_GL`` is unset and
-there is no display. On the physics tier the robot
+The pictures are `eden_jax.envs.frames` (its docstring says which OpenGL
+backend MuJoCo needs where). On the physics tier the robot
 is drawn as the scene's agent sphere at the robot's pose.
 """
 
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from pathlib import Path
 
 import jax
 import numpy as np
 
-
-class RenderError(RuntimeError):
-  """Rendering cannot run here (no OpenGL backend, no MP4 writer); the message says what to install or set."""
+from eden_jax.envs.frames import FrameRenderer, RenderError  # noqa: F401 (RenderError: the CLI's, as before)
 
 
 def episode_poses(run_dir: Path, episodes: int, seed: int = 0,
@@ -61,67 +55,12 @@ def episode_poses(run_dir: Path, episodes: int, seed: int = 0,
   return poses, oks, cfg
 
 
-def _renderer(model, size: int):
-  import mujoco
-
-  try:
-    return mujoco.Renderer(model, size, size)
-  except Exception as e:  # mujoco raises several types when no GL context can be made
-    raise RenderError(f"mujoco.Renderer could not start with MUJOCO_GL={os.environ.get('MUJOCO_GL')!r} ({e}); "
-                      "use MUJOCO_GL=egl (GPU, or Mesa's EGL) or MUJOCO_GL=osmesa (CPU, needs libosmesa6)") from None
-
-
-def _grid_panel(pose: np.ndarray, cells, size: int) -> np.ndarray:
-  from eden_jax import gridcode
-
-  g = np.asarray(gridcode.grid_code(jax.numpy.asarray(pose[:2]), cells))
-  n = g.size
-  rows = 6 if n % 6 == 0 else 1
-  img = ((g.reshape(rows, -1) + 1.0) / 2.0 * 255).astype(np.uint8)  # tanh-range code -> grey
-  cell = max(1, size // max(img.shape))
-  big = np.kron(img, np.ones((cell, cell), np.uint8))
-  out = np.full((size, size), 255, np.uint8)
-  top = (size - big.shape[0]) // 2
-  out[top:top + big.shape[0], :big.shape[1]] = big[:, :size]
-  return np.repeat(out[..., None], 3, axis=-1)
-
-
 def render_frames(scene, poses: list[np.ndarray], size: int = 240, grid_code: bool = True, every: int = 1,
                   cells=None) -> list[np.ndarray]:
   """RGB frames [size, k * size, 3]: top view | agent's view | grid code, one per `every` steps."""
-  import mujoco
-
-  model = scene.model
-  data = mujoco.MjData(model)
-  mocap = int(model.body_mocapid[scene.agent_body])
-  top = mujoco.MjvCamera()
-  xmin, ymin, xmax, ymax = scene.arena
-  top.type = mujoco.mjtCamera.mjCAMERA_FREE
-  top.lookat[:] = [(xmin + xmax) / 2, (ymin + ymax) / 2, 0.0]
-  top.distance = 1.25 * max(xmax - xmin, ymax - ymin)
-  top.elevation, top.azimuth = -90.0, 90.0
-  # MuJoCo shows geom groups 0-2 by default; the goal is group 3 and the ceiling group 4 (hidden from above).
-  from_above, from_eye = mujoco.MjvOption(), mujoco.MjvOption()
-  from_above.geomgroup[3] = from_eye.geomgroup[3] = from_eye.geomgroup[4] = 1
-  from_above.geomgroup[4] = 0
-  r = _renderer(model, size)
-  frames = []
-  try:
-    for ep in poses:
-      for pose in ep[::every]:
-        data.mocap_pos[mocap] = [pose[0], pose[1], scene.agent_radius]
-        data.mocap_quat[mocap] = [np.cos(pose[2] / 2), 0.0, 0.0, np.sin(pose[2] / 2)]
-        mujoco.mj_forward(model, data)
-        r.update_scene(data, camera=top, scene_option=from_above)
-        panels = [r.render().copy()]
-        r.update_scene(data, camera="eye", scene_option=from_eye)
-        panels.append(r.render().copy())
-        if grid_code and cells is not None:
-          panels.append(_grid_panel(pose, cells, size))
-        frames.append(np.concatenate(panels, axis=1))
-  finally:
-    r.close()
-  return frames
+  panels = ("top", "eye", "grid_code") if grid_code and cells is not None else ("top", "eye")
+  with FrameRenderer(scene, size, panels, cells) as r:
+    return [r.frame(pose) for ep in poses for pose in ep[::every]]
 
 
 def write_video(frames: list[np.ndarray], path: Path, fps: int) -> Path:
@@ -146,6 +85,7 @@ def write_video(frames: list[np.ndarray], path: Path, fps: int) -> Path:
 
 def main(argv: list[str] | None = None) -> int:
   from eden_jax import gridcode
+  from eden_jax.encoder.store import EncoderCheckpointError
   from eden_jax.ppo.config import ConfigError
   from eden_jax.scenes import load_scene
 
@@ -173,7 +113,7 @@ def main(argv: list[str] | None = None) -> int:
     cells = gridcode.make_grid_cells(gridcode.GridCodeConfig(max_spacing=scene.grid_max_spacing))  # the env's
     frames = render_frames(scene, poses, args.size, not args.no_grid_code, args.every, cells)
     write_video(frames, out, args.fps)
-  except (ConfigError, RenderError) as e:
+  except (ConfigError, EncoderCheckpointError, RenderError) as e:
     print(f"error: {e}", file=sys.stderr)
     return 2
   print(f"wrote {out}: {len(frames)} frames of {len(poses)} episodes (success {', '.join(map(str, oks))})")

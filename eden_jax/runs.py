@@ -23,6 +23,7 @@ from pathlib import Path
 
 import jax
 
+from eden_jax.atomic_write import write_atomic
 from eden_jax.machine import cpu_model
 from eden_jax.ppo.config import ConfigError, TrainConfig, load_run_config
 
@@ -44,8 +45,7 @@ def note_devices(run_dir: Path, cfg: TrainConfig, from_step: int) -> None:
 
 def training_devices(run_dir: Path) -> list[dict]:
   """The lines `note_devices` wrote into the run (empty for a run trained before they were written)."""
-  path = Path(run_dir) / DEVICES_FILE
-  return read_log(path) if path.is_file() else []
+  return read_log_if_any(Path(run_dir) / DEVICES_FILE)
 
 
 def read_log(path: Path) -> list[dict]:
@@ -73,21 +73,25 @@ def read_log(path: Path) -> list[dict]:
         print(f"warning: {path}: dropping its torn last line {i + 1} ({e}), as a process stopped mid-write "
               f"leaves it", file=sys.stderr)
         break
-      raise RunError(f"{path}: line {i + 1} is not a JSON object ({e}); the log is damaged") from None
+      raise RunError(f"{path}: line {i + 1} is not a JSON object ({e}); the log is damaged (repair or remove that "
+                     f"line to go on)") from None
     rows.append(row)
   return rows
 
 
-def truncate_log(path: Path, step: int) -> list[dict]:
-  """Drop the lines of the JSON-lines log `path` written after `step` (a resume from the checkpoint at `step`
+def read_log_if_any(path: Path) -> list[dict]:
+  """`read_log` of `path`, or no rows where there is no such file."""
+  return read_log(path) if Path(path).is_file() else []
+
+
+def truncate_log(path: Path, step: int, key: str = "step") -> list[dict]:
+  """Drop the lines of the JSON-lines log `path` whose `key` is past `step` (a resume from the checkpoint at `step`
   redoes them) and a torn last line; the lines kept. The file is replaced whole (written beside it, then
   renamed), so that a crash here leaves it as it was."""
   if not path.exists():
     return []
-  keep = [r for r in read_log(path) if r.get("step", 0) <= step]
-  tmp = path.with_name(path.name + ".tmp")
-  tmp.write_text("".join(json.dumps(r) + "\n" for r in keep))
-  os.replace(tmp, path)
+  keep = [r for r in read_log(path) if r.get(key, 0) <= step]
+  write_atomic(path, "".join(json.dumps(r) + "\n" for r in keep))
   return keep
 
 
@@ -224,8 +228,10 @@ def load_run(run_dir: str | Path, *, encoder_sensors: bool = False) -> Run:
   `encoder_sensors`: the env also reads the grid-cell encoder's sensors (to drive a ground-truth policy with
   an encoder in front of it).
 
-  Raises RunError (a ConfigError) for a folder without config.json or without a checkpoint, ConfigError for
-  an unreadable config, EncoderCheckpointError for an online run whose encoder-init does not fit.
+  A damaged newest checkpoint gives way to the one before it, with a warning (`checkpoint.restore`); nothing in
+  the folder is changed. Raises RunError (a ConfigError) for a folder without config.json, with an unreadable
+  one, or without a checkpoint that restores; EncoderCheckpointError for an online run whose encoder-init does
+  not fit.
   """
   from eden_jax.ppo import checkpoint
   from eden_jax.ppo.build import build_trainer
@@ -236,9 +242,14 @@ def load_run(run_dir: str | Path, *, encoder_sensors: bool = False) -> Run:
   except ConfigError as e:
     raise RunError(str(e)) from None
   trainer = build_trainer(cfg)
-  step, state = checkpoint.restore(checkpoint.manager(run_dir), trainer.abstract_seeds(cfg.ppo.seeds))
+  if not (run_dir / "checkpoints").is_dir():  # (the manager would create it: a read leaves the folder as it was)
+    raise RunError(f"{run_dir} has no checkpoint (no checkpoints/ folder)")
+  try:
+    step, state = checkpoint.restore(checkpoint.manager(run_dir), trainer.abstract_seeds(cfg.ppo.seeds))
+  except checkpoint.CheckpointDamaged as e:
+    raise RunError(f"{run_dir}: {e}") from None
   if state is None:
-    raise RunError(f"{run_dir} has no checkpoint (checkpoints/ is empty or missing)")
+    raise RunError(f"{run_dir} has no checkpoint (checkpoints/ is empty)")
   if encoder_sensors:
     # The checkpoint's env states hold the run's own sensors, so it restores into the run's trainer; the one
     # handed back reads the encoder's sensors too (its policy's params and normalizer are the same).

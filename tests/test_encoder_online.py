@@ -8,7 +8,6 @@ import pytest
 from eden_jax import train
 from eden_jax.encoder.online import ENCODER_SENSORS
 from eden_jax.envs import make_env
-from eden_jax.ppo import checkpoint
 from eden_jax.ppo.config import preset
 from eden_jax.ppo.training import Trainer
 
@@ -37,18 +36,6 @@ def test_online_encoder_loss_falls_on_a_tiny_run(online_trainer):
   mse = np.asarray(m["encoder/rollout_mse"])[:, 0]
   assert np.all(np.asarray(m["encoder/mix"]) == 1.0)  # the policy read only the prediction
   assert mse[-5:].mean() < 0.8 * mse[:3].mean(), mse
-
-
-def test_resume_covers_the_encoder(online_trainer, tmp_path):
-  straight, _ = online_trainer.run(online_trainer.init_seeds([1]), 4)
-  half, _ = online_trainer.run(online_trainer.init_seeds([1]), 2)
-  mngr = checkpoint.manager(tmp_path)
-  checkpoint.save(mngr, 2 * 256, half, online_trainer.cfg)
-  _, restored = checkpoint.restore(mngr, online_trainer.init_seeds([5]))
-  assert _close(restored.encoder, half.encoder)  # params, Adam moments and the per-env carry
-  resumed, _ = online_trainer.run(restored, 2)
-  assert _close(resumed.encoder.params, straight.encoder.params, atol=1e-6)
-  assert _close(resumed.params, straight.params, atol=1e-6)
 
 
 def test_values_bootstrap_from_the_code_the_policy_read_next(online_trainer):

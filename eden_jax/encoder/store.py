@@ -25,6 +25,7 @@ import numpy as np
 from flax import traverse_util
 
 import eden_jax
+from eden_jax.atomic_write import write_atomic
 from eden_jax.networks.grid_encoder import EncoderConfig, GridEncoder, init_encoder
 
 
@@ -42,7 +43,7 @@ def save_encoder(path: str | Path, params, cfg: EncoderConfig, input_size: int, 
   record = {"config": dataclasses.asdict(cfg), "input_size": int(input_size), "output_size": cfg.output_size,
             "scene": scene, "eden_jax": eden_jax.__version__, **meta}
   tmp.replace(path / "params.npz")
-  (path / "encoder.json").write_text(json.dumps(record, indent=1) + "\n")
+  write_atomic(path / "encoder.json", json.dumps(record, indent=1) + "\n")
   return path
 
 
@@ -64,7 +65,7 @@ def load_encoder(path: str | Path, input_size: int | None = None, output_size: i
       raw[k] = tuple(raw[k])
     cfg = EncoderConfig(**raw)
     stored_in = int(record["input_size"])
-  except (json.JSONDecodeError, KeyError, TypeError) as e:
+  except (ValueError, KeyError, TypeError) as e:  # truncated or overwritten: not JSON, not UTF-8, fields missing
     raise EncoderCheckpointError(f"encoder {path}: encoder.json is unreadable ({e!r})") from None
   try:
     with np.load(npz) as f:

@@ -14,7 +14,7 @@ from pathlib import Path
 import jax
 import orbax.checkpoint as ocp
 
-from eden_jax.ppo.config import TrainConfig
+from eden_jax.ppo.config import ConfigError, TrainConfig
 
 
 def manager(run_dir: str | Path) -> ocp.CheckpointManager:
@@ -39,11 +39,57 @@ def save(mngr: ocp.CheckpointManager, env_steps: int, state, cfg: TrainConfig | 
   mngr.save(env_steps, args=ocp.args.Composite(**parts))
 
 
-def restore(mngr: ocp.CheckpointManager, like, step: int | None = None):
+class CheckpointDamaged(ConfigError):
+  """No checkpoint of a run directory could be read; the message names each one and what was wrong with it."""
+
+
+DAMAGED_DIR = "checkpoints_damaged"
+
+
+def _first_line(e: Exception) -> str:
+  text = str(e).strip().splitlines()
+  line = text[0] if text else type(e).__name__
+  return line if len(line) <= 240 else line[:240] + "..."
+
+
+def _quiet_abandoned_reads() -> None:
+  """Silence what orbax's abandoned reads of a damaged checkpoint print: when one array fails, the reads of the
+  others still in flight end after orbax has closed their asyncio loop, and each reaches `sys.unraisablehook`
+  (Python's default prints it as a traceback on stderr: dozens of "RuntimeError: Event loop is closed"). The
+  hook installed drops only those two kinds of message, for the rest of the process; everything else goes to the
+  hook that was there."""
+  import sys
+
+  previous = sys.unraisablehook
+  if getattr(previous, "eden_jax_quiet", False):
+    return
+
+  def hook(unraisable):
+    text = str(unraisable.exc_value)
+    if (isinstance(unraisable.exc_value, RuntimeError) and "Event loop is closed" in text) or \
+        "while reading array index" in text:
+      return
+    previous(unraisable)
+
+  hook.eden_jax_quiet = True
+  sys.unraisablehook = hook
+
+
+def restore(mngr: ocp.CheckpointManager, like, step: int | None = None, *, set_aside: bool = False):
   """(env steps, state) of the latest (or given) checkpoint; `like` gives the tree structure and shapes: arrays,
-  or shapes alone (`jax.eval_shape`, `Trainer.abstract_seeds`), whose leaves are put on the default device."""
-  step = mngr.latest_step() if step is None else step
-  if step is None:
+  or shapes alone (`jax.eval_shape`, `Trainer.abstract_seeds`), whose leaves are put on the default device.
+  (None, None) when there is none.
+
+  A checkpoint that does not restore (a file of it truncated, overwritten or missing: orbax's reads check the
+  data, so damage is an error, not wrong numbers) gives way to the one before it, with a warning on stderr;
+  CheckpointDamaged when none restores. `set_aside` (a resume, which will write new checkpoints): the damaged
+  ones move into checkpoints_damaged/ beside checkpoints/, kept for inspection, so that orbax neither lists them
+  as the latest nor collides with them when it saves that step again."""
+  import shutil
+  import sys
+
+  steps = sorted(mngr.all_steps(), reverse=True) if step is None else [step]
+  if not steps:
     return None, None
   device = jax.sharding.SingleDeviceSharding(jax.devices()[0])
 
@@ -55,5 +101,29 @@ def restore(mngr: ocp.CheckpointManager, like, step: int | None = None):
     return jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=device)
 
   abstract = jax.tree.map(template, like)
-  out = mngr.restore(step, args=ocp.args.Composite(state=ocp.args.StandardRestore(abstract)))
-  return step, out["state"]
+  folder = Path(mngr.directory)
+  damaged = []
+  for s in steps:
+    try:
+      out = mngr.restore(s, args=ocp.args.Composite(state=ocp.args.StandardRestore(abstract)))
+    except Exception as e:  # noqa: BLE001 (orbax and tensorstore raise ValueError, OSError, JSON, plain Exception)
+      _quiet_abandoned_reads()
+      damaged.append(f"{folder / str(s)}: {_first_line(e)}")
+      continue
+    for d in damaged:
+      print(f"warning: checkpoint {d}; it does not restore", file=sys.stderr)
+    if damaged:
+      print(f"warning: falling back to the checkpoint at step {s:,}", file=sys.stderr)
+    if set_aside and damaged:
+      aside = folder.parent / DAMAGED_DIR
+      aside.mkdir(exist_ok=True)
+      for bad in steps[:steps.index(s)]:
+        target = aside / str(bad)
+        n = 1
+        while target.exists():
+          target, n = aside / f"{bad}.{n}", n + 1
+        shutil.move(str(folder / str(bad)), str(target))
+        print(f"note: moved the damaged checkpoint {folder / str(bad)} to {target}", file=sys.stderr)
+      mngr.reload()
+    return s, out["state"]
+  raise CheckpointDamaged("no checkpoint restores: " + "; ".join(damaged))

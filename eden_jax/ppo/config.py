@@ -454,11 +454,42 @@ def check_resume(stored: TrainConfig, requested: dict) -> TrainConfig:
   return stored.override(**{k: v for k, v in requested.items() if k in RESUMABLE_CHANGES})
 
 
+def _checkpointed_config(run_dir: Path) -> tuple[TrainConfig, Path] | None:
+  """The config the newest readable checkpoint holds a copy of (`checkpoint.save` writes one beside each state, as
+  orbax JSON: checkpoints/STEP/config/metadata), and its path; None when there is none."""
+  folder = run_dir / "checkpoints"
+  steps = sorted((int(d.name) for d in folder.iterdir() if d.name.isdigit()), reverse=True) if folder.is_dir() else []
+  for step in steps:
+    path = folder / str(step) / "config" / "metadata"
+    try:
+      return TrainConfig.from_json(path.read_text()), path
+    except (OSError, ValueError, TypeError, KeyError, AttributeError):  # ConfigError included
+      continue
+  return None
+
+
 def load_run_config(run_dir: Path) -> TrainConfig:
-  path = Path(run_dir) / "config.json"
+  """The config of the run in `run_dir`: its config.json or, where that is missing or damaged (truncated,
+  overwritten) and a checkpoint holds a copy, the newest copy, with a warning (nothing is written: a resume
+  writes config.json anew). ConfigError when there is neither."""
+  import sys
+
+  run_dir = Path(run_dir)
+  path = run_dir / "config.json"
   if not path.is_file():
-    raise ConfigError(f"{run_dir} is not a run directory: no config.json there")
-  try:
-    return TrainConfig.from_json(path.read_text())
-  except (json.JSONDecodeError, TypeError) as e:
-    raise ConfigError(f"{path} is unreadable ({e})") from None
+    problem = None
+  else:
+    try:
+      return TrainConfig.from_json(path.read_text())
+    except ConfigError as e:  # a readable JSON object that is no config (an unknown field, a bad value)
+      problem = f"{path}: {e}"
+    except (ValueError, TypeError, KeyError, AttributeError) as e:  # truncated or overwritten: not UTF-8, not JSON
+      problem = f"{path} is unreadable, truncated or overwritten ({type(e).__name__}: {e})"
+  copy = _checkpointed_config(run_dir)
+  if copy is None:
+    if problem is None:
+      raise ConfigError(f"{run_dir} is not a run directory: no config.json there (and no checkpoint with a copy)")
+    raise ConfigError(f"{problem}; no checkpoint holds a readable copy of it") from None
+  cfg, where = copy
+  print(f"warning: {problem or f'{path} is missing'}; using the copy in {where}", file=sys.stderr)
+  return cfg
