@@ -76,9 +76,8 @@ def test_recurrent_cli_trains_evaluates_and_names_bad_settings(tmp_path, capsys)
   assert train.main(args + ["--total-steps", "256"]) == 0
   rec = json.loads((run / "eval.json").read_text())
   assert rec["per_seed"][0]["episodes"] == 8
-  assert train.main(["--resume", str(run), "--total-steps", "512"]) == 0  # resume restores the policy carry
   rows = [json.loads(l) for l in (run / "metrics.jsonl").read_text().splitlines() if l]
-  assert max(r["step"] for r in rows) == 512
+  assert max(r["step"] for r in rows) == 256  # (a resume's exactness: tests/test_exact_resume.py)
   assert train.main(["--policy", "recurrent", "--rollout-length", "8", "--minibatch-size", "4",
                      "--run-dir", str(tmp_path / "b")]) == 2
   assert "whole env sequences" in capsys.readouterr().err
