@@ -1,0 +1,202 @@
+"""Navigation on a floorplan drawn per episode (`eden_jax.scenes.procedural`): the kinematic tier, with the goal
+given in the observation.
+
+Every reset draws a new `Layout` (arena, walls with doors, start, goal) from the env's key and keeps it in
+``info["layout"]``; the episode rules are `NavEnv`'s (the paper's motion scheme, a move into a wall rejected at
+r_c, r_s every step, r_g at the goal, truncation at `max_steps`), with the walls as arrays instead of a MuJoCo
+model: collision is the agent's disc against the wall boxes (`procedural.wall_distance`), and LiDAR the slab test
+of the boxes in the plane (walls are full height). The observation is the modality's, followed by the goal's:
+
+* grid: grid code (72) + head direction (2) + velocity (2) + the goal's grid code (72: the same cells at the goal);
+* position: the agent's position encoding (4) + velocity (2) + the goal's (4), both over the layout's arena.
+
+`make_procedural_env` wraps it in `AutoReset`, which draws the next episode's layout. Not yet: tags and their
+landmark features, the detector and the camera on generated layouts, and the physics tier (NOTES.md).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import jax
+import jax.numpy as jnp
+from brax.envs.base import Env, State
+
+from eden_jax import gridcode
+from eden_jax.envs import motion
+from eden_jax.envs.wrappers import AutoReset
+from eden_jax.scenes import procedural
+
+MODALITIES = ("grid", "position")
+POSITION_ENCODINGS = ("appendix", "heading")
+
+
+@dataclasses.dataclass(frozen=True)
+class ProceduralConfig:
+  """Settings of the env on procedural layouts (defaults: the MiniWorld tier's)."""
+
+  layout: procedural.LayoutOptions = procedural.LayoutOptions()
+  modality: str = "grid"
+  lidar: bool = False
+  max_steps: int = 400
+  beta_v: float = 0.5
+  beta_w: float = 0.5
+  v_max: float = 0.5
+  w_max: float = math.pi / 4
+  reward_step: float = -0.01
+  reward_collision: float = -0.1
+  reward_goal: float = 1.0
+  goal_time_penalty: float = 0.2
+  success_radius: float = 0.6
+  position_encoding: str = "appendix"
+  lidar_beams: int = 36
+  lidar_range: float = 5.0
+
+  def validate(self) -> None:
+    from eden_jax.config_checks import ConfigError, one_of, positive
+
+    self.layout.validate()
+    one_of(self, "modality", MODALITIES)
+    one_of(self, "position_encoding", POSITION_ENCODINGS)
+    positive(self, "max_steps", "v_max", "w_max", "success_radius", "lidar_beams", "lidar_range")
+    if self.success_radius >= self.layout.min_room_side / 2:
+      raise ConfigError(f"success-radius {self.success_radius} m is half a room or more")
+
+
+class ProceduralNavEnv(Env):
+  """brax `Env` on one env (batch with `jax.vmap`); pure, jittable `reset` and `step`."""
+
+  OBSERVATION_INFO = ("rng", "pose", "measured_velocity", "layout")
+  """The info entries the observation is read from (`AutoReset`'s deferred terminal observation)."""
+
+  def __init__(self, config: ProceduralConfig = ProceduralConfig()):
+    config.validate()
+    self.config = config
+    lay = config.layout
+    self.cells = gridcode.make_grid_cells(gridcode.GridCodeConfig(max_spacing=lay.arena_max / 2))
+    thinnest = lay.wall_thickness
+    self._collision_points = max(1, math.ceil(config.v_max / (2 * lay.agent_radius + thinnest - 1e-3)))
+    self._beam_angles = 2 * jnp.pi * jnp.arange(config.lidar_beams) / config.lidar_beams
+
+  # -- brax Env interface --------------------------------------------------------------
+
+  @property
+  def observation_size(self) -> int:
+    code = self.cells.wave_vectors.shape[0] + 2 if self.config.modality == "grid" else 4
+    goal = self.cells.wave_vectors.shape[0] if self.config.modality == "grid" else 4
+    return code + 2 + goal + (self.config.lidar_beams if self.config.lidar else 0)
+
+  @property
+  def action_size(self) -> int:
+    return 2
+
+  @property
+  def backend(self) -> str:
+    return "jax"
+
+  def reset(self, rng: jax.Array) -> State:
+    return self.observe(self.start_state(rng))
+
+  def step(self, state: State, action: jax.Array) -> State:
+    return self.observe(self.transition(state, action))
+
+  # -- the pieces AutoReset composes -----------------------------------------------------
+
+  def start_state(self, rng: jax.Array) -> State:
+    rng, k_layout = jax.random.split(rng)
+    layout = procedural.generate(k_layout, self.config.layout)
+    zero = jnp.zeros(())
+    info = {"pose": layout.start, "velocity": jnp.zeros(2), "measured_velocity": jnp.zeros(2),
+            "steps": jnp.zeros((), jnp.int32), "path_length": zero, "start_pose": layout.start,
+            "truncation": zero, "rng": rng, "layout": layout, "sensors": {}}
+    metrics = {"collision": zero, "success": zero, "reward/step": zero, "reward/collision": zero,
+               "reward/goal": zero, "nonfinite_action": zero}
+    return State(None, jnp.zeros(self.observation_size), zero, zero, metrics, info)
+
+  def observe(self, state: State) -> State:
+    return state.replace(obs=self.observation(state))
+
+  def observation(self, state: State) -> jax.Array:
+    info = state.info
+    pose, layout = info["pose"], info["layout"]
+    if self.config.modality == "grid":
+      parts = [gridcode.grid_code(pose[:2], self.cells), gridcode.head_direction(pose[2]),
+               info["measured_velocity"], gridcode.grid_code(layout.goal, self.cells)]
+    else:
+      parts = [self.position(pose, layout), info["measured_velocity"],
+               self.position(jnp.concatenate([layout.goal, jnp.zeros(1)]), layout)]
+    if self.config.lidar:
+      parts.append(self.lidar(pose, layout))
+    return jnp.concatenate(parts)
+
+  def transition(self, state: State, action: jax.Array) -> State:
+    if action.shape != (2,):
+      raise ValueError(f"action must have shape (2,) = [linear, angular] acceleration for one env, got "
+                       f"{action.shape}; batch envs with jax.vmap")
+    cfg, info = self.config, state.info
+    finite = jnp.isfinite(action)
+    action = jnp.clip(jnp.where(finite, action, 0.0), -1.0, 1.0)
+    pose, steps, layout = info["pose"], info["steps"] + 1, info["layout"]
+    vel = motion.update_velocity(info["velocity"], action, (cfg.beta_v, cfg.beta_w))
+    collided = self.move_collides(layout, pose, vel)
+    new_pose = jnp.where(collided, pose, motion.arc_move(pose, vel[0] * cfg.v_max, vel[1] * cfg.w_max))
+    vel = vel.at[0].set(jnp.where(collided, 0.0, vel[0]))
+    success = jnp.linalg.norm(new_pose[:2] - layout.goal) <= cfg.success_radius
+    truncation = (steps >= cfg.max_steps) & ~success
+    f = lambda b: b.astype(jnp.float32)
+    r_step = jnp.full((), cfg.reward_step)
+    r_col = cfg.reward_collision * f(collided)
+    r_goal = f(success) * (cfg.reward_goal - cfg.goal_time_penalty * steps / cfg.max_steps)
+    info = {**info, "pose": new_pose, "velocity": vel, "measured_velocity": jnp.where(collided, 0.0, vel),
+            "steps": steps, "path_length": info["path_length"] + jnp.linalg.norm(new_pose[:2] - pose[:2]),
+            "truncation": f(truncation), "rng": jax.random.split(info["rng"])[0]}
+    metrics = {**state.metrics, "collision": f(collided), "success": f(success), "reward/step": r_step,
+               "reward/collision": r_col, "reward/goal": r_goal, "nonfinite_action": f(~jnp.all(finite))}
+    return state.replace(reward=r_step + r_col + r_goal, done=f(success | truncation), metrics=metrics, info=info)
+
+  # -- sensors and collision ------------------------------------------------------------
+
+  def position(self, pose: jax.Array, layout: procedural.Layout) -> jax.Array:
+    """The position baseline's 4 numbers over the layout's arena (`Sensors.position`'s two readings)."""
+    lo, span = layout.arena[:2], layout.arena[2:] - layout.arena[:2]
+    u = 2.0 * (pose[:2] - lo) / span - 1.0
+    if self.config.position_encoding == "appendix":
+      a = jnp.pi * u / 2
+      return jnp.stack([jnp.sin(a[0]), jnp.cos(a[0]), jnp.sin(a[1]), jnp.cos(a[1])])
+    return jnp.concatenate([u, gridcode.head_direction(pose[2])])
+
+  def ray_distance(self, layout: procedural.Layout, origin: jax.Array, angles: jax.Array) -> jax.Array:
+    """(N,) distance from `origin` (2,) along each angle to the nearest wall box (the slab test in the plane;
+    inf where none is hit)."""
+    d = jnp.stack([jnp.cos(angles), jnp.sin(angles)], axis=-1)[:, None]  # [N, 1, 2]
+    p = origin - layout.walls[:, :2]  # [W, 2]
+    h = layout.walls[:, 2:]
+    par = jnp.abs(d) < 1e-12
+    inv = 1.0 / jnp.where(par, 1.0, d)
+    t1, t2 = (-h - p) * inv, (h - p) * inv
+    inside_slab = jnp.abs(p) <= h  # a ray parallel to a slab is in it for every t, or never
+    lo = jnp.where(par, jnp.where(inside_slab, -jnp.inf, jnp.inf), jnp.minimum(t1, t2))
+    hi = jnp.where(par, jnp.where(inside_slab, jnp.inf, -jnp.inf), jnp.maximum(t1, t2))
+    t_in, t_out = jnp.max(lo, axis=-1), jnp.min(hi, axis=-1)  # [N, W]
+    hit = layout.wall_mask & (t_in <= t_out) & (t_out >= 0)
+    t = jnp.where(t_in >= 0, t_in, t_out)
+    return jnp.min(jnp.where(hit, t, jnp.inf), axis=-1)
+
+  def lidar(self, pose: jax.Array, layout: procedural.Layout) -> jax.Array:
+    """(beams,) distances clipped at `lidar_range` and divided by it, beam 0 straight ahead, counter-clockwise."""
+    dist = self.ray_distance(layout, pose[:2], pose[2] + self._beam_angles)
+    return jnp.minimum(dist, self.config.lidar_range) / self.config.lidar_range
+
+  def move_collides(self, layout: procedural.Layout, pose: jax.Array, vel: jax.Array) -> jax.Array:
+    """Whether the agent's disc touches a wall at the end of the move or at evenly spaced points of its arc."""
+    n, cfg = self._collision_points, self.config
+    frac = jnp.arange(1, n + 1, dtype=jnp.float32) / n
+    pts = jax.vmap(lambda s: motion.arc_move(pose, s * vel[0] * cfg.v_max, s * vel[1] * cfg.w_max))(frac)
+    return jnp.any(procedural.wall_distance(layout, pts[:, :2]) < cfg.layout.agent_radius)
+
+
+def make_procedural_env(config: ProceduralConfig = ProceduralConfig(), auto_reset: bool = True):
+  """The env on procedural layouts, auto-resetting onto a new layout after every episode (unbatched)."""
+  env = ProceduralNavEnv(config)
+  return AutoReset(env) if auto_reset else env

@@ -1,0 +1,120 @@
+"""The env on procedural layouts: rays against analytic geometry, a move into a wall rejected, the goal's code in
+the observation, a new layout at every reset, and a tiny PPO run that learns (against a learning rate of 0 in the
+same program)."""
+
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from eden_jax import gridcode
+from eden_jax.config_checks import ConfigError
+from eden_jax.envs.procedural_env import ProceduralConfig, ProceduralNavEnv, make_procedural_env
+from eden_jax.scenes import procedural as pr
+
+SMALL = pr.LayoutOptions(arena_min=6.0, arena_max=7.0, rooms_min=1, rooms_max=2, min_room_side=3.0,
+                         door_min=1.2, door_max=1.6)
+
+
+def _room(w=6.0, h=4.0, inner_x=None, door=(1.0, 2.0)):
+  """A hand-made layout: the outer walls of a w x h arena and, optionally, a wall on x = inner_x with a door
+  spanning y in `door`."""
+  T, t = 2 * SMALL.wall_thickness, SMALL.wall_thickness
+  box = lambda x0, y0, x1, y1: [(x0 + x1) / 2, (y0 + y1) / 2, abs(x1 - x0) / 2, abs(y1 - y0) / 2]
+  walls = [box(-T, -T, w + T, 0), box(-T, h, w + T, h + T), box(-T, 0, 0, h), box(w, 0, w + T, h)]
+  mask = [True] * 4
+  if inner_x is not None:
+    walls += [box(inner_x - t / 2, 0, inner_x + t / 2, door[0]), box(inner_x - t / 2, door[1], inner_x + t / 2, h)]
+    mask += [True, True]
+  walls += [[0.0] * 4] * (SMALL.max_walls - len(walls))
+  mask += [False] * (SMALL.max_walls - len(mask))
+  R = SMALL.rooms_max
+  return pr.Layout(arena=jnp.array([0.0, 0.0, w, h]), walls=jnp.array(walls, jnp.float32), wall_mask=jnp.array(mask),
+                   rooms=jnp.zeros((R, 4)), room_mask=jnp.zeros(R, bool), doors=jnp.zeros((R - 1, 4)),
+                   door_mask=jnp.zeros(R - 1, bool), door_width=jnp.zeros(R - 1), num_rooms=jnp.ones((), jnp.int32),
+                   start=jnp.array([1.0, 1.0, 0.0]), goal=jnp.array([5.0, 3.0]))
+
+
+@pytest.fixture(scope="module")
+def env():
+  return ProceduralNavEnv(ProceduralConfig(layout=SMALL, lidar=True, max_steps=50))
+
+
+def test_rays_through_a_door_and_into_walls_match_the_geometry(env):
+  lay = _room(inner_x=4.0, door=(1.0, 2.0))
+  ray = jax.jit(env.ray_distance)
+  t = SMALL.wall_thickness
+  # From (1, 1.5): east through the open door to the east wall (x = 6); north to y = 4; west to x = 0.
+  d = np.asarray(ray(lay, jnp.array([1.0, 1.5]), jnp.array([0.0, math.pi / 2, math.pi, -math.pi / 2])))
+  np.testing.assert_allclose(d, [5.0, 2.5, 1.0, 1.5], atol=1e-5)
+  # From (1, 3): east into the inner wall's face at x = 4 - t/2; at 45 degrees to the north wall (y = 4).
+  d = np.asarray(ray(lay, jnp.array([1.0, 3.0]), jnp.array([0.0, math.pi / 4])))
+  np.testing.assert_allclose(d, [4.0 - t / 2 - 1.0, math.sqrt(2) * 1.0], atol=1e-5)
+  # Beams are those rays from the pose's heading, clipped at the range and scaled by it.
+  beams = np.asarray(jax.jit(env.lidar)(jnp.array([1.0, 3.0, math.pi / 2]), lay))
+  assert beams[0] == pytest.approx(1.0 / env.config.lidar_range, abs=1e-6)  # north, 1 m
+  assert beams[9] == pytest.approx(1.0 / env.config.lidar_range, abs=1e-6)  # west (heading + 90 degrees), 1 m
+
+
+def test_a_move_into_a_wall_is_rejected_and_the_goal_ends_the_episode(env):
+  lay = _room()
+  state = env.start_state(jax.random.PRNGKey(0))
+  info = {**state.info, "layout": lay, "pose": jnp.array([5.6, 2.0, 0.0]), "velocity": jnp.array([1.0, 0.0])}
+  state = env.observe(state.replace(info=info))
+  step = jax.jit(env.step)
+  nxt = step(state, jnp.array([1.0, 0.0]))  # 0.5 m east from 0.4 m before the east wall: into it
+  np.testing.assert_array_equal(np.asarray(nxt.info["pose"]), np.float32([5.6, 2.0, 0.0]))  # it stays
+  assert float(nxt.metrics["collision"]) == 1.0 and float(nxt.reward) == pytest.approx(-0.11)
+  info = {**state.info, "pose": jnp.array([4.6, 3.0, 0.0])}  # 0.4 m west of the goal at (5, 3)
+  nxt = step(env.observe(state.replace(info=info)), jnp.array([1.0, 0.0]))
+  assert float(nxt.metrics["success"]) == 1.0 and float(nxt.done) == 1.0 and float(nxt.info["truncation"]) == 0
+  assert float(nxt.reward) == pytest.approx(-0.01 + 1.0 - 0.2 * 1 / 50)
+
+
+def test_the_observation_holds_the_goals_grid_code_and_every_reset_draws_a_layout(env):
+  auto = make_procedural_env(ProceduralConfig(layout=SMALL, max_steps=5))
+  reset, step = jax.jit(auto.reset), jax.jit(auto.step)
+  s = reset(jax.random.PRNGKey(1))
+  lay = s.info["layout"]
+  cells = auto.unwrapped.cells
+  np.testing.assert_allclose(np.asarray(s.obs[-72:]), np.asarray(gridcode.grid_code(lay.goal, cells)), atol=1e-6)
+  np.testing.assert_allclose(np.asarray(s.obs[:72]), np.asarray(gridcode.grid_code(lay.start[:2], cells)), atol=1e-6)
+  assert s.obs.shape == (auto.observation_size,) == (148,)
+  for _ in range(5):  # truncated at step 5: the next state is a new episode on a new layout
+    s = step(s, jnp.zeros(2))
+  assert float(s.done) == 1.0 and int(s.info["steps"]) == 0
+  assert not np.allclose(np.asarray(s.info["layout"].walls), np.asarray(lay.walls))
+  # The terminal observation is the ended episode's: its goal's code, not the new one's.
+  np.testing.assert_allclose(np.asarray(s.info["terminal_obs"][-72:]),
+                             np.asarray(gridcode.grid_code(lay.goal, cells)), atol=1e-6)
+  with pytest.raises(ConfigError, match="modality"):
+    ProceduralNavEnv(ProceduralConfig(modality="image"))
+
+
+def test_a_tiny_run_on_small_layouts_learns_and_a_learning_rate_of_0_does_not():
+  # The position modality (the goal's position beside the agent's): one or two rooms of 6-7 m, 60 steps an
+  # episode, 64 envs x 32 steps, two members of one program from the same state, learning rates 1e-3 and 0. On
+  # the 2-core AMD EPYC: return -0.61 -> +0.04 (success 24 % -> 73 %) in 20 iterations, the frozen member stays
+  # at -0.64 to -0.77 (the grid modality does not learn in this budget: goal-directed navigation from grid codes
+  # is what issue 68's longer runs are for).
+  from eden_jax.ppo.config import preset
+  from eden_jax.ppo.hparams import HParams
+  from eden_jax.ppo.training import Trainer
+
+  two = pr.LayoutOptions(arena_min=6.0, arena_max=7.0, rooms_min=1, rooms_max=2, min_room_side=3.0, door_min=1.2,
+                         door_max=1.6)
+  env = make_procedural_env(ProceduralConfig(layout=two, max_steps=60, modality="position",
+                                             position_encoding="heading"))
+  cfg = preset("fast", "cpu", num_envs=64, rollout_length=32, minibatch_size=512, num_seeds=2, learning_rate=1e-3)
+  tr = Trainer(env, cfg)
+  ts = tr.init_seeds([0, 0])  # the same start for both members: only the learning rate differs
+  hp = HParams.of(cfg, 2).replace(learning_rate=jnp.array([1e-3, 0.0]))
+  returns = []
+  for _ in range(2):
+    ts, m = tr.run(ts, 10, hparams=hp)
+    returns.append(np.asarray(m["train/episode_return"]))  # [10, members]
+  early, late = returns[0][5:].mean(0), returns[-1][5:].mean(0)  # (the first iterations see only short episodes)
+  assert late[0] > early[0] + 0.3, (early, late)  # the member that learns
+  assert late[0] > late[1] + 0.3, (early, late)  # against the frozen one
