@@ -55,3 +55,20 @@ def complex_env():
 @pytest.fixture(scope="session")
 def scenes():
   return {n: eden_jax.load_scene(n) for n in eden_jax.list_scenes()}
+
+
+# One tiny trained run for the tests that only read one (load_run, render, damaged run directories), trained once
+# per worker process: open_room, 2 seeds, checkpoints at 128 and 256 env steps, an 8-episode eval.json. Tests that
+# change files copy it first (`shutil.copytree`).
+TINY_RUN_FLAGS = ["--scene", "open_room", "--num-envs", "8", "--rollout-length", "8", "--minibatch-size", "32",
+                  "--iterations-per-call", "2", "--checkpoint-every", "1", "--eval-episodes", "8", "--max-steps",
+                  "50", "--num-seeds", "2"]
+
+
+@pytest.fixture(scope="session")
+def tiny_run(tmp_path_factory):
+  from eden_jax import train
+
+  run = tmp_path_factory.mktemp("shared") / "tiny"
+  assert train.main(["--run-dir", str(run), *TINY_RUN_FLAGS, "--total-steps", "256"]) == 0
+  return run

@@ -10,8 +10,6 @@ import pytest
 
 from eden_jax.runs import RunError, load_run, read_log, truncate_log
 
-TINY = ["--scene", "open_room", "--num-envs", "8", "--rollout-length", "8", "--minibatch-size", "32",
-        "--iterations-per-call", "2", "--checkpoint-every", "1", "--eval-episodes", "4", "--max-steps", "30"]
 DAMAGES = ("truncated", "garbage", "missing")
 
 
@@ -35,18 +33,15 @@ def _leaves(state):
 
 
 @pytest.fixture(scope="module")
-def trained(tmp_path_factory):
-  """A finished tiny run with checkpoints at 128 and 256 env steps and its eval.json, and the states of both
-  checkpoints as restored from the undamaged folder."""
-  from eden_jax import train
+def trained(tiny_run):
+  """conftest's shared tiny run (checkpoints at 128 and 256 env steps, eval.json; the tests damage copies of it)
+  and the states of both checkpoints as restored from the undamaged folder."""
   from eden_jax.ppo import checkpoint
 
-  run = tmp_path_factory.mktemp("damaged") / "base"
-  assert train.main([*TINY, "--run-dir", str(run), "--total-steps", "256"]) == 0
-  ref = load_run(run)
+  ref = load_run(tiny_run)
   like = ref.trainer.abstract_seeds(ref.cfg.ppo.seeds)
-  states = {s: _leaves(checkpoint.restore(checkpoint.manager(run), like, s)[1]) for s in (128, 256)}
-  return run, states, like
+  states = {s: _leaves(checkpoint.restore(checkpoint.manager(tiny_run), like, s)[1]) for s in (128, 256)}
+  return tiny_run, states, like
 
 
 def _copy(trained, tmp_path):

@@ -3,16 +3,13 @@
 import numpy as np
 import pytest
 
-from eden_jax import render, train
+from eden_jax import render
 from eden_jax.scenes import load_scene
 
 
 @pytest.fixture(scope="module")
-def run_dir(tmp_path_factory):
-  run = tmp_path_factory.mktemp("render") / "run"
-  assert train.main(["--run-dir", str(run), "--total-steps", "1024", "--num-envs", "8", "--rollout-length", "16",
-                     "--minibatch-size", "64", "--eval-episodes", "4", "--max-steps", "30", "--num-seeds", "2"]) == 0
-  return run
+def run_dir(tiny_run):
+  return tiny_run  # conftest's shared tiny run (2 seeds); the tests write only outside it
 
 
 def _frames_or_skip(scene, poses, **kw):

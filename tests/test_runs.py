@@ -9,20 +9,10 @@ import numpy as np
 import pytest
 
 import eden_jax
-from eden_jax import evaluate, train
+from eden_jax import evaluate
 from eden_jax.runs import RunError, load_run
 
-TINY = ["--num-envs", "8", "--rollout-length", "8", "--minibatch-size", "32", "--iterations-per-call", "2",
-        "--checkpoint-every", "1", "--eval-episodes", "8", "--max-steps", "50", "--total-steps", str(4 * 64),
-        "--num-seeds", "2"]
 COMMITTED_RUN = Path(__file__).resolve().parent / "data" / "run_9eeccd5"
-
-
-@pytest.fixture(scope="module")
-def tiny_run(tmp_path_factory):
-  run = tmp_path_factory.mktemp("runs") / "tiny"
-  assert train.main(["--run-dir", str(run), *TINY]) == 0
-  return run
 
 
 def test_load_run_recomputes_the_runs_own_evaluation(tiny_run):

@@ -48,7 +48,7 @@ DAMAGED_DIR = "checkpoints_damaged"
 
 def _first_line(e: Exception) -> str:
   text = str(e).strip().splitlines()
-  line = text[0] if text else type(e).__name__
+  line = (text[0] if text else type(e).__name__).split(" See full TensorStore details")[0].rstrip(".")
   return line if len(line) <= 240 else line[:240] + "..."
 
 
@@ -56,18 +56,29 @@ def _quiet_abandoned_reads() -> None:
   """Silence what orbax's abandoned reads of a damaged checkpoint print: when one array fails, the reads of the
   others still in flight end after orbax has closed their asyncio loop, and each reaches `sys.unraisablehook`
   (Python's default prints it as a traceback on stderr: dozens of "RuntimeError: Event loop is closed"). The
-  hook installed drops only those two kinds of message, for the rest of the process; everything else goes to the
-  hook that was there."""
+  hook installed drops only those messages (a closed loop, a failed array read), for the rest of the process;
+  everything else goes to the hook that was there. A read whose error nobody awaits any more is logged by
+  asyncio's logger ("exception was never retrieved", with its traceback): a filter there drops those of failed
+  array reads (tensorstore's "... in OCDBT database")."""
+  import logging
   import sys
+  import warnings
+
+  def abandoned(text: str) -> bool:
+    return any(m in text for m in ("while reading array index", "Event loop is closed", "in OCDBT database"))
 
   previous = sys.unraisablehook
   if getattr(previous, "eden_jax_quiet", False):
     return
+  # A read coroutine never started when its siblings failed: Python warns about it as the process exits.
+  warnings.filterwarnings("ignore", message="coroutine '_read_array_index_and_device_put' was never awaited",
+                          category=RuntimeWarning)
+  logging.getLogger("asyncio").addFilter(
+      lambda record: not ("exception was never retrieved" in record.getMessage() and
+                          (abandoned(record.getMessage()) or abandoned(str(record.exc_info and record.exc_info[1])))))
 
   def hook(unraisable):
-    text = str(unraisable.exc_value)
-    if (isinstance(unraisable.exc_value, RuntimeError) and "Event loop is closed" in text) or \
-        "while reading array index" in text:
+    if abandoned(str(unraisable.exc_value)):
       return
     previous(unraisable)
 
@@ -101,13 +112,13 @@ def restore(mngr: ocp.CheckpointManager, like, step: int | None = None, *, set_a
     return jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=device)
 
   abstract = jax.tree.map(template, like)
+  _quiet_abandoned_reads()  # before the first read: a failing one's siblings report from other threads at once
   folder = Path(mngr.directory)
   damaged = []
   for s in steps:
     try:
       out = mngr.restore(s, args=ocp.args.Composite(state=ocp.args.StandardRestore(abstract)))
     except Exception as e:  # noqa: BLE001 (orbax and tensorstore raise ValueError, OSError, JSON, plain Exception)
-      _quiet_abandoned_reads()
       damaged.append(f"{folder / str(s)}: {_first_line(e)}")
       continue
     for d in damaged:
