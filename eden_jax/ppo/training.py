@@ -151,7 +151,10 @@ class Trainer:
         encoder=encoder,
         params=params,
         opt_state=self.tx.init(params),
-        normalizer=running_statistics.init_state(jnp.zeros((obs_size,))),
+        # Strongly typed (brax's std_eps is a weak-typed scalar): a restored checkpoint's arrays are, and jit
+        # compiles separately for the two, so a resume would miss the fresh run's compiled program.
+        normalizer=jax.tree.map(lambda x: jnp.asarray(x, jnp.result_type(x)),
+                                running_statistics.init_state(jnp.zeros((obs_size,)))),
         env_state=env_state,
         episode_return=jnp.zeros(envs),
         rng=k_run,
@@ -165,7 +168,10 @@ class Trainer:
     # orthogonal initializer's QR, which deadlocked on the CPU backend (jax 0.10.2).
     init = jax.jit(self.init)
     states = [init(jax.random.PRNGKey(int(s))) for s in seeds]
-    return jax.tree.map(lambda *xs: jnp.stack(xs), *states)
+    # Committed to the default device, as a restored checkpoint's arrays are: jit compiles separately for
+    # committed and uncommitted arguments, so otherwise a resume compiled the training program again instead
+    # of finding the fresh run's in the persistent compilation cache.
+    return jax.device_put(jax.tree.map(lambda *xs: jnp.stack(xs), *states), jax.devices()[0])
 
   def abstract_seeds(self, seeds) -> TrainState:
     """What `init_seeds(seeds)` would return, as shapes and dtypes (`jax.eval_shape`), without running or
