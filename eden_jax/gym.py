@@ -81,7 +81,18 @@ def _check_action(action, shape: tuple[int, ...]) -> jax.Array:
 
 
 class _Frames:
-  """render(): the top view of the floorplan with the agent (and its camera view), by `eden_jax.envs.frames`."""
+  """What both envs share: the key stream of `reset`, and render()'s top view of the floorplan with the agent (and
+  its camera view), by `eden_jax.envs.frames`."""
+
+  def _next_key(self, seed: int | None) -> jax.Array:
+    """The next reset's key: the stream restarts from `PRNGKey(seed)` when a seed is given (from Gymnasium's
+    `np_random` when none was ever given) and goes on by `jax.random.split`."""
+    if seed is not None:
+      self._key = jax.random.PRNGKey(seed)
+    elif self._key is None:
+      self._key = jax.random.PRNGKey(int(self.np_random.integers(2**31)))
+    self._key, key = jax.random.split(self._key)
+    return key
 
   def _frame_renderer(self):
     from eden_jax.envs.frames import FrameRenderer
@@ -121,11 +132,7 @@ class NavGymEnv(_Frames, gymnasium.Env):
     key is `jax.random.split(PRNGKey(seed))[1]` (each later reset takes the next split); without a seed, the
     stream goes on (or starts from Gymnasium's `np_random` the first time)."""
     super().reset(seed=seed)
-    if seed is not None:
-      self._key = jax.random.PRNGKey(seed)
-    elif self._key is None:
-      self._key = jax.random.PRNGKey(int(self.np_random.integers(2**31)))
-    self._key, key = jax.random.split(self._key)
+    key = self._next_key(seed)
     self._state = self._reset(key)
     return _numpy(self._state.obs), self._info(self._state)
 
@@ -182,11 +189,7 @@ class VectorNavEnv(_Frames, gymnasium.vector.VectorEnv):
     envs' keys are `jax.random.split(k, num_envs)` of `k = jax.random.split(PRNGKey(seed))[1]` (a later reset
     without a seed takes the next split)."""
     super().reset(seed=seed)
-    if seed is not None:
-      self._key = jax.random.PRNGKey(seed)
-    elif self._key is None:
-      self._key = jax.random.PRNGKey(int(self.np_random.integers(2**31)))
-    self._key, key = jax.random.split(self._key)
+    key = self._next_key(seed)
     self._state = self._reset(jax.random.split(key, self.num_envs))
     s = self._state
     return _numpy(s.obs), {"success": np.zeros(self.num_envs, bool),
@@ -196,19 +199,19 @@ class VectorNavEnv(_Frames, gymnasium.vector.VectorEnv):
     if self._state is None:
       raise gymnasium.error.ResetNeeded("call reset() before step()")
     self._state = self._step(self._state, _check_action(actions, (self.num_envs, 2)))
-    s = jax.device_get(self._state)
-    done = np.asarray(s.done) > 0
-    truncated = np.asarray(s.info["truncation"]) > 0
-    terminated = done & ~truncated
-    end = s.info["episode_end"]
+    st = self._state  # only what step returns comes to the host, in one transfer
+    obs, reward, done, truncated, success, final, ended, steps, pose = jax.device_get(
+        (st.obs, st.reward, st.done, st.info["truncation"], st.metrics["success"], st.info["terminal_obs"],
+         st.info["episode_end"]["steps"], st.info["steps"], st.info["pose"]))
+    done, truncated = np.asarray(done) > 0, np.asarray(truncated) > 0
     info = {
-        "success": np.asarray(s.metrics["success"]) > 0,
-        "final_obs": _numpy(s.info["terminal_obs"]), "_final_obs": done,
+        "success": np.asarray(success) > 0,
+        "final_obs": _numpy(final), "_final_obs": done,
         # the ended episode's length, and the next episode's pose and steps where one began
-        "episode_steps": np.asarray(end["steps"]), "_episode_steps": done,
-        "steps": np.asarray(s.info["steps"]), "pose": np.asarray(s.info["pose"], np.float64),
+        "episode_steps": np.asarray(ended), "_episode_steps": done,
+        "steps": np.asarray(steps), "pose": np.asarray(pose, np.float64),
     }
-    return _numpy(s.obs), np.asarray(s.reward, np.float32), terminated, truncated, info
+    return _numpy(obs), np.asarray(reward, np.float32), done & ~truncated, truncated, info
 
   def render(self):
     """A tuple of each env's frame (top view and camera view, RGB [size, 2 * size, 3]); None without

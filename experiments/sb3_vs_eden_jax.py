@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 import time
 from pathlib import Path
@@ -35,6 +34,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import eden_jax  # noqa: E402
 import eden_jax.gym  # noqa: E402
 from common import device_tag  # noqa: E402
+from eden_jax.evaluation import _wilson  # noqa: E402
 from eden_jax.machine import cpu_model  # noqa: E402
 
 TEST_ENVS, TEST_SEED = 1000, 12345
@@ -110,14 +110,6 @@ def first_episode_success(act, scene: str, max_steps: int) -> dict:
   n, k = TEST_ENVS, int(success.sum())
   return {"episodes": n, "success_rate": k / n, "ci95_wilson": _wilson(k, n),
           "mean_steps": float(steps.mean())}
-
-
-def _wilson(k: int, n: int, z: float = 1.96) -> list[float]:
-  p = k / n
-  d = 1 + z * z / n
-  c = (p + z * z / (2 * n)) / d
-  h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
-  return [max(0.0, c - h), min(1.0, c + h)]
 
 
 def train_sb3(scene: str, steps: int, cfg) -> dict:
