@@ -36,7 +36,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from eden_jax.analysis.floorplan import plot_trajectories
+from eden_jax.analysis.floorplan import plot_layout_trajectories, plot_trajectories
 from eden_jax.atomic_write import write_atomic
 from eden_jax.scenes import Scene, load_scene
 from eden_jax.scenes.shortest_path import shortest_path_length
@@ -51,19 +51,30 @@ def eval_key(run_seed: int) -> jax.Array:
   return jax.random.PRNGKey(run_seed + EVAL_SEED_OFFSET)
 
 
+def test_env(trainer):
+  """The env a run is tested in: the one it trained in, or for procedural layouts the same env drawing from the
+  held-out layout stream (`eden_jax.scenes.procedural.draw_layout_id`): a zero-shot test on layouts never trained
+  on."""
+  env = trainer.env.unwrapped
+  return env.with_layout_stream("held_out") if hasattr(env, "with_layout_stream") else env
+
+
 def make_episode_runner(trainer, episodes: int, num_trajectories: int = 8, deterministic: bool = True,
-                        reader=None):
+                        reader=None, env=None):
   """A jitted fn(params, normalizer, key, encoder_params=None) -> per-episode arrays for one seed.
 
   With `reader` (an `eden_jax.encoder.online.EncoderReader`) the policy reads
   the encoder's predicted code instead of the ground truth, the encoder's carry
   stepped per env from the paper's h0; `encoder_params` are its parameters.
+  `env`: the (unwrapped) env to run in (default: `test_env(trainer)`).
 
   Returned keys: start_pose [E, 3], success, return, steps, path_length [E],
   code_sq_error [E] (mean squared error of the code the policy read, 0 without
-  an encoder), trajectory [T + 1, n, 3] poses of the first n episodes, alive [T + 1, n].
+  an encoder), trajectory [T + 1, n, 3] poses of the first n episodes, alive [T + 1, n]; in an env that draws a
+  layout per episode also shortest_path and normalizer_l1 [E] (its `references`), layout_id [E] and layouts (the
+  first n episodes' `Layout`).
   """
-  env = trainer.env.unwrapped
+  env = test_env(trainer) if env is None else env
   horizon = env.config.max_steps
   n = min(num_trajectories, episodes)
 
@@ -71,6 +82,10 @@ def make_episode_runner(trainer, episodes: int, num_trajectories: int = 8, deter
   def run(params, normalizer, key, encoder_params=None):
     k_reset, k_act = jax.random.split(key)
     s = jax.vmap(env.reset)(jax.random.split(k_reset, episodes))
+    per_layout = {}
+    if hasattr(env, "references"):  # shortest paths on each episode's own layout, 64 layouts at a time
+      per_layout = jax.lax.map(env.references, s, batch_size=64)
+      per_layout.update(layout_id=s.info["layout_id"], layouts=jax.tree.map(lambda x: x[:n], s.info["layout"]))
     zeros = jnp.zeros(episodes)
     carry = None if reader is None else reader.fresh_carry(s.obs)
     pcarry = trainer.initial_policy_carry(episodes)
@@ -106,6 +121,7 @@ def make_episode_runner(trainer, episodes: int, num_trajectories: int = 8, deter
         "path_length": path,
         "trajectory": jnp.concatenate([start[None, :n], poses]),
         "alive": jnp.concatenate([jnp.ones((1, n)), alive]),
+        **per_layout,
     }
 
   return run
@@ -138,6 +154,23 @@ def normalized_steps(scene: Scene, start_xy: np.ndarray, steps: np.ndarray) -> n
   return steps / d_total
 
 
+def _references(scene: Scene | None, ep: dict) -> tuple[np.ndarray, np.ndarray]:
+  """(shortest path length, normalized steps) per episode: from the env's own per-layout references where the
+  runner measured them (procedural layouts), otherwise from the fixed scene."""
+  if "shortest_path" in ep:
+    return ep["shortest_path"].astype(np.float64), ep["steps"] / ep["normalizer_l1"]
+  start = ep["start_pose"][:, :2]
+  return shortest_path_length(scene, start), normalized_steps(scene, start, ep["steps"])
+
+
+def _layout_summary(ids: np.ndarray) -> dict:
+  """Which layout stream the episodes' layouts came from and how many distinct ones there were."""
+  from eden_jax.scenes.procedural import layout_stream
+
+  streams = sorted({layout_stream(i) for i in np.unique(ids)})
+  return {"stream": streams[0] if len(streams) == 1 else streams, "distinct": int(np.unique(ids).size)}
+
+
 def spl(success: np.ndarray, shortest: np.ndarray, travelled: np.ndarray) -> np.ndarray:
   """Success weighted by path length: success * l / max(p, l), per episode."""
   return success * shortest / np.maximum(np.maximum(travelled, shortest), 1e-9)
@@ -160,15 +193,16 @@ def success_by_shortest_path(success: np.ndarray, shortest: np.ndarray,
   return bands
 
 
-def summarize(scene: Scene, ep: dict) -> dict:
-  """The eval.json metrics of one seed from the per-episode arrays."""
-  ep = {k: np.asarray(v) for k, v in ep.items()}
+def summarize(scene: Scene | None, ep: dict) -> dict:
+  """The eval.json metrics of one seed from the per-episode arrays (`scene` None for per-episode layouts, whose
+  references the runner measured)."""
+  ep = {k: np.asarray(v) for k, v in ep.items() if k != "layouts"}
   success = ep["success"] > 0
-  start = ep["start_pose"][:, :2]
-  shortest = shortest_path_length(scene, start)
+  shortest, ns = _references(scene, ep)
   n, k = success.size, int(success.sum())
-  ns = normalized_steps(scene, start, ep["steps"])
+  layouts = {"layouts": _layout_summary(ep["layout_id"])} if "layout_id" in ep else {}
   return {
+      **layouts,
       "episodes": n,
       "success_rate": k / n,
       "success_rate_ci95": _wilson(k, n),
@@ -193,7 +227,7 @@ def evaluate_seeds(trainer, state, key, episodes: int, deterministic: bool = Tru
   """
   if reader is None and trainer.online is not None:
     reader = trainer.online
-  runner = make_episode_runner(trainer, episodes, deterministic=deterministic, reader=reader)
+  runner = make_episode_runner(trainer, episodes, deterministic=deterministic, reader=reader)  # in test_env
   num_seeds = jax.tree.leaves(state.params)[0].shape[0]
   summaries, raws = [], []
   for s in range(num_seeds):
@@ -204,7 +238,7 @@ def evaluate_seeds(trainer, state, key, episodes: int, deterministic: bool = Tru
       enc = jax.tree.map(lambda x: x[s], state.encoder.params)
     raw = jax.device_get(runner(params, normalizer, jax.random.fold_in(key, s), enc))
     raws.append(raw)
-    summaries.append(summarize(trainer.env.unwrapped.scene, raw))
+    summaries.append(summarize(getattr(trainer.env.unwrapped, "scene", None), raw))
   return summaries, raws
 
 
@@ -214,7 +248,9 @@ def readings(cfg) -> dict:
   out = {}
   if cfg.env.modality == "position":
     out["position_encoding"] = cfg.env.position_encoding
-  if load_scene(cfg.env.scene).tier == "gazebo":
+  if cfg.env.procedural:
+    out["layouts"] = "held_out"  # test_env: zero-shot, on the layout stream training never draws from
+  elif load_scene(cfg.env.scene).tier == "gazebo":
     out["control_period_s"] = cfg.env.control_period_s
     if cfg.env.physics:
       out["physics_timestep_s"] = cfg.env.physics_timestep
@@ -257,10 +293,16 @@ def save_eval(run_dir: Path, cfg, record: dict, raws: list[dict], name: str = "e
     last = int(alive.sum()) + 1  # poses while alive plus the final one
     paths.append(raw["trajectory"][:last, j, :2])
     oks.append(bool(raw["success"][j] > 0))
-  plot_trajectories(load_scene(cfg.env.scene), paths, oks, run_dir / f"{name}_trajectories.png",
-                    title=f"{cfg.env.scene}, {cfg.env.modality}: seed {cfg.ppo.seed}, "
-                          f"{record['env_steps_per_seed']:,} steps, "
-                          f"success {record['per_seed'][0]['success_rate']:.1%}")
+  title = (f"{cfg.env.scene}, {cfg.env.modality}: seed {cfg.ppo.seed}, {record['env_steps_per_seed']:,} steps, "
+           f"success {record['per_seed'][0]['success_rate']:.1%}")
+  if "layouts" in raw:  # one panel per episode, each on its own layout
+    layouts = [jax.tree.map(lambda x, j=j: np.asarray(x[j]), raw["layouts"]) for j in range(len(paths))]
+    from eden_jax.envs.procedural_env import ProceduralConfig
+
+    plot_layout_trajectories(layouts, paths, oks, ProceduralConfig.success_radius,
+                             run_dir / f"{name}_trajectories.png", title=title)
+    return
+  plot_trajectories(load_scene(cfg.env.scene), paths, oks, run_dir / f"{name}_trajectories.png", title=title)
 
 
 def write_eval(run_dir: Path, cfg, summaries: list[dict], raws: list[dict], step: int, deterministic: bool,

@@ -34,6 +34,9 @@ def episode_poses(run_dir: Path, episodes: int, seed: int = 0,
   from eden_jax.runs import RunError, load_run
 
   cfg = load_run_config(run_dir)
+  if cfg.env.procedural:
+    raise RenderError(f"{run_dir} trained on procedural layouts, which render does not draw yet (one layout per "
+                      f"episode): its eval_trajectories.png shows test episodes, each on its own layout")
   if not 0 <= run_seed < cfg.ppo.num_seeds:
     raise RenderError(f"--run-seed {run_seed}: {run_dir} trained {cfg.ppo.num_seeds} seed(s), numbered 0 to "
                       f"{cfg.ppo.num_seeds - 1}")

@@ -43,6 +43,7 @@ def test_flags_of_the_online_encoder_keep_their_names():
     ("fast", {}),
     ("paper", {"scene": "office_open", "modality": "position", "position_encoding": "heading"}),
     ("fast", {"encoder": "online", "encoder_mix": (0.0, 0.5), "encoder_envs": 16, "num_envs": 32}),
+    ("fast", {"scene": "procedural", "modality": "position", "layout_rooms_max": 3, "layout_door_min": 1.2}),
 ])
 def test_flat_names_and_json_round_trip(name, overrides):
   cfg = preset(name, "cpu", **overrides)
@@ -50,7 +51,7 @@ def test_flat_names_and_json_round_trip(name, overrides):
   assert TrainConfig.from_flat(**cfg.flat()) == cfg
   assert TrainConfig.from_json(cfg.to_json()) == cfg
   tree = json.loads(cfg.to_json())
-  assert set(tree) == {"preset", "env", "network", "ppo", "run", "online_encoder"}
+  assert set(tree) == {"preset", "env", "layout", "network", "ppo", "run", "online_encoder"}
   assert (tree["online_encoder"] is None) == ("encoder" not in overrides)
 
 
@@ -61,6 +62,8 @@ def test_sections_land_where_their_layers_read_them():
   assert cfg.network.hidden == (64, 64) and cfg.run.eval_episodes == 20 and cfg.encoder == "online"
   off = cfg.override(encoder="none")
   assert off.online_encoder is None and off.ppo.num_envs == 32
+  lay = preset("fast", "cpu", scene="procedural", layout_rooms_max=3, layout_arena_min=9.0).layout
+  assert (lay.rooms_max, lay.arena_min, flag(lay, "door_max")) == (3, 9.0, "layout-door-max")
   # The paper preset's gazebo encoder comes with the online encoder only.
   assert preset("paper", "cpu", scene="office_open", encoder="online", policy="mlp").online_encoder.arch == "gazebo"
 

@@ -164,3 +164,23 @@ def test_path_lengths_equal_scipys_dijkstra_on_the_same_grid(layouts):
     start = np.asarray(lay.start[:2])
     d = float(pr.path_length_from(lay, OPTS, start, lengths[i]))
     assert np.isfinite(d) and d >= np.linalg.norm(start - lay.goal) - 2 * OPTS.resolution
+
+
+def test_the_training_and_held_out_layout_streams_are_disjoint():
+  keys = jax.random.split(jax.random.PRNGKey(7), 4096)
+  draw = jax.jit(jax.vmap(pr.draw_layout_id, (0, None)), static_argnums=1)
+  train, held = np.asarray(draw(keys, "train")), np.asarray(draw(keys, "held_out"))
+  assert (train % 2 == 0).all() and (held % 2 == 1).all()  # the ids' parity
+  assert not set(train.tolist()) & set(held.tolist())
+  assert len(set(train.tolist())) > 4000  # ids are drawn from 2^31 a stream: repeats are rare
+  assert {pr.layout_stream(i) for i in held[:50]} == {"held_out"}
+  # The layouts themselves: a held-out layout is none of the training ones (arena sizes and walls compared), and
+  # an id gives the same layout whenever it is drawn.
+  gen = jax.jit(jax.vmap(lambda i: pr.generate(pr.layout_key(i), OPTS)))
+  lt, lh = gen(train[:64]), gen(held[:64])
+  sig = lambda lay: {tuple(np.round(np.asarray(w).ravel(), 4)) for w in lay.walls}
+  assert not sig(lt) & sig(lh)
+  again = gen(train[:64])
+  np.testing.assert_array_equal(np.asarray(again.walls), np.asarray(lt.walls))
+  with pytest.raises(ConfigError, match="layout stream"):
+    pr.draw_layout_id(keys[0], "test")

@@ -118,3 +118,49 @@ def test_a_tiny_run_on_small_layouts_learns_and_a_learning_rate_of_0_does_not():
   early, late = returns[0][5:].mean(0), returns[-1][5:].mean(0)  # (the first iterations see only short episodes)
   assert late[0] > early[0] + 0.3, (early, late)  # the member that learns
   assert late[0] > late[1] + 0.3, (early, late)  # against the frozen one
+
+
+def test_the_evaluation_references_are_the_shortest_path_into_the_goal_disc_and_the_doors_l1(env):
+  # One wall at x = 3 with a door over y in [1, 2] between the start (1, 1) and the goal (5, 3): the shortest
+  # path into the goal disc (radius 0.6) goes round the door's end (3, 2) widened by the agent's radius and the
+  # wall's half thickness, then straight on to the disc; by hand, within the 16-connected grid's ~3 %.
+  lay = _room(inner_x=3.0, door=(1.0, 2.0))
+  lay = lay._replace(doors=lay.doors.at[0].set(jnp.array([2.95, 1.0, 3.05, 2.0])),
+                     door_mask=lay.door_mask.at[0].set(True))
+  state = env.start_state(jax.random.PRNGKey(0))
+  state = state.replace(info={**state.info, "layout": lay, "start_pose": lay.start})
+  ref = jax.device_get(env.references(state))
+  corner = np.array([3.0, 2.0 - 0.25 - 0.05])  # the door's upper end, less the agent's radius and half a wall
+  start, goal = np.array([1.0, 1.0]), np.array([5.0, 3.0])
+  by_hand = np.linalg.norm(corner - start) + np.linalg.norm(goal - corner) - 0.6
+  assert abs(ref["shortest_path"] - by_hand) < 0.04 * by_hand + 0.1, (ref, by_hand)
+  assert ref["normalizer_l1"] == pytest.approx(abs(1.0 - 3.0) + abs(1.0 - 1.5))  # |p0 - D|_1 to the one door
+
+
+def test_a_procedural_run_trains_tests_zero_shot_on_held_out_layouts_and_refuses_what_it_lacks(tmp_path):
+  import json
+
+  import eden_jax
+  from eden_jax import evaluate
+  from eden_jax.ppo.config import validate
+
+  cfg = eden_jax.preset("fast", scene="procedural", modality="position", num_envs=8, rollout_length=8,
+                        minibatch_size=32, total_steps=128, eval_episodes=16, max_steps=30, layout_rooms_max=3,
+                        layout_arena_max=10.0, run_dir=str(tmp_path / "run"))
+  eden_jax.train(cfg)
+  rec = json.loads((tmp_path / "run" / "eval.json").read_text())
+  seed = rec["per_seed"][0]
+  assert rec["scene"] == "procedural" and rec["layouts"] == "held_out"
+  assert seed["layouts"] == {"stream": "held_out", "distinct": 16}  # every test episode on its own unseen layout
+  assert 0.0 <= seed["spl"]["mean"] <= seed["success_rate"] + 1e-9
+  assert sum(b["episodes"] for b in seed["success_by_shortest_path"]) == 16
+  assert (tmp_path / "run" / "eval_trajectories.png").stat().st_size > 10_000
+  again = evaluate.main([str(tmp_path / "run"), "--name", "again"])
+  assert again == 0
+  assert json.loads((tmp_path / "run" / "again.json").read_text())["per_seed"] == rec["per_seed"]
+  for bad, says in ((dict(modality="image"), "grid and position modalities"), (dict(physics=True), "physics"),
+                    (dict(layout_door_max=4.0), "layout-door-max"), (dict(encoder="online"), "landmark"),
+                    (dict(scene="open_room"), "layout-arena-max, layout-rooms-max apply to --scene procedural")):
+    with pytest.raises(ConfigError, match=says):
+      validate(eden_jax.preset("fast", **{"scene": "procedural", "layout_rooms_max": 3, "layout_arena_max": 10.0,
+                                          **bad}))

@@ -51,3 +51,50 @@ def plot_trajectories(scene: Scene, paths: list[np.ndarray], successes: list[boo
   fig.tight_layout()
   fig.savefig(out)
   plt.close(fig)
+
+
+def draw_layout(ax, layout, success_radius: float) -> None:
+  """One procedural layout (`eden_jax.scenes.procedural.Layout` as numpy arrays): walls (grey), doors (dashed
+  gaps), the goal and its success disc."""
+  for (cx, cy, hx, hy), on in zip(layout.walls, layout.wall_mask):
+    if on:
+      ax.add_patch(plt.Rectangle((cx - hx, cy - hy), 2 * hx, 2 * hy, color="0.45", lw=0))
+  for (x0, y0, x1, y1), on in zip(layout.doors, layout.door_mask):
+    if on:
+      ax.plot(*_door_line(x0, y0, x1, y1), color="0.6", lw=0.8, ls=":")
+  g = np.asarray(layout.goal)
+  ax.add_patch(plt.Circle(g, success_radius, color="tab:blue", alpha=0.15, lw=0))
+  ax.add_patch(plt.Rectangle(g - 0.15, 0.3, 0.3, color="tab:blue"))
+  w, h = float(layout.arena[2]), float(layout.arena[3])
+  ax.set_xlim(-0.4, w + 0.4)
+  ax.set_ylim(-0.4, h + 0.4)
+  ax.set_aspect("equal")
+  ax.tick_params(labelsize=6)
+
+
+def _door_line(x0, y0, x1, y1):
+  """The door's gap as the line along its wall's centre."""
+  if x1 - x0 < y1 - y0:  # a gap in a vertical wall: along y
+    return [(x0 + x1) / 2] * 2, [y0, y1]
+  return [x0, x1], [(y0 + y1) / 2] * 2
+
+
+def plot_layout_trajectories(layouts: list, paths: list[np.ndarray], successes: list[bool], success_radius: float,
+                             out: str | Path, title: str = "") -> None:
+  """PNG of one panel per episode: its layout and its trajectory (failures dashed)."""
+  n = len(paths)
+  cols = min(4, n)
+  rows = -(-n // cols)
+  fig, axes = plt.subplots(rows, cols, figsize=(2.6 * cols, 2.6 * rows + 0.3), dpi=110, squeeze=False)
+  for k, ax in enumerate(axes.ravel()):
+    if k >= n:
+      ax.axis("off")
+      continue
+    draw_layout(ax, layouts[k], success_radius)
+    p, ok = paths[k], successes[k]
+    ax.plot(p[:, 0], p[:, 1], color="tab:green" if ok else "tab:red", lw=1.1, ls="-" if ok else "--")
+    ax.plot(p[0, 0], p[0, 1], "o", color="k", ms=3)
+  fig.suptitle(title, fontsize=9)
+  fig.tight_layout()
+  fig.savefig(out)
+  plt.close(fig)

@@ -8,7 +8,7 @@ from eden_jax.envs.nav_env import MODALITIES, EnvConfig, NavEnv
 from eden_jax.envs.physics import PhysicsNavEnv, RobotConfig
 from eden_jax.envs.sensors import SENSOR_NAMES, SensorConfig
 from eden_jax.envs.wrappers import AutoReset
-from eden_jax.scenes import load_scene
+from eden_jax.scenes import load_scene, procedural
 
 
 def make_env(scene: str = "open_room", modality: str = "grid", lidar: bool = False, *, auto_reset: bool = True,
@@ -24,10 +24,15 @@ def make_env(scene: str = "open_room", modality: str = "grid", lidar: bool = Fal
       MJX physics (`eden_jax.envs.physics`); None: the kinematic MiniWorld tier.
     **overrides: fields of `EnvConfig` (e.g. max_steps=200, v_max=0.3).
 
+  `scene` "procedural" draws a floorplan per episode (`eden_jax.envs.procedural_env`): `layout` (a
+  `LayoutOptions`) and the overrides are fields of `ProceduralConfig` (max_steps None: its default).
+
   Raises:
     SceneError: for an unknown or invalid scene. ValueError: for an unknown
-      modality or override.
+      modality or override (ConfigError, a ValueError, for bad layout options).
   """
+  if scene == procedural.SCENE_NAME:
+    return _make_procedural(modality, lidar, auto_reset, physics, **overrides)
   fields = {f.name for f in dataclasses.fields(EnvConfig)}
   unknown = sorted(set(overrides) - fields)
   if unknown:
@@ -35,6 +40,25 @@ def make_env(scene: str = "open_room", modality: str = "grid", lidar: bool = Fal
   config = EnvConfig(modality=modality, lidar=lidar, **overrides)
   env = NavEnv(load_scene(scene), config) if physics is None else PhysicsNavEnv(load_scene(scene), config, physics)
   return AutoReset(env) if auto_reset else env
+
+
+def _make_procedural(modality: str, lidar: bool, auto_reset: bool, physics, layout=None, extra_sensors=(),
+                     **overrides):
+  from eden_jax.envs.procedural_env import ProceduralConfig, make_procedural_env
+
+  if physics is not None:
+    raise ValueError("scene procedural has no physics tier: MJX compiles one model, not per-env walls")
+  if extra_sensors:
+    raise ValueError(f"scene procedural has no extra sensors ({', '.join(extra_sensors)}): its layouts have no tags "
+                     f"or camera yet")
+  fields = {f.name for f in dataclasses.fields(ProceduralConfig)} - {"layout", "modality", "lidar"}
+  unknown = sorted(set(overrides) - fields)
+  if unknown:
+    raise ValueError(f"unknown procedural env option(s) {', '.join(unknown)}; ProceduralConfig has "
+                     f"{', '.join(sorted(fields))}")
+  overrides = {k: v for k, v in overrides.items() if v is not None}
+  config = ProceduralConfig(layout=layout or procedural.LayoutOptions(), modality=modality, lidar=lidar, **overrides)
+  return make_procedural_env(config, auto_reset)
 
 
 __all__ = ["MODALITIES", "SENSOR_NAMES", "AutoReset", "EnvConfig", "NavEnv", "PhysicsNavEnv", "RobotConfig",

@@ -17,7 +17,8 @@ class EnvOptions:
   """The scene, the policy's observation and its sensors, and the motion tier."""
 
   scene: str = "open_room"
-  """Scene name (open_room, complex_room, ...) or the path of a scene .json."""
+  """Scene name (open_room, complex_room, ...), the path of a scene .json, or procedural: a floorplan drawn per
+  episode (the --layout-* options; the grid and position modalities, the goal's code in the observation)."""
   modality: str = "grid"
   """Policy input: grid (ground-truth grid code + heading), position, detector (an ideal goal detector), or
   image (the ray-cast RGB camera, read by the paper's CNN); all get velocity."""
@@ -100,6 +101,9 @@ class EnvOptions:
     if not 0.0 <= self.detector_miss_rate <= 1.0 or self.detector_noise < 0:
       raise ConfigError(f"detector-miss-rate must lie in [0, 1] and detector-noise be >= 0, got "
                         f"{self.detector_miss_rate}, {self.detector_noise}")
+    if self.procedural:
+      self._validate_procedural()
+      return
     try:
       scene = load_scene(self.scene)
     except SceneError as e:
@@ -107,6 +111,26 @@ class EnvOptions:
     if scene.tier != "gazebo" and self.control_period:
       raise ConfigError(f"control-period applies to the office (gazebo-tier) scenes, whose steps are simulated "
                         f"seconds; {self.scene}'s step is a MiniWorld step")
+
+  @property
+  def procedural(self) -> bool:
+    """Whether the scene is drawn per episode (`eden_jax.envs.procedural_env`)."""
+    from eden_jax.scenes.procedural import SCENE_NAME
+
+    return self.scene == SCENE_NAME
+
+  def _validate_procedural(self) -> None:
+    from eden_jax.envs.procedural_env import MODALITIES as PROCEDURAL_MODALITIES
+
+    if self.modality not in PROCEDURAL_MODALITIES:
+      raise ConfigError(f"scene procedural has the {' and '.join(PROCEDURAL_MODALITIES)} modalities (the goal's "
+                        f"code or position in the observation), not {self.modality!r}: its layouts have no tags "
+                        f"or camera yet")
+    for name, why in (("physics", "the physics tier (MJX compiles one model, not per-env walls)"),
+                      ("control_period", "a control period (a MiniWorld-tier step)"),
+                      ("lidar_rays_per_beam", "sector-averaged LiDAR beams"), ("lidar_noise", "LiDAR noise")):
+      if getattr(self, name) != getattr(EnvOptions, name):
+        raise ConfigError(f"{name.replace('_', '-')} does not apply to scene procedural: it has no {why}")
 
   def make_options(self, visual_extractor: str | None = None) -> dict:
     """The `make_env` options besides scene, modality, LiDAR, episode length and extra sensors: the sensor
@@ -130,9 +154,17 @@ class EnvOptions:
       out.update(v_max=robot.v_max * self.control_period, w_max=robot.w_max * self.control_period)
     return out
 
-  def make(self, extra_sensors: tuple[str, ...] = (), visual_extractor: str | None = None, auto_reset: bool = True):
-    """The env these options describe (unbatched), also computing `extra_sensors` into info['sensors']."""
+  def make(self, extra_sensors: tuple[str, ...] = (), visual_extractor: str | None = None, auto_reset: bool = True,
+           layout=None):
+    """The env these options describe (unbatched), also computing `extra_sensors` into info['sensors'];
+    `layout`: the `LayoutOptions` of scene procedural (default: theirs)."""
     from eden_jax.envs import make_env
+
+    if self.procedural:
+      if extra_sensors:
+        raise ConfigError(f"scene procedural has no {', '.join(extra_sensors)} sensors (its layouts have no tags)")
+      return make_env(self.scene, modality=self.modality, lidar=self.lidar, auto_reset=auto_reset, layout=layout,
+                      max_steps=self.max_steps or None, position_encoding=self.position_encoding)
 
     return make_env(self.scene, modality=self.modality, lidar=self.lidar, max_steps=self.max_steps or None,
                     extra_sensors=tuple(extra_sensors), auto_reset=auto_reset, **self.make_options(visual_extractor))

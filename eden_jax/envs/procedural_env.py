@@ -52,6 +52,8 @@ class ProceduralConfig:
   position_encoding: str = "appendix"
   lidar_beams: int = 36
   lidar_range: float = 5.0
+  layout_stream: str = "train"
+  """Which layout ids the resets draw (`procedural.draw_layout_id`): train, or held_out for zero-shot tests."""
 
   def validate(self) -> None:
     from eden_jax.config_checks import ConfigError, one_of, positive
@@ -59,6 +61,7 @@ class ProceduralConfig:
     self.layout.validate()
     one_of(self, "modality", MODALITIES)
     one_of(self, "position_encoding", POSITION_ENCODINGS)
+    one_of(self, "layout_stream", procedural.LAYOUT_STREAMS)
     positive(self, "max_steps", "v_max", "w_max", "success_radius", "lidar_beams", "lidar_range")
     if self.success_radius >= self.layout.min_room_side / 2:
       raise ConfigError(f"success-radius {self.success_radius} m is half a room or more")
@@ -105,11 +108,12 @@ class ProceduralNavEnv(Env):
 
   def start_state(self, rng: jax.Array) -> State:
     rng, k_layout = jax.random.split(rng)
-    layout = procedural.generate(k_layout, self.config.layout)
+    layout_id = procedural.draw_layout_id(k_layout, self.config.layout_stream)
+    layout = procedural.generate(procedural.layout_key(layout_id), self.config.layout)
     zero = jnp.zeros(())
     info = {"pose": layout.start, "velocity": jnp.zeros(2), "measured_velocity": jnp.zeros(2),
             "steps": jnp.zeros((), jnp.int32), "path_length": zero, "start_pose": layout.start,
-            "truncation": zero, "rng": rng, "layout": layout, "sensors": {}}
+            "truncation": zero, "rng": rng, "layout": layout, "layout_id": layout_id, "sensors": {}}
     metrics = {"collision": zero, "success": zero, "reward/step": zero, "reward/collision": zero,
                "reward/goal": zero, "nonfinite_action": zero}
     return State(None, jnp.zeros(self.observation_size), zero, zero, metrics, info)
@@ -154,6 +158,23 @@ class ProceduralNavEnv(Env):
     metrics = {**state.metrics, "collision": f(collided), "success": f(success), "reward/step": r_step,
                "reward/collision": r_col, "reward/goal": r_goal, "nonfinite_action": f(~jnp.all(finite))}
     return state.replace(reward=r_step + r_col + r_goal, done=f(success | truncation), metrics=metrics, info=info)
+
+  # -- what the evaluation measures against ----------------------------------------------------------------
+
+  def with_layout_stream(self, stream: str) -> "ProceduralNavEnv":
+    """This env drawing its layouts from `stream` (train | held_out)."""
+    return ProceduralNavEnv(dataclasses.replace(self.config, layout_stream=stream))
+
+  def references(self, state: State) -> dict:
+    """Per episode (one env's reset state): the shortest path length from the start into the goal disc on the
+    layout's occupancy grid (`procedural.path_lengths`), and the paper's normalized-steps denominator, the sum of
+    the L1 distances from the start to the layout's door centres (to the goal where it has no door)."""
+    layout, start = state.info["layout"], state.info["start_pose"][:2]
+    shortest = procedural.path_length_from(layout, self.config.layout, start, goal_radius=self.config.success_radius)
+    centres = (layout.doors[:, :2] + layout.doors[:, 2:]) / 2
+    doors_l1 = jnp.sum(jnp.where(layout.door_mask, jnp.abs(start - centres).sum(-1), 0.0))
+    l1 = jnp.where(jnp.any(layout.door_mask), doors_l1, jnp.abs(start - layout.goal).sum())
+    return {"shortest_path": shortest, "normalizer_l1": l1}
 
   # -- sensors and collision ------------------------------------------------------------
 

@@ -22,7 +22,8 @@ def make_train_env(cfg: TrainConfig, encoder_sensors: bool = False):
   online = cfg.online_encoder
   extra = ENCODER_INPUTS[online.input] if online is not None else \
       ENCODER_INPUTS["landmarks"] if encoder_sensors else ()
-  return cfg.env.make(extra, visual_extractor=online.visual_extractor if online is not None else None)
+  return cfg.env.make(extra, visual_extractor=online.visual_extractor if online is not None else None,
+                      layout=cfg.layout)
 
 
 def build_trainer(cfg: TrainConfig, encoder_sensors: bool = False):

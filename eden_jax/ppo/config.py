@@ -1,6 +1,7 @@
 """The training run's configuration: a tree of the layers' own configs, its presets and its validation.
 
-`TrainConfig` holds `env` (`eden_jax.envs.options.EnvOptions`), `network`
+`TrainConfig` holds `env` (`eden_jax.envs.options.EnvOptions`), `layout` (`eden_jax.scenes.procedural.LayoutOptions`,
+read by scene procedural only), `network`
 (`eden_jax.networks.config.NetworkConfig`), `ppo` (`PPOConfig`), `run` (`RunConfig`) and `online_encoder`
 (`eden_jax.encoder.config.OnlineEncoderConfig`, None when the policy reads the ground-truth code). Each section
 validates itself; `validate` adds the rules between sections. The command line, the presets and sweeps name
@@ -25,6 +26,7 @@ from eden_jax.config_checks import ConfigError, at_least_zero, finite_number, fl
 from eden_jax.encoder.config import OnlineEncoderConfig
 from eden_jax.envs.options import EnvOptions
 from eden_jax.networks.config import NetworkConfig
+from eden_jax.scenes.procedural import LayoutOptions
 
 __all__ = ["ConfigError", "EnvOptions", "NetworkConfig", "OnlineEncoderConfig", "PPOConfig", "RunConfig",
            "TrainConfig", "check_resume", "load_run_config", "preset", "validate"]
@@ -180,15 +182,18 @@ class TrainConfig:
   """Defaults to start from: paper (the paper's PPO numbers), fast (many envs) or budget (many PPO updates per
   sample, for budgets of a few million env steps such as the offices' 1 M)."""
   env: EnvOptions = EnvOptions()
+  layout: LayoutOptions = LayoutOptions()
   network: NetworkConfig = NetworkConfig()
   ppo: PPOConfig = PPOConfig()
   run: RunConfig = RunConfig()
   online_encoder: OnlineEncoderConfig | None = None
 
-  SECTIONS: typing.ClassVar[dict] = {"env": EnvOptions, "network": NetworkConfig, "ppo": PPOConfig,
+  SECTIONS: typing.ClassVar[dict] = {"env": EnvOptions, "layout": LayoutOptions, "network": NetworkConfig,
+                                      "ppo": PPOConfig,
                                       "run": RunConfig, "online_encoder": OnlineEncoderConfig}
   SECTION_TITLES: typing.ClassVar[dict] = {
       "": "preset and encoder mode", "env": "env (scene, observation, sensors, motion tier)",
+      "layout": "layout (the floorplans of --scene procedural)",
       "network": "network (the policy)", "ppo": "ppo (budget, seeds, batch, loss)",
       "run": "run (devices, calls, checkpoints, evaluation, run directory)",
       "online_encoder": "online encoder (with --encoder online)"}
@@ -397,6 +402,7 @@ def validate(cfg: TrainConfig) -> None:
   one_of(cfg, "preset", PRESETS)
   env, net, ppo, run, online = cfg.env, cfg.network, cfg.ppo, cfg.run, cfg.online_encoder
   env.validate()
+  _validate_layout(cfg)
   net.validate(env.image_size if env.modality == "image" else None)
   ppo.validate()
   run.validate()
@@ -428,6 +434,22 @@ def validate(cfg: TrainConfig) -> None:
                       + (f" ({n - explore} policy + {explore} explorer envs)" if explore else ""))
   if online.rl_grad:
     ppo.whole_sequences("encoder-rl-grad")
+
+
+def _validate_layout(cfg: TrainConfig) -> None:
+  """The layout section applies to scene procedural only; there it is validated with the env it draws for."""
+  if not cfg.env.procedural:
+    if cfg.layout != LayoutOptions():
+      changed = [flat_name(LayoutOptions, f.name).replace("_", "-") for f in dataclasses.fields(LayoutOptions)
+                 if getattr(cfg.layout, f.name) != getattr(LayoutOptions, f.name)]
+      raise ConfigError(f"{', '.join(changed)} apply to --scene procedural only, not to {cfg.env.scene!r}")
+    return
+  from eden_jax.envs.procedural_env import ProceduralConfig
+
+  ProceduralConfig(layout=cfg.layout, modality=cfg.env.modality).validate()
+  if cfg.online_encoder is not None:
+    raise ConfigError("encoder online reads landmark sightings or images; the procedural layouts have no tags or "
+                      "camera yet")
 
 
 def check_resume(stored: TrainConfig, requested: dict) -> TrainConfig:

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import NamedTuple
+from typing import ClassVar, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -33,6 +33,7 @@ from eden_jax.config_checks import ConfigError, positive
 # The 16-connected moves of the shortest-path grid, as `eden_jax.scenes.shortest_path` (the 8 others reverse them).
 MOVES = ((1, 0), (0, 1), (1, 1), (1, -1), (1, 2), (2, 1), (2, -1), (1, -2))
 SPLIT_CANDIDATES = 16
+SCENE_NAME = "procedural"  # the scene name that draws a layout per episode (`eden_jax.envs.procedural_env`)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -62,7 +63,7 @@ class LayoutOptions:
   resolution: float = 0.1
   """Cell size of the occupancy grid of `path_lengths`."""
 
-  FLAG_PREFIX = "layout-"
+  FLAG_PREFIX: ClassVar[str] = "layout_"
 
   @property
   def max_walls(self) -> int:
@@ -248,15 +249,17 @@ def _shift(a, dx: int, dy: int, fill):
   return out[abs(dx) + dx:abs(dx) + dx + nx, abs(dy) + dy:abs(dy) + dy + ny]
 
 
-def path_lengths(layout: Layout, opts: LayoutOptions) -> jax.Array:
-  """(nx, ny) shortest collision-free path length (m) from each free cell to the goal's cell over the grid's
-  16-connected moves (a move only where every cell of its bounding box is free, as `shortest_path` does for the
-  fixed scenes); inf where the goal is not reached or the cell is not free. A Bellman-Ford relaxation of all cells
-  at once, run until nothing changes."""
+def path_lengths(layout: Layout, opts: LayoutOptions, goal_radius: float = 0.0) -> jax.Array:
+  """(nx, ny) shortest collision-free path length (m) from each free cell to the goal's cell, or with
+  `goal_radius` into the goal disc (every free cell whose centre lies within it), over the grid's 16-connected
+  moves (a move only where every cell of its bounding box is free, as `shortest_path` does for the fixed scenes);
+  inf where the goal is not reached or the cell is not free. A Bellman-Ford relaxation of all cells at once, run
+  until nothing changes."""
   free = free_cells(layout, opts)
   res = opts.resolution
   gi = jnp.clip((layout.goal / res).astype(jnp.int32), 0, jnp.array(opts.grid_shape) - 1)
-  dist = jnp.full(free.shape, jnp.inf).at[gi[0], gi[1]].set(0.0)
+  in_disc = jnp.linalg.norm(jnp.asarray(cell_centres(opts)) - layout.goal, axis=-1) <= goal_radius
+  dist = jnp.where(in_disc, 0.0, jnp.inf).at[gi[0], gi[1]].set(0.0)
   dist = jnp.where(free, dist, jnp.inf)
   moves = []
   for dx, dy in MOVES:
@@ -279,8 +282,39 @@ def path_lengths(layout: Layout, opts: LayoutOptions) -> jax.Array:
   return dist
 
 
-def path_length_from(layout: Layout, opts: LayoutOptions, xy: jax.Array, lengths: jax.Array | None = None):
-  """The shortest path length from `xy` (2,) to the goal: that of its cell (`path_lengths`)."""
-  lengths = path_lengths(layout, opts) if lengths is None else lengths
+def path_length_from(layout: Layout, opts: LayoutOptions, xy: jax.Array, lengths: jax.Array | None = None,
+                     goal_radius: float = 0.0):
+  """The shortest path length from `xy` (2,) to the goal (`goal_radius`: into its disc, 0 from inside it): that
+  of its cell (`path_lengths`)."""
+  lengths = path_lengths(layout, opts, goal_radius) if lengths is None else lengths
   i = jnp.clip((xy / opts.resolution).astype(jnp.int32), 0, jnp.array(opts.grid_shape) - 1)
-  return lengths[i[0], i[1]]
+  inside = jnp.linalg.norm(xy - layout.goal) <= goal_radius
+  return jnp.where(inside, 0.0, lengths[i[0], i[1]])
+
+
+# -- the layout streams: training and held-out --------------------------------------------------------------------
+#
+# A layout is a function of its id, a uint32 (`layout_key`). Training draws ids with the lowest bit 0, the held-out
+# evaluation ids with the lowest bit 1 (`draw_layout_id`), so that no held-out layout is one trained on: the two
+# streams are disjoint by construction, whatever the seeds, and a record can name the stream it was tested on.
+
+LAYOUT_STREAMS = ("train", "held_out")
+_LAYOUT_ROOT = 0x1A7017  # the root key of every layout id
+
+
+def draw_layout_id(key: jax.Array, stream: str = "train") -> jax.Array:
+  """A uniformly drawn layout id of `stream` (train: even ids, held_out: odd), uint32."""
+  if stream not in LAYOUT_STREAMS:
+    raise ConfigError(f"unknown layout stream {stream!r}; choose {' or '.join(LAYOUT_STREAMS)}")
+  bits = jax.random.bits(key, (), jnp.uint32)
+  return (bits & jnp.uint32(0xFFFFFFFE)) | jnp.uint32(LAYOUT_STREAMS.index(stream))
+
+
+def layout_stream(layout_id) -> str:
+  """Which stream an id belongs to (its lowest bit)."""
+  return LAYOUT_STREAMS[int(layout_id) & 1]
+
+
+def layout_key(layout_id: jax.Array) -> jax.Array:
+  """The key `generate` draws layout `layout_id` from."""
+  return jax.random.fold_in(jax.random.PRNGKey(_LAYOUT_ROOT), layout_id)

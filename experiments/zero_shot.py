@@ -1,0 +1,105 @@
+"""Zero-shot navigation on procedural floorplans: train on the layout distribution, test on held-out layouts.
+
+``python experiments/zero_shot.py`` trains each of ``--modalities`` (grid: the agent's and the goal's grid codes;
+position: both positions) on ``--scene procedural`` with ``--num-seeds`` seeds in one program (fast preset), and
+tests every seed on ``--episodes`` episodes, each on its own layout from the held-out stream (odd layout ids,
+never drawn in training: `eden_jax.scenes.procedural.draw_layout_id`). It writes into ``--out``:
+
+* ``zero_shot_<device>.json``: per modality each seed's success (Wilson 95 % interval over its episodes), SPL and
+  success by shortest-path band, the mean over seeds with a Student-t 95 % interval across seeds, the layout
+  options, env steps and wall-clock seconds;
+* ``zero_shot_<modality>_<device>_trajectories.png``: sample test episodes, each drawn on its layout.
+
+Runs live in ``--work`` and resume (``--resume``). ``--smoke`` trains a few iterations of one seed per modality on
+the CPU, to check the script end to end.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from smoke_flags import compile_fast_if_smoke  # noqa: E402
+
+compile_fast_if_smoke(__name__)  # before JAX starts
+
+from common import device_tag, prepare_run, train_run  # noqa: E402
+from fig_modalities import mean_ci  # noqa: E402
+
+MODALITIES = ("grid", "position")
+# The layouts of the experiment: the LayoutOptions defaults (arenas of 8-14 m, 2-6 rooms, doors of 1-1.6 m).
+LAYOUT = {}
+
+
+def row(modality: str, run_dir: Path, seconds: float) -> dict:
+  """The record's row of one modality, from its run's eval.json."""
+  ev = json.loads((run_dir / "eval.json").read_text())
+  per = ev["per_seed"]
+  return {
+      "modality": modality,
+      "layouts": ev["layouts"],
+      "env_steps_per_seed": ev["env_steps_per_seed"],
+      "train_seconds": round(seconds, 1),
+      "seeds": ev["seeds"],
+      "success_over_seeds": mean_ci([s["success_rate"] for s in per], (0.0, 1.0)),
+      "spl_over_seeds": mean_ci([s["spl"]["mean"] for s in per], (0.0, 1.0)),
+      "per_seed": [{"success_rate": s["success_rate"], "success_rate_ci95": s["success_rate_ci95"],
+                    "episodes": s["episodes"], "distinct_layouts": s["layouts"]["distinct"],
+                    "spl": s["spl"]["mean"], "normalized_steps": s["normalized_steps"]["mean"],
+                    "success_by_shortest_path": s["success_by_shortest_path"]} for s in per],
+  }
+
+
+def main(argv: list[str] | None = None) -> int:
+  p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+  p.add_argument("--modalities", nargs="+", choices=MODALITIES, default=list(MODALITIES))
+  p.add_argument("--steps", type=float, default=50e6, help="env steps per seed")
+  p.add_argument("--num-seeds", type=int, default=5)
+  p.add_argument("--episodes", type=int, default=1000, help="held-out test episodes per seed (one layout each)")
+  p.add_argument("--out", type=Path, default=Path("experiments/results"))
+  p.add_argument("--work", type=Path, default=Path("runs/zero_shot"))
+  p.add_argument("--resume", action="store_true", help="continue the runs in --work")
+  p.add_argument("--smoke", action="store_true", help="a few CPU iterations of one seed per modality")
+  args, train_args = p.parse_known_args(argv)
+  sizes = {}
+  if args.smoke:
+    args.steps, args.num_seeds, args.episodes = 2048, 1, 16
+    sizes = dict(num_envs=16, rollout_length=16, minibatch_size=128, max_steps=40, layout_rooms_max=3,
+                 layout_arena_max=10.0)
+  if args.num_seeds < 1 or args.steps <= 0 or args.episodes < 1:
+    p.error("--num-seeds, --steps and --episodes must be positive")
+  args.out.mkdir(parents=True, exist_ok=True)
+  tag = device_tag()
+  rows = []
+  for m in args.modalities:
+    run_dir = args.work / m
+    resume = prepare_run(run_dir, args.resume)
+    t0 = time.perf_counter()
+    rc = train_run(run_dir, resume, train_args, scene="procedural", modality=m, num_seeds=args.num_seeds,
+                   total_steps=int(args.steps), eval_episodes=args.episodes, **LAYOUT, **sizes)
+    if rc:
+      return rc
+    rows.append(row(m, run_dir, time.perf_counter() - t0))
+    shutil.copy(run_dir / "eval_trajectories.png", args.out / f"zero_shot_{m}_{tag}_trajectories.png")
+  cfg = json.loads((args.work / args.modalities[0] / "config.json").read_text())
+  record = {"experiment": "zero-shot navigation on held-out procedural layouts", "device": tag,
+            "smoke": args.smoke, "layout": cfg["layout"], "max_steps": cfg["env"]["max_steps"] or 400,
+            "preset": cfg["preset"], "num_envs": cfg["ppo"]["num_envs"], "rows": rows}
+  out = args.out / f"zero_shot_{tag}.json"
+  out.write_text(json.dumps(record, indent=1) + "\n")
+  for r in rows:
+    s, spl = r["success_over_seeds"], r["spl_over_seeds"]
+    print(f"{r['modality']}: held-out success {s['mean']:.1%} [{s['ci95'][0]:.1%}, {s['ci95'][1]:.1%}] over "
+          f"{s['n']} seed(s), SPL {spl['mean']:.3f}, {r['env_steps_per_seed']:,} env steps per seed")
+  print(f"wrote {out}")
+  return 0
+
+
+if __name__ == "__main__":
+  sys.exit(main())

@@ -1,0 +1,29 @@
+#!/usr/bin/env bash
+# Issue 68's GPU figures on one GPU machine, from the repository root (after the wheels' prelude):
+#
+#   tools/gpu/zero_shot_gpu.sh SECONDS OUT
+#
+# 1. bench env on procedural layouts beside complex_room, 65,536 envs each, one after the other in this call;
+# 2. experiments/zero_shot.py (grid and position, 5 seeds, 1,000 held-out layouts a seed) in the time left, its
+#    runs in runs/zero_shot (a second call on the same warm machine resumes them). Everything lands in OUT.
+set -uo pipefail
+secs=$1
+out=$2
+mkdir -p "$out"
+export PYTHONUNBUFFERED=1 XLA_PYTHON_CLIENT_PREALLOCATE=false
+export JAX_COMPILATION_CACHE_DIR=$PWD/runs/xla_cache
+nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
+for s in procedural complex_room; do
+  timeout 120 python -m eden_jax.bench env --scene "$s" --num-envs 65536 --steps 200 --repeats 3 \
+    --out "$out/bench_env_${s}_65536.json" 2>&1 | grep -v "Constant folding\|slow_operation" | tail -2
+done
+resume=""
+[[ -d runs/zero_shot ]] && resume="--resume"
+timeout -s TERM -k 20 $((secs - SECONDS)) python experiments/zero_shot.py --steps "${ZS_STEPS:-50e6}" $resume \
+  --out "$out/zs" --work runs/zero_shot > "$out/zero_shot.log" 2>&1
+echo "zero_shot: exit $? at ${SECONDS}s" >> "$out/zero_shot.log"
+tail -5 "$out/zero_shot.log"
+for m in grid position; do
+  [[ -f runs/zero_shot/$m/metrics.jsonl ]] && cp runs/zero_shot/$m/metrics.jsonl "$out/zs_${m}_metrics.jsonl"
+done
+(cd "$out" && tar czf all.tgz --remove-files -- *)  # one file back (the machine returns at most 8)
