@@ -1,7 +1,7 @@
 """Zero-shot navigation on procedural floorplans: train on the layout distribution, test on held-out layouts.
 
 ``python experiments/zero_shot.py`` trains each of ``--modalities`` (grid: the agent's and the goal's grid codes;
-position: both positions) on ``--scene procedural`` with ``--num-seeds`` seeds in one program (fast preset), and
+position: both positions; detector: the goal only when in sight, the paper's ideal detector) on ``--scene procedural`` with ``--num-seeds`` seeds in one program (fast preset), and
 tests every seed on ``--episodes`` episodes, each on its own layout from the held-out stream (odd layout ids,
 never drawn in training: `eden_jax.scenes.procedural.draw_layout_id`). It writes into ``--out``:
 
@@ -32,7 +32,7 @@ compile_fast_if_smoke(__name__)  # before JAX starts
 from common import device_tag, prepare_run, train_run  # noqa: E402
 from fig_modalities import mean_ci  # noqa: E402
 
-MODALITIES = ("grid", "position")
+MODALITIES = ("grid", "position", "detector")
 # The layouts of the experiment: the LayoutOptions defaults (arenas of 8-14 m, 2-6 rooms, doors of 1-1.6 m).
 LAYOUT = {}
 

@@ -158,9 +158,27 @@ def test_a_procedural_run_trains_tests_zero_shot_on_held_out_layouts_and_refuses
   again = evaluate.main([str(tmp_path / "run"), "--name", "again"])
   assert again == 0
   assert json.loads((tmp_path / "run" / "again.json").read_text())["per_seed"] == rec["per_seed"]
-  for bad, says in ((dict(modality="image"), "grid and position modalities"), (dict(physics=True), "physics"),
+  for bad, says in ((dict(modality="image"), "grid, position, detector modalities"), (dict(physics=True), "physics"),
                     (dict(layout_door_max=4.0), "layout-door-max"), (dict(encoder="online"), "landmark"),
                     (dict(scene="open_room"), "layout-arena-max, layout-rooms-max apply to --scene procedural")):
     with pytest.raises(ConfigError, match=says):
       validate(eden_jax.preset("fast", **{"scene": "procedural", "layout_rooms_max": 3, "layout_arena_max": 10.0,
                                           **bad}))
+
+
+def test_the_goal_detector_sees_the_goal_through_a_door_and_not_through_a_wall():
+  # The wall at x = 3 (y in [2, 4] and [0, 1], the door between) and the goal at (5, 3); a 60-degree field of view.
+  det = ProceduralNavEnv(ProceduralConfig(layout=SMALL, modality="detector"))
+  lay = _room(inner_x=3.0, door=(1.0, 2.0))
+  read = lambda x, y, th: np.asarray(det.detector(jnp.array([x, y, th]), lay))
+  enc = lambda u: np.array([math.sin(math.pi * u / 2), math.cos(math.pi * u / 2)])
+  np.testing.assert_allclose(read(4.0, 3.0, 0.0), enc(0.0), atol=1e-6)  # straight ahead
+  u = -0.5 / math.tan(math.radians(30))  # 0.5 m to the right at 1 m depth: u = x / (z tan 30)
+  np.testing.assert_allclose(read(4.0, 2.5, 0.0), enc(u), atol=1e-6)
+  assert not read(4.0, 2.0, 0.0).any()  # 45 degrees to the right: outside the field of view
+  assert not read(6.0, 3.0, 0.0).any()  # behind
+  assert not read(1.0, 3.0, 0.0).any()  # behind the wall
+  # From (1, 0.5) the sight line crosses x = 3 at y = 1.75, inside the door: seen, dead ahead when facing it.
+  np.testing.assert_allclose(read(1.0, 0.5, math.atan2(2.5, 4.0)), enc(0.0), atol=1e-5)
+  s = det.reset(jax.random.PRNGKey(3))
+  assert s.obs.shape == (det.observation_size,) == (4,)

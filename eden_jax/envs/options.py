@@ -18,7 +18,8 @@ class EnvOptions:
 
   scene: str = "open_room"
   """Scene name (open_room, complex_room, ...), the path of a scene .json, or procedural: a floorplan drawn per
-  episode (the --layout-* options; the grid and position modalities, the goal's code in the observation)."""
+  episode (the --layout-* options; the grid and position modalities with the goal's code or position in the
+  observation, and the detector)."""
   modality: str = "grid"
   """Policy input: grid (ground-truth grid code + heading), position, detector (an ideal goal detector), or
   image (the ray-cast RGB camera, read by the paper's CNN); all get velocity."""
@@ -123,10 +124,10 @@ class EnvOptions:
     from eden_jax.envs.procedural_env import MODALITIES as PROCEDURAL_MODALITIES
 
     if self.modality not in PROCEDURAL_MODALITIES:
-      raise ConfigError(f"scene procedural has the {' and '.join(PROCEDURAL_MODALITIES)} modalities (the goal's "
-                        f"code or position in the observation), not {self.modality!r}: its layouts have no tags "
-                        f"or camera yet")
+      raise ConfigError(f"scene procedural has the {', '.join(PROCEDURAL_MODALITIES)} modalities, not "
+                        f"{self.modality!r}: its layouts have no tags or camera yet")
     for name, why in (("physics", "the physics tier (MJX compiles one model, not per-env walls)"),
+                      ("detector_miss_rate", "detector misses"), ("detector_noise", "detector noise"),
                       ("control_period", "a control period (a MiniWorld-tier step)"),
                       ("lidar_rays_per_beam", "sector-averaged LiDAR beams"), ("lidar_noise", "LiDAR noise")):
       if getattr(self, name) != getattr(EnvOptions, name):

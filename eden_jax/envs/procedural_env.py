@@ -8,10 +8,12 @@ model: collision is the agent's disc against the wall boxes (`procedural.wall_di
 of the boxes in the plane (walls are full height). The observation is the modality's, followed by the goal's:
 
 * grid: grid code (72) + head direction (2) + velocity (2) + the goal's grid code (72: the same cells at the goal);
-* position: the agent's position encoding (4) + velocity (2) + the goal's (4), both over the layout's arena.
+* position: the agent's position encoding (4) + velocity (2) + the goal's (4), both over the layout's arena;
+* detector: the paper's ideal goal detector (2: the goal's image x as sin and cos, zeros while the goal is out of
+  the field of view or behind a wall) + velocity (2): the goal is given only by sight, as in the fixed scenes.
 
 `make_procedural_env` wraps it in `AutoReset`, which draws the next episode's layout. Not yet: tags and their
-landmark features, the detector and the camera on generated layouts, and the physics tier (NOTES.md).
+landmark features and the camera on generated layouts, and the physics tier (NOTES.md).
 """
 
 from __future__ import annotations
@@ -25,11 +27,12 @@ from brax.envs.base import Env, State
 
 from eden_jax import gridcode
 from eden_jax.envs import motion
+from eden_jax.envs.sensors import _OCCLUSION_EPS, POSITION_ENCODINGS, encode_detection, encode_position
 from eden_jax.envs.wrappers import AutoReset
 from eden_jax.scenes import procedural
 
-MODALITIES = ("grid", "position")
-POSITION_ENCODINGS = ("appendix", "heading")
+MODALITIES = ("grid", "position", "detector")
+_NEAR = 1e-2  # m: a goal closer than this in front of the camera is not detected (`sensors._NEAR`)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -52,6 +55,8 @@ class ProceduralConfig:
   position_encoding: str = "appendix"
   lidar_beams: int = 36
   lidar_range: float = 5.0
+  fov_deg: float = 60.0
+  """The detector's horizontal field of view (the paper's camera: 60 degrees)."""
   layout_stream: str = "train"
   """Which layout ids the resets draw (`procedural.draw_layout_id`): train, or held_out for zero-shot tests."""
 
@@ -62,7 +67,7 @@ class ProceduralConfig:
     one_of(self, "modality", MODALITIES)
     one_of(self, "position_encoding", POSITION_ENCODINGS)
     one_of(self, "layout_stream", procedural.LAYOUT_STREAMS)
-    positive(self, "max_steps", "v_max", "w_max", "success_radius", "lidar_beams", "lidar_range")
+    positive(self, "max_steps", "v_max", "w_max", "success_radius", "lidar_beams", "lidar_range", "fov_deg")
     if self.success_radius >= self.layout.min_room_side / 2:
       raise ConfigError(f"success-radius {self.success_radius} m is half a room or more")
 
@@ -86,9 +91,9 @@ class ProceduralNavEnv(Env):
 
   @property
   def observation_size(self) -> int:
-    code = self.cells.wave_vectors.shape[0] + 2 if self.config.modality == "grid" else 4
-    goal = self.cells.wave_vectors.shape[0] if self.config.modality == "grid" else 4
-    return code + 2 + goal + (self.config.lidar_beams if self.config.lidar else 0)
+    codes = self.cells.wave_vectors.shape[0]
+    own, goal = {"grid": (codes + 2, codes), "position": (4, 4), "detector": (2, 0)}[self.config.modality]
+    return own + 2 + goal + (self.config.lidar_beams if self.config.lidar else 0)
 
   @property
   def action_size(self) -> int:
@@ -127,9 +132,11 @@ class ProceduralNavEnv(Env):
     if self.config.modality == "grid":
       parts = [gridcode.grid_code(pose[:2], self.cells), gridcode.head_direction(pose[2]),
                info["measured_velocity"], gridcode.grid_code(layout.goal, self.cells)]
-    else:
+    elif self.config.modality == "position":
       parts = [self.position(pose, layout), info["measured_velocity"],
                self.position(jnp.concatenate([layout.goal, jnp.zeros(1)]), layout)]
+    else:
+      parts = [self.detector(pose, layout), info["measured_velocity"]]
     if self.config.lidar:
       parts.append(self.lidar(pose, layout))
     return jnp.concatenate(parts)
@@ -180,12 +187,21 @@ class ProceduralNavEnv(Env):
 
   def position(self, pose: jax.Array, layout: procedural.Layout) -> jax.Array:
     """The position baseline's 4 numbers over the layout's arena (`Sensors.position`'s two readings)."""
-    lo, span = layout.arena[:2], layout.arena[2:] - layout.arena[:2]
-    u = 2.0 * (pose[:2] - lo) / span - 1.0
-    if self.config.position_encoding == "appendix":
-      a = jnp.pi * u / 2
-      return jnp.stack([jnp.sin(a[0]), jnp.cos(a[0]), jnp.sin(a[1]), jnp.cos(a[1])])
-    return jnp.concatenate([u, gridcode.head_direction(pose[2])])
+    lo = layout.arena[:2]
+    return encode_position(pose, lo, layout.arena[2:] - lo, self.config.position_encoding)
+
+  def detector(self, pose: jax.Array, layout: procedural.Layout) -> jax.Array:
+    """The ideal goal detector (`Sensors.detector`, without misses or noise) on the layout: the goal's centre is
+    detected when it lies in front, within the horizontal field of view and no wall stands between (walls are full
+    height, so the planar ray decides); its normalized image x is u = x_right / (z_forward tan(fov / 2))."""
+    d = layout.goal - pose[:2]
+    c, s = jnp.cos(pose[2]), jnp.sin(pose[2])
+    forward, right = d[0] * c + d[1] * s, d[0] * s - d[1] * c
+    u = right / (jnp.maximum(forward, _NEAR) * math.tan(math.radians(self.config.fov_deg) / 2))
+    dist = jnp.linalg.norm(d)
+    hit = self.ray_distance(layout, pose[:2], jnp.arctan2(d[1], d[0])[None])[0]
+    seen = (forward > _NEAR) & (jnp.abs(u) <= 1.0) & (hit > dist - _OCCLUSION_EPS)
+    return encode_detection(u, seen)
 
   def ray_distance(self, layout: procedural.Layout, origin: jax.Array, angles: jax.Array) -> jax.Array:
     """(N,) distance from `origin` (2,) along each angle to the nearest wall box (the slab test in the plane;

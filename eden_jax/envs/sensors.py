@@ -40,6 +40,23 @@ OBJECT_FEATURES = 6  # per object, besides its class one-hot: seen, sin/cos of b
 _OBJECT_SPREAD = 0.6  # the sight-line points sit this fraction of the half extent from the object's centre
 
 
+def encode_position(pose: jnp.ndarray, lo, span, reading: str) -> jnp.ndarray:
+  """The position baseline's 4 numbers of `pose` (x, y, theta) over the box [lo, lo + span] in one of its two
+  readings (`POSITION_ENCODINGS`; `Sensors.position` says which is which)."""
+  u = 2.0 * (pose[:2] - lo) / span - 1.0
+  if reading == "appendix":
+    a = jnp.pi * u / 2
+    return jnp.stack([jnp.sin(a[0]), jnp.cos(a[0]), jnp.sin(a[1]), jnp.cos(a[1])])
+  return jnp.concatenate([u, gridcode.head_direction(pose[2])])
+
+
+def encode_detection(u: jnp.ndarray, seen: jnp.ndarray) -> jnp.ndarray:
+  """The goal detector's reading (2,): (sin(pi u / 2), cos(pi u / 2)) of the goal's normalized image x `u`
+  (clipped to [-1, 1]); zeros where not `seen`."""
+  u = jnp.clip(u, -1.0, 1.0)
+  return jnp.stack([jnp.sin(jnp.pi * u / 2), jnp.cos(jnp.pi * u / 2)]) * seen.astype(jnp.float32)
+
+
 def _ray_model(scene: Scene) -> tuple[mjx.Model, mjx.Data, BoxCaster | None]:
   """MJX model/data holding only obstacles and the goal (what rays can hit), and their slab-test caster (None
   unless every one is a box)."""
@@ -195,11 +212,7 @@ class Sensors:
     heading: [u_x, u_y, sin theta, cos theta];
     appendix: [sin(pi u_x / 2), cos(pi u_x / 2), sin(pi u_y / 2), cos(pi u_y / 2)] (each coordinate an angle
     in [-pi/2, pi/2], so that the pair tells every position apart, as the detector's encoding of its image x)."""
-    u = 2.0 * (pose[:2] - self._lo) / self._span - 1.0
-    if self.cfg.position_encoding == "appendix":
-      a = jnp.pi * u / 2
-      return jnp.stack([jnp.sin(a[0]), jnp.cos(a[0]), jnp.sin(a[1]), jnp.cos(a[1])])
-    return jnp.concatenate([u, gridcode.head_direction(pose[2])])
+    return encode_position(pose, self._lo, self._span, self.cfg.position_encoding)
 
   def lidar(self, pose: jnp.ndarray, key: jax.Array | None = None) -> jnp.ndarray:
     """(beams,) distances clipped at `lidar_range` and divided by it, beam 0 straight ahead, counter-clockwise.
@@ -330,8 +343,7 @@ class Sensors:
       k1, k2 = jax.random.split(key)
       seen &= jax.random.uniform(k1) >= self.cfg.detector_miss_rate
       u = u + self.cfg.detector_noise * jax.random.normal(k2)
-    u = jnp.clip(u, -1.0, 1.0)
-    return jnp.stack([jnp.sin(jnp.pi * u / 2), jnp.cos(jnp.pi * u / 2)]) * seen.astype(jnp.float32)
+    return encode_detection(u, seen)
 
   def read(self, name: str, pose: jnp.ndarray, velocity: jnp.ndarray, key: jax.Array) -> jnp.ndarray:
     """Sensor `name` at `pose`; `velocity` is the normalized (v, w)."""

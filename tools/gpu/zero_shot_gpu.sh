@@ -4,7 +4,7 @@
 #   tools/gpu/zero_shot_gpu.sh SECONDS OUT
 #
 # 1. bench env on procedural layouts beside complex_room, 65,536 envs each, one after the other in this call;
-# 2. experiments/zero_shot.py (grid and position, 5 seeds, 1,000 held-out layouts a seed) in the time left, its
+# 2. experiments/zero_shot.py (grid, position and detector, 5 seeds, 1,000 held-out layouts a seed) in the time left, its
 #    runs in runs/zero_shot (a second call on the same warm machine resumes them). Everything lands in OUT.
 set -uo pipefail
 secs=$1
@@ -23,7 +23,7 @@ timeout -s TERM -k 20 $((secs - SECONDS)) python experiments/zero_shot.py --step
   --out "$out/zs" --work runs/zero_shot > "$out/zero_shot.log" 2>&1
 echo "zero_shot: exit $? at ${SECONDS}s" >> "$out/zero_shot.log"
 tail -5 "$out/zero_shot.log"
-for m in grid position; do
+for m in grid position detector; do
   [[ -f runs/zero_shot/$m/metrics.jsonl ]] && cp runs/zero_shot/$m/metrics.jsonl "$out/zs_${m}_metrics.jsonl"
 done
 (cd "$out" && tar czf all.tgz --remove-files -- *)  # one file back (the machine returns at most 8)
