@@ -184,3 +184,28 @@ def test_the_training_and_held_out_layout_streams_are_disjoint():
   np.testing.assert_array_equal(np.asarray(again.walls), np.asarray(lt.walls))
   with pytest.raises(ConfigError, match="layout stream"):
     pr.draw_layout_id(keys[0], "test")
+
+
+def test_tags_hang_on_wall_faces_backed_by_wall_inside_the_arena_facing_free_space(layouts):
+  _, batch = layouts
+  seen = 0
+  for i in range(N):
+    lay = _one(batch, i)
+    m = lay.tag_mask
+    seen += int(m.sum())
+    corners, normals = lay.tag_corners[m], lay.tag_normals[m]
+    centres = corners.mean(1)
+    # 0.01 m in front of a wall face, 0.5 m squares from 0.75 to 1.25 m high, inside the arena
+    np.testing.assert_allclose(_wall_distance(lay.walls, lay.wall_mask, centres[:, :2]), pr.TAG_OFFSET, atol=1e-4)
+    np.testing.assert_allclose(np.linalg.norm(corners[:, 0] - corners[:, 1], axis=-1), 0.5, atol=1e-5)
+    assert np.allclose(corners[:, :2, 2], 1.25) and np.allclose(corners[:, 2:, 2], 0.75)
+    assert (corners[..., :2] >= lay.arena[:2] - 1e-5).all() and (corners[..., :2] <= lay.arena[2:] + 1e-5).all()
+    # backed by wall over its whole width (no tag over a door): 2 cm behind each top corner is inside a wall
+    behind = corners[:, :2, :2] - 0.02 * normals[:, None, :2]
+    assert (_wall_distance(lay.walls, lay.wall_mask, behind.reshape(-1, 2)) == 0).all()
+    # facing free space: 0.2 m in front of the centre is 0.2 m (or more) from every wall
+    front = centres[:, :2] + 0.2 * normals[:, :2]
+    assert (_wall_distance(lay.walls, lay.wall_mask, front) > 0.2 - 1e-4).all()
+  assert seen > 5 * N  # the default density puts several tags in every layout
+  with pytest.raises(ConfigError, match="layout-tag-density"):
+    pr.LayoutOptions(tag_density=1.5).validate()

@@ -30,11 +30,22 @@ def _room(w=6.0, h=4.0, inner_x=None, door=(1.0, 2.0)):
     mask += [True, True]
   walls += [[0.0] * 4] * (SMALL.max_walls - len(walls))
   mask += [False] * (SMALL.max_walls - len(mask))
-  R = SMALL.rooms_max
+  R, T = SMALL.rooms_max, SMALL.max_tags
   return pr.Layout(arena=jnp.array([0.0, 0.0, w, h]), walls=jnp.array(walls, jnp.float32), wall_mask=jnp.array(mask),
                    rooms=jnp.zeros((R, 4)), room_mask=jnp.zeros(R, bool), doors=jnp.zeros((R - 1, 4)),
                    door_mask=jnp.zeros(R - 1, bool), door_width=jnp.zeros(R - 1), num_rooms=jnp.ones((), jnp.int32),
-                   start=jnp.array([1.0, 1.0, 0.0]), goal=jnp.array([5.0, 3.0]))
+                   start=jnp.array([1.0, 1.0, 0.0]), goal=jnp.array([5.0, 3.0]), tag_corners=jnp.zeros((T, 4, 3)),
+                   tag_normals=jnp.zeros((T, 3)), tag_mask=jnp.zeros(T, bool))
+
+
+def _with_tag(lay, slot, centre, normal):
+  """`lay` with a tag at `centre` (x, y, z) facing `normal` (x, y) in `slot`; corners TL, TR, BR, BL by hand."""
+  n = np.array([*normal, 0.0])
+  right = np.array([-n[1], n[0], 0.0])  # the right of a viewer facing the tag (looking along -n)
+  up, c, s = np.array([0.0, 0.0, 0.25]), np.asarray(centre, float), 0.25
+  corners = np.stack([c - s * right + up, c + s * right + up, c + s * right - up, c - s * right - up])
+  return lay._replace(tag_corners=lay.tag_corners.at[slot].set(corners), tag_normals=lay.tag_normals.at[slot].set(n),
+                      tag_mask=lay.tag_mask.at[slot].set(True))
 
 
 @pytest.fixture(scope="module")
@@ -182,3 +193,26 @@ def test_the_goal_detector_sees_the_goal_through_a_door_and_not_through_a_wall()
   np.testing.assert_allclose(read(1.0, 0.5, math.atan2(2.5, 4.0)), enc(0.0), atol=1e-5)
   s = det.reset(jax.random.PRNGKey(3))
   assert s.obs.shape == (det.observation_size,) == (4,)
+
+
+def test_tag_features_are_the_projected_corners_of_the_tag_in_view_and_walls_hide_tags():
+  # The 6 x 4 room with its wall at x = 3 (door y in [1, 2]); tag 5 on the east wall's face (x = 5.99, facing -x),
+  # tag 9 on the west wall's (x = 0.01, facing +x); the camera 0.6 m up, 60 degrees. By hand: a corner d = p - cam
+  # seen from (4, 2) facing +x is at u = -d_y / (d_x tan 30), v = d_z / (d_x tan 30).
+  env = ProceduralNavEnv(ProceduralConfig(layout=SMALL))
+  lay = _with_tag(_with_tag(_room(inner_x=3.0, door=(1.0, 2.0)), 5, (5.99, 2.0, 1.0), (-1.0, 0.0)), 9,
+                  (0.01, 3.0, 1.0), (1.0, 0.0))
+  read = lambda lay, x, y, th: np.asarray(env.tags(jnp.array([x, y, th]), lay))
+  T, tan = SMALL.max_tags, math.tan(math.radians(30))
+  cam = np.array([4.0, 2.0, 0.6])
+  corners = np.array([[5.99, 2.25, 1.25], [5.99, 1.75, 1.25], [5.99, 1.75, 0.75], [5.99, 2.25, 0.75]]) - cam
+  uv = np.stack([-corners[:, 1], corners[:, 2]], -1) / (corners[:, :1] * tan)
+  c = np.clip(uv.reshape(-1), -1, 1)
+  want = np.concatenate([np.eye(T)[5], np.sin(np.pi * c / 2), np.cos(np.pi * c / 2)])
+  np.testing.assert_allclose(read(lay, 4.0, 2.0, 0.0), want, atol=1e-5)
+  assert not read(lay, 4.0, 2.0, math.pi).any()  # facing west: tag 9 is behind the wall at x = 3, tag 5 behind
+  got = read(lay, 2.0, 3.0, math.pi)  # west of the wall, facing tag 9 two metres away: seen, centred
+  assert got[9] == 1.0 and got[:T].sum() == 1.0
+  np.testing.assert_allclose(got[T:T + 8][[0, 2]], -got[T:T + 8][[2, 0]], atol=1e-6)  # TL and TR mirror in u
+  back = lay._replace(tag_normals=lay.tag_normals.at[5].set(jnp.array([1.0, 0.0, 0.0])))
+  assert not read(back, 4.0, 2.0, 0.0).any()  # a tag facing away is not seen

@@ -54,14 +54,17 @@ def plot_trajectories(scene: Scene, paths: list[np.ndarray], successes: list[boo
 
 
 def draw_layout(ax, layout, success_radius: float) -> None:
-  """One procedural layout (`eden_jax.scenes.procedural.Layout` as numpy arrays): walls (grey), doors (dashed
-  gaps), the goal and its success disc."""
+  """One procedural layout (`eden_jax.scenes.procedural.Layout` as numpy arrays): walls (grey), doors (dotted
+  gaps), tags (coloured ticks), the goal and its success disc."""
   for (cx, cy, hx, hy), on in zip(layout.walls, layout.wall_mask):
     if on:
       ax.add_patch(plt.Rectangle((cx - hx, cy - hy), 2 * hx, 2 * hy, color="0.45", lw=0))
   for (x0, y0, x1, y1), on in zip(layout.doors, layout.door_mask):
     if on:
       ax.plot(*_door_line(x0, y0, x1, y1), color="0.6", lw=0.8, ls=":")
+  for k, (corners, on) in enumerate(zip(layout.tag_corners, layout.tag_mask)):
+    if on:
+      ax.plot(corners[[0, 1], 0], corners[[0, 1], 1], color=plt.cm.tab20(k % 20), lw=2.5, solid_capstyle="butt")
   g = np.asarray(layout.goal)
   ax.add_patch(plt.Circle(g, success_radius, color="tab:blue", alpha=0.15, lw=0))
   ax.add_patch(plt.Rectangle(g - 0.15, 0.3, 0.3, color="tab:blue"))

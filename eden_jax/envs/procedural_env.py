@@ -12,8 +12,9 @@ of the boxes in the plane (walls are full height). The observation is the modali
 * detector: the paper's ideal goal detector (2: the goal's image x as sin and cos, zeros while the goal is out of
   the field of view or behind a wall) + velocity (2): the goal is given only by sight, as in the fixed scenes.
 
-`make_procedural_env` wraps it in `AutoReset`, which draws the next episode's layout. Not yet: tags and their
-landmark features and the camera on generated layouts, and the physics tier (NOTES.md).
+`make_procedural_env` wraps it in `AutoReset`, which draws the next episode's layout. `tags` computes the
+encoder's tag features on a layout (its tags: `procedural.place_tags`). Not yet: the camera image on generated
+layouts, the tag features as the online encoder's input, and the physics tier (NOTES.md).
 """
 
 from __future__ import annotations
@@ -56,7 +57,9 @@ class ProceduralConfig:
   lidar_beams: int = 36
   lidar_range: float = 5.0
   fov_deg: float = 60.0
-  """The detector's horizontal field of view (the paper's camera: 60 degrees)."""
+  """The camera's field of view, both axes (the paper's: 60 degrees): the detector's and the tags'."""
+  camera_height: float = 0.6
+  """Height of the camera (m; the MiniWorld scenes')."""
   layout_stream: str = "train"
   """Which layout ids the resets draw (`procedural.draw_layout_id`): train, or held_out for zero-shot tests."""
 
@@ -202,6 +205,35 @@ class ProceduralNavEnv(Env):
     hit = self.ray_distance(layout, pose[:2], jnp.arctan2(d[1], d[0])[None])[0]
     seen = (forward > _NEAR) & (jnp.abs(u) <= 1.0) & (hit > dist - _OCCLUSION_EPS)
     return encode_detection(u, seen)
+
+  def tags(self, pose: jax.Array, layout: procedural.Layout) -> jax.Array:
+    """The encoder's tag features (max_tags + 16,) on the layout, as `Sensors.tags` computes them in a fixed
+    scene: of the tags in view (in front, the centre inside the image, facing the camera, no wall between), the one
+    nearest the image centre, as its id's one-hot (its slot) and its corners TL, TR, BR, BL in normalized image
+    coordinates c clipped to [-1, 1], encoded [sin(pi c / 2) (8), cos(pi c / 2) (8)]; zeros when none is seen."""
+    tan = math.tan(math.radians(self.config.fov_deg) / 2)
+    c, s = jnp.cos(pose[2]), jnp.sin(pose[2])
+    cam = jnp.stack([pose[0], pose[1], jnp.asarray(self.config.camera_height, pose.dtype)])
+    forward, right = jnp.stack([c, s, 0.0 * c]), jnp.stack([s, -c, 0.0 * c])
+
+    def project(points):
+      d = points - cam
+      zc = d @ forward
+      return jnp.stack([d @ right, d[..., 2]], -1) / (jnp.maximum(zc, _NEAR)[..., None] * tan), zc
+
+    centres = jnp.mean(layout.tag_corners, axis=1)  # [T, 3]
+    uv, zc = project(centres)
+    d = centres[:, :2] - pose[:2]
+    dist = jnp.linalg.norm(d, axis=-1)
+    hit = self.ray_distance(layout, pose[:2], jnp.arctan2(d[:, 1], d[:, 0]))
+    vis = layout.tag_mask & (zc > _NEAR) & jnp.all(jnp.abs(uv) <= 1.0, axis=-1)
+    vis &= jnp.sum(layout.tag_normals * (cam - centres), axis=-1) > 0.0
+    vis &= hit > dist - _OCCLUSION_EPS
+    idx = jnp.argmin(jnp.where(vis, jnp.sum(uv**2, axis=-1), jnp.inf))
+    corners = jnp.clip(project(layout.tag_corners[idx])[0].reshape(-1), -1.0, 1.0)
+    enc = jnp.concatenate([jnp.sin(jnp.pi * corners / 2), jnp.cos(jnp.pi * corners / 2)])
+    onehot = jax.nn.one_hot(idx, layout.tag_mask.shape[0], dtype=jnp.float32)
+    return jnp.concatenate([onehot, enc]) * vis[idx].astype(jnp.float32)
 
   def ray_distance(self, layout: procedural.Layout, origin: jax.Array, angles: jax.Array) -> jax.Array:
     """(N,) distance from `origin` (2,) along each angle to the nearest wall box (the slab test in the plane;

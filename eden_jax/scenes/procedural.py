@@ -62,6 +62,10 @@ class LayoutOptions:
   """The start and the goal keep this far from every wall (at least the agent's radius)."""
   resolution: float = 0.1
   """Cell size of the occupancy grid of `path_lengths`."""
+  tags_per_face: int = 2
+  """Tag slots on each face of each wall (0: no tags): the most tags a face can carry."""
+  tag_density: float = 0.5
+  """Probability that a tag slot holds a tag (where it fits: clear of the face's ends and of other walls)."""
 
   FLAG_PREFIX: ClassVar[str] = "layout_"
 
@@ -69,6 +73,11 @@ class LayoutOptions:
   def max_walls(self) -> int:
     """4 outer walls and two segments (either side of the door) per split."""
     return 4 + 2 * (self.rooms_max - 1)
+
+  @property
+  def max_tags(self) -> int:
+    """Tag slots of a layout: two faces of every wall, `tags_per_face` each (the one-hot size of a tag's id)."""
+    return 2 * self.max_walls * self.tags_per_face
 
   @property
   def grid_shape(self) -> tuple[int, int]:
@@ -80,6 +89,10 @@ class LayoutOptions:
     """ConfigError naming the option, before anything is compiled."""
     positive(self, "arena_min", "arena_max", "rooms_min", "rooms_max", "door_min", "door_max", "min_room_side",
              "wall_thickness", "agent_radius", "goal_clearance", "resolution")
+    if self.tags_per_face < 0:
+      raise ConfigError(f"layout-tags-per-face must be >= 0, got {self.tags_per_face}")
+    if not 0.0 <= self.tag_density <= 1.0:
+      raise ConfigError(f"layout-tag-density must lie in [0, 1], got {self.tag_density}")
     if self.arena_min > self.arena_max:
       raise ConfigError(f"layout-arena-min {self.arena_min} is larger than layout-arena-max {self.arena_max}")
     if self.rooms_min > self.rooms_max:
@@ -113,6 +126,8 @@ class Layout(NamedTuple):
   doors: (rooms_max - 1, 4) each door's gap as x0, y0, x1, y1 (its width along the wall, the wall's thickness
     across); door_mask (rooms_max - 1,). door_width: (rooms_max - 1,).
   num_rooms: () rooms made; start: (3,) pose x, y, theta; goal: (2,).
+  tag_corners: (max_tags, 4, 3) each tag's corners TL, TR, BR, BL as seen facing it (the fixed scenes' order);
+    tag_normals (max_tags, 3): the way each faces; tag_mask (max_tags,): which exist. A tag's id is its slot.
   """
 
   arena: jax.Array
@@ -126,6 +141,60 @@ class Layout(NamedTuple):
   num_rooms: jax.Array
   start: jax.Array
   goal: jax.Array
+  tag_corners: jax.Array
+  tag_normals: jax.Array
+  tag_mask: jax.Array
+
+
+# The tags: squares of TAG_SIZE m, their centre TAG_HEIGHT m up, TAG_OFFSET m in front of their wall's face (the
+# fixed scenes' tags: 0.5 m, 0.75-1.25 m high, 0.01 m off the wall).
+TAG_SIZE, TAG_HEIGHT, TAG_OFFSET = 0.5, 1.0, 0.01
+
+
+def place_tags(key: jax.Array, walls: jax.Array, wall_mask: jax.Array, arena: jax.Array, opts: "LayoutOptions"):
+  """(tag_corners, tag_normals, tag_mask) of `Layout`: on each face of each wall (the face inside the arena, for
+  the outer walls) `tags_per_face` slots, each at a uniform place along the face and kept with probability
+  `tag_density` where the whole tag fits on the face and stands clear of every other wall."""
+  n = opts.tags_per_face
+  W = walls.shape[0]
+  if n == 0:
+    return jnp.zeros((0, 4, 3)), jnp.zeros((0, 3)), jnp.zeros((0,), bool)
+  k_pos, k_keep = jax.random.split(key)
+  c, h = walls[:, :2], walls[:, 2:]
+  along_x = h[:, 0] >= h[:, 1]  # a wall longer in x carries its faces at y = c_y +- h_y
+  axis = jnp.where(along_x, 0, 1)  # the face's direction of extent
+  across = 1 - axis
+  half_len = jnp.where(along_x, h[:, 0], h[:, 1])  # [W]
+  half_thick = jnp.where(along_x, h[:, 1], h[:, 0])
+  sign = jnp.array([1.0, -1.0])  # the two faces: +normal, -normal
+  normal = jnp.zeros((W, 2, 2)).at[jnp.arange(W)[:, None], jnp.arange(2)[None], across[:, None]].set(sign[None])
+  face_c = c[:, None] + normal * half_thick[:, None, None]  # [W, 2, 2] centre of each face
+  direction = jnp.zeros((W, 2)).at[jnp.arange(W), axis].set(1.0)  # along the face
+  margin = TAG_SIZE / 2 + 0.05
+  reach = jnp.maximum(half_len - margin, 0.0)[:, None, None]
+  u = jax.random.uniform(k_pos, (W, 2, n), minval=-1.0, maxval=1.0) * reach
+  centre = face_c[:, :, None] + normal[:, :, None] * TAG_OFFSET + u[..., None] * direction[:, None, None]  # [W,2,n,2]
+  fits = (half_len[:, None, None] >= margin) & wall_mask[:, None, None]
+  inside = jnp.all((centre >= arena[:2]) & (centre <= arena[2:]), axis=-1)
+  # Clear of other walls: the tag's footprint (its width along the face, from 5 mm to 55 mm in front of the face)
+  # overlaps no wall box (a wall meeting the face there would cut through the tag).
+  foot_c = centre + 0.02 * normal[:, :, None]  # [W, 2, n, 2]
+  foot_h = TAG_SIZE / 2 * direction + 0.025 * (1.0 - direction)  # [W, 2] half sizes
+  overlap = jnp.all(jnp.abs(foot_c[..., None, :] - c) < foot_h[:, None, None, None] + h, axis=-1)  # [W, 2, n, W]
+  clear = ~jnp.any(overlap & wall_mask, axis=-1)
+  keep = jax.random.uniform(k_keep, (W, 2, n)) < opts.tag_density
+  mask = fits & inside & clear & keep
+  # Corners as seen facing the tag: a viewer looking along f = -normal has its right at (f_y, -f_x) = (-n_y, n_x)
+  # (the camera's convention, `Sensors._camera`).
+  n3 = jnp.concatenate([normal, jnp.zeros((W, 2, 1))], -1)[:, :, None].repeat(n, 2)  # [W, 2, n, 3]
+  right = jnp.stack([-n3[..., 1], n3[..., 0], jnp.zeros_like(n3[..., 0])], -1)
+  ctr = jnp.concatenate([centre, jnp.full(centre.shape[:-1] + (1,), TAG_HEIGHT)], -1)
+  up = jnp.array([0.0, 0.0, 1.0])
+  s = TAG_SIZE / 2
+  corners = jnp.stack([ctr - s * right + s * up, ctr + s * right + s * up, ctr + s * right - s * up,
+                       ctr - s * right - s * up], -2)  # TL, TR, BR, BL
+  T = opts.max_tags
+  return corners.reshape(T, 4, 3), n3.reshape(T, 3), mask.reshape(T)
 
 
 def _box(x0, y0, x1, y1):
@@ -213,9 +282,11 @@ def generate(key: jax.Array, opts: LayoutOptions) -> Layout:
   start_xy = _point_in_rooms(k_start, rooms, room_mask, clearance)
   theta = jax.random.uniform(k_theta, (), minval=-jnp.pi, maxval=jnp.pi)
   goal = _point_in_rooms(k_goal, rooms, room_mask, clearance)
-  return Layout(arena=jnp.stack([0.0, 0.0, width, height]), walls=walls, wall_mask=wall_mask, rooms=rooms,
-                room_mask=room_mask, doors=doors, door_mask=door_mask, door_width=door_width, num_rooms=n,
-                start=jnp.concatenate([start_xy, theta[None]]), goal=goal)
+  arena = jnp.stack([0.0, 0.0, width, height])
+  tag_corners, tag_normals, tag_mask = place_tags(jax.random.fold_in(key, 7), walls, wall_mask, arena, opts)
+  return Layout(arena=arena, walls=walls, wall_mask=wall_mask, rooms=rooms, room_mask=room_mask, doors=doors,
+                door_mask=door_mask, door_width=door_width, num_rooms=n, start=jnp.concatenate([start_xy, theta[None]]),
+                goal=goal, tag_corners=tag_corners, tag_normals=tag_normals, tag_mask=tag_mask)
 
 
 def wall_distance(layout: Layout, xy: jax.Array) -> jax.Array:
