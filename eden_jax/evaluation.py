@@ -248,8 +248,10 @@ def readings(cfg) -> dict:
   out = {}
   if cfg.env.modality == "position":
     out["position_encoding"] = cfg.env.position_encoding
-  if cfg.env.procedural:
-    out["layouts"] = "held_out"  # test_env: zero-shot, on the layout stream training never draws from
+  if cfg.env.procedural:  # test_env: zero-shot, on the layout stream training never draws from
+    out["layouts"] = "held_out goals" if cfg.layout.scene else "held_out"
+    if cfg.layout.scene:
+      out["layout_scene"] = cfg.layout.scene
   elif load_scene(cfg.env.scene).tier == "gazebo":
     out["control_period_s"] = cfg.env.control_period_s
     if cfg.env.physics:

@@ -624,9 +624,9 @@ def section_sb3(results: Path) -> list[str]:
 
 def section_zero_shot(results: Path) -> list[str]:
   """experiments/zero_shot.py's records: success on held-out procedural layouts (smoke records left out)."""
-  out = ["| modality | env steps a seed | seeds | held-out success, mean [Student-t 95 % over seeds] | SPL, mean "
-         "[t 95 %] | per seed (1,000 held-out layouts each unless said) | machine |",
-         "| --- | --- | --- | --- | --- | --- | --- |"]
+  out = ["| floorplans (held out) | modality | env steps a seed | seeds | held-out success, mean [Student-t 95 % over "
+         "seeds] | SPL, mean [t 95 %] | per seed (1,000 episodes each unless said) | machine |",
+         "| --- | --- | --- | --- | --- | --- | --- | --- |"]
   figures = []
   for path in sorted(results.glob("zero_shot_*.json")):
     rec = json.loads(path.read_text())
@@ -636,18 +636,21 @@ def section_zero_shot(results: Path) -> list[str]:
       s, spl = r["success_over_seeds"], r["spl_over_seeds"]
       per = ", ".join(_pct(x["success_rate"]) + (f" of {x['episodes']}" if x["episodes"] != 1000 else "")
                       for x in r["per_seed"])
-      out.append(f"| {r['modality']} | {r['env_steps_per_seed']:,} | {s['n']} | {_pct(s['mean'])} "
+      plan = "drawn per episode (layouts)" if r["floorplans"] == "drawn" else f"{r['floorplans']} (goals)"
+      out.append(f"| {plan} | {r['modality']} | {r['env_steps_per_seed']:,} | {s['n']} | {_pct(s['mean'])} "
                  f"[{_pct(s['ci95'][0])}, {_pct(s['ci95'][1])}] | {spl['mean']:.3f} [{spl['ci95'][0]:.3f}, "
                  f"{spl['ci95'][1]:.3f}] | {per} | {rec['device']} |")
-      png = f"zero_shot_{r['modality']}_{rec['device']}_trajectories.png"
+      png = f"zero_shot_{r['floorplans']}_{r['modality']}_{rec['device']}_trajectories.png"
       if (results / png).exists():
-        figures.append(f"![{r['modality']}: held-out test episodes, each on its layout](results/{png})")
+        figures.append(f"![{plan}, {r['modality']}: held-out test episodes](results/{png})")
   if len(out) == 2:
     return ["No record yet: `python experiments/zero_shot.py` (`tools/gpu/zero_shot_gpu.sh` on a GPU).", ""]
-  return out + ["", "Trained on `--scene procedural` (the layout options' defaults: arenas of 8-14 m, 2-6 rooms, "
-                "doors of 1-1.6 m; a new layout every episode, even layout ids), tested with the deterministic "
-                "policy on held-out layouts (odd ids, never trained on), one layout per episode.", "",
-                *figures, ""]
+  return out + ["", "Layouts: trained on `--scene procedural` (the layout options' defaults: arenas of 8-14 m, 2-6 "
+                "rooms, doors of 1-1.6 m; a new layout every episode, even layout ids), tested on held-out layouts "
+                "(odd ids, never trained on), one per episode. Goals: complex_room's floorplan with the start and "
+                "the goal drawn per episode (`--layout-scene complex_room`), training goals on the even cells of a "
+                "1 m checkerboard, test goals on the odd ones. Deterministic policy; the goal's grid code (grid) or "
+                "position (position) in the observation, the detector sees it only in view.", "", *figures, ""]
 
 
 def build(results: Path) -> str:

@@ -32,16 +32,17 @@ compile_fast_if_smoke(__name__)  # before JAX starts
 from common import device_tag, prepare_run, train_run  # noqa: E402
 from fig_modalities import mean_ci  # noqa: E402
 
-MODALITIES = ("grid", "position", "detector")
-# The layouts of the experiment: the LayoutOptions defaults (arenas of 8-14 m, 2-6 rooms, doors of 1-1.6 m).
-LAYOUT = {}
+MODALITIES = ("grid", "position", "detector")  # the layouts: LayoutOptions' defaults (8-14 m, 2-6 rooms, 1-1.6 m doors)
 
 
-def row(modality: str, run_dir: Path, seconds: float) -> dict:
-  """The record's row of one modality, from its run's eval.json."""
+def row(floorplan: str, modality: str, run_dir: Path, seconds: float) -> dict:
+  """The record's row of one floorplan and modality, from its run's eval.json."""
   ev = json.loads((run_dir / "eval.json").read_text())
   per = ev["per_seed"]
+  cfg = json.loads((run_dir / "config.json").read_text())
   return {
+      "floorplans": floorplan,
+      "layout": cfg["layout"],
       "modality": modality,
       "layouts": ev["layouts"],
       "env_steps_per_seed": ev["env_steps_per_seed"],
@@ -59,6 +60,8 @@ def row(modality: str, run_dir: Path, seconds: float) -> dict:
 def main(argv: list[str] | None = None) -> int:
   p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
   p.add_argument("--modalities", nargs="+", choices=MODALITIES, default=list(MODALITIES))
+  p.add_argument("--floorplans", nargs="+", default=["drawn", "complex_room"],
+                 help="drawn (procedural layouts) and/or fixed scenes whose goals are held out")
   p.add_argument("--steps", type=float, default=50e6, help="env steps per seed")
   p.add_argument("--num-seeds", type=int, default=5)
   p.add_argument("--episodes", type=int, default=1000, help="held-out test episodes per seed (one layout each)")
@@ -70,32 +73,33 @@ def main(argv: list[str] | None = None) -> int:
   sizes = {}
   if args.smoke:
     args.steps, args.num_seeds, args.episodes = 2048, 1, 16
-    sizes = dict(num_envs=16, rollout_length=16, minibatch_size=128, max_steps=40, layout_rooms_max=3,
-                 layout_arena_max=10.0)
+    sizes = dict(num_envs=16, rollout_length=16, minibatch_size=128, max_steps=40)
   if args.num_seeds < 1 or args.steps <= 0 or args.episodes < 1:
     p.error("--num-seeds, --steps and --episodes must be positive")
   args.out.mkdir(parents=True, exist_ok=True)
   tag = device_tag()
   rows = []
-  for m in args.modalities:
-    run_dir = args.work / m
-    resume = prepare_run(run_dir, args.resume)
-    t0 = time.perf_counter()
-    rc = train_run(run_dir, resume, train_args, scene="procedural", modality=m, num_seeds=args.num_seeds,
-                   total_steps=int(args.steps), eval_episodes=args.episodes, **LAYOUT, **sizes)
-    if rc:
-      return rc
-    rows.append(row(m, run_dir, time.perf_counter() - t0))
-    shutil.copy(run_dir / "eval_trajectories.png", args.out / f"zero_shot_{m}_{tag}_trajectories.png")
-  cfg = json.loads((args.work / args.modalities[0] / "config.json").read_text())
-  record = {"experiment": "zero-shot navigation on held-out procedural layouts", "device": tag,
-            "smoke": args.smoke, "layout": cfg["layout"], "max_steps": cfg["env"]["max_steps"] or 400,
-            "preset": cfg["preset"], "num_envs": cfg["ppo"]["num_envs"], "rows": rows}
+  for plan in args.floorplans:
+    for m in args.modalities:
+      run_dir = args.work / f"{plan}-{m}"
+      resume = prepare_run(run_dir, args.resume)
+      scene = {} if plan == "drawn" else {"layout_scene": plan}
+      t0 = time.perf_counter()
+      rc = train_run(run_dir, resume, train_args, scene="procedural", modality=m, num_seeds=args.num_seeds,
+                     total_steps=int(args.steps), eval_episodes=args.episodes, **scene, **sizes)
+      if rc:
+        return rc
+      rows.append(row(plan, m, run_dir, time.perf_counter() - t0))
+      shutil.copy(run_dir / "eval_trajectories.png", args.out / f"zero_shot_{plan}_{m}_{tag}_trajectories.png")
+  cfg = json.loads((args.work / f"{args.floorplans[0]}-{args.modalities[0]}" / "config.json").read_text())
+  record = {"experiment": "zero-shot navigation: held-out procedural layouts, held-out goals", "device": tag,
+            "smoke": args.smoke, "max_steps": cfg["env"]["max_steps"] or 400, "preset": cfg["preset"],
+            "num_envs": cfg["ppo"]["num_envs"], "rows": rows}
   out = args.out / f"zero_shot_{tag}.json"
   out.write_text(json.dumps(record, indent=1) + "\n")
   for r in rows:
     s, spl = r["success_over_seeds"], r["spl_over_seeds"]
-    print(f"{r['modality']}: held-out success {s['mean']:.1%} [{s['ci95'][0]:.1%}, {s['ci95'][1]:.1%}] over "
+    print(f"{r['floorplans']} / {r['modality']}: held-out success {s['mean']:.1%} [{s['ci95'][0]:.1%}, {s['ci95'][1]:.1%}] over "
           f"{s['n']} seed(s), SPL {spl['mean']:.3f}, {r['env_steps_per_seed']:,} env steps per seed")
   print(f"wrote {out}")
   return 0

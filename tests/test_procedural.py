@@ -209,3 +209,36 @@ def test_tags_hang_on_wall_faces_backed_by_wall_inside_the_arena_facing_free_spa
   assert seen > 5 * N  # the default density puts several tags in every layout
   with pytest.raises(ConfigError, match="layout-tag-density"):
     pr.LayoutOptions(tag_density=1.5).validate()
+
+
+def test_a_fixed_scene_holds_its_goals_out_by_checkerboard_cell_and_its_paths_match_the_scenes_dijkstra():
+  from eden_jax.scenes import load_scene
+  from eden_jax.scenes.shortest_path import shortest_path_length
+
+  opts = pr.LayoutOptions(scene="complex_room", resolution=0.1)
+  opts.validate()
+  scene = load_scene("complex_room")
+  starts, train, held = pr.scene_points(opts)
+  cell = lambda p: (np.floor(p[:, 0]) + np.floor(p[:, 1])).astype(int) % 2  # 1 m checkerboard cells
+  assert (cell(train) == 0).all() and (cell(held) == 1).all()
+  assert not {tuple(p) for p in train.tolist()} & {tuple(p) for p in held.tolist()}
+  boxes = np.array([[p[0], p[1], h[0], h[1]] for _, p, _, h in scene.obstacle_boxes])
+  for pts in (starts, train, held):  # clear of every wall by the goal clearance
+    assert (_wall_distance(boxes, np.ones(len(boxes), bool), pts) >= opts.goal_clearance).all()
+  ids = np.arange(64, dtype=np.uint32) * 2 + np.array([0, 1] * 32, np.uint32)
+  lays = jax.jit(jax.vmap(lambda i: pr.layout_for_id(i, opts)))(ids)
+  goals = np.asarray(lays.goal)
+  assert (cell(goals) == ids % 2).all()  # each id's goal from its own stream
+  np.testing.assert_allclose(np.asarray(lays.walls[0]), boxes, atol=1e-6)
+  # With the scene's own goal, the path lengths equal the scene's Dijkstra (0.05 m grid) within the grids' ~3 %.
+  lay = jax.tree.map(lambda x: x[0], lays)._replace(goal=jax.numpy.asarray(scene.goal_xy, jax.numpy.float32))
+  lengths = pr.path_lengths(lay, opts, goal_radius=scene.success_radius)
+  pts = starts[:: max(1, len(starts) // 40)]
+  ours = np.array([float(pr.path_length_from(lay, opts, jax.numpy.asarray(p), lengths, scene.success_radius))
+                   for p in pts])
+  ref = shortest_path_length(scene, pts)
+  np.testing.assert_allclose(ours, ref, rtol=0.05, atol=0.15)
+  with pytest.raises(ConfigError, match="layout-goal-cell applies"):
+    pr.LayoutOptions(goal_cell=2.0).validate()
+  with pytest.raises(ConfigError, match="layout-scene"):
+    pr.LayoutOptions(scene="no_such_scene").validate()

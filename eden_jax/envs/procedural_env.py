@@ -85,7 +85,13 @@ class ProceduralNavEnv(Env):
     config.validate()
     self.config = config
     lay = config.layout
-    self.cells = gridcode.make_grid_cells(gridcode.GridCodeConfig(max_spacing=lay.arena_max / 2))
+    if lay.scene:  # a fixed scene's own grid cells, as NavEnv's
+      from eden_jax.scenes import load_scene
+
+      spacing = load_scene(lay.scene).grid_max_spacing
+    else:
+      spacing = lay.arena_max / 2
+    self.cells = gridcode.make_grid_cells(gridcode.GridCodeConfig(max_spacing=spacing))
     thinnest = lay.wall_thickness
     self._collision_points = max(1, math.ceil(config.v_max / (2 * lay.agent_radius + thinnest - 1e-3)))
     self._beam_angles = 2 * jnp.pi * jnp.arange(config.lidar_beams) / config.lidar_beams
@@ -117,7 +123,7 @@ class ProceduralNavEnv(Env):
   def start_state(self, rng: jax.Array) -> State:
     rng, k_layout = jax.random.split(rng)
     layout_id = procedural.draw_layout_id(k_layout, self.config.layout_stream)
-    layout = procedural.generate(procedural.layout_key(layout_id), self.config.layout)
+    layout = procedural.layout_for_id(layout_id, self.config.layout)
     zero = jnp.zeros(())
     info = {"pose": layout.start, "velocity": jnp.zeros(2), "measured_velocity": jnp.zeros(2),
             "steps": jnp.zeros((), jnp.int32), "path_length": zero, "start_pose": layout.start,

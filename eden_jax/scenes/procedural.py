@@ -21,6 +21,7 @@ tier's sensors and collision read them as boxes (`eden_jax.envs.raycast`'s slab 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from typing import ClassVar, NamedTuple
 
@@ -66,17 +67,31 @@ class LayoutOptions:
   """Tag slots on each face of each wall (0: no tags): the most tags a face can carry."""
   tag_density: float = 0.5
   """Probability that a tag slot holds a tag (where it fits: clear of the face's ends and of other walls)."""
+  scene: str = ""
+  """A fixed floorplan instead of drawn ones (a scene of upright axis-aligned boxes with its arena at the origin,
+  e.g. complex_room): its walls, doors and tags in every episode, the start and the goal drawn per episode, the
+  goal from its stream's cells of a checkerboard (`goal_cell`): goals held out, not layouts."""
+  goal_cell: float = 1.0
+  """With a fixed scene: the side (m) of the checkerboard cells that split the goals between the streams (training:
+  cells whose column + row is even, held-out: odd)."""
 
   FLAG_PREFIX: ClassVar[str] = "layout_"
 
   @property
   def max_walls(self) -> int:
-    """4 outer walls and two segments (either side of the door) per split."""
+    """4 outer walls and two segments (either side of the door) per split; a fixed scene's boxes."""
+    if self.scene:
+      return len(_scene_boxes(self.scene))
     return 4 + 2 * (self.rooms_max - 1)
 
   @property
   def max_tags(self) -> int:
-    """Tag slots of a layout: two faces of every wall, `tags_per_face` each (the one-hot size of a tag's id)."""
+    """Tag slots of a layout: two faces of every wall, `tags_per_face` each (the one-hot size of a tag's id); a
+    fixed scene's tags."""
+    if self.scene:
+      from eden_jax.scenes import load_scene
+
+      return load_scene(self.scene).num_landmarks
     return 2 * self.max_walls * self.tags_per_face
 
   @property
@@ -115,6 +130,30 @@ class LayoutOptions:
     if 2 * self.goal_clearance >= self.min_room_side:
       raise ConfigError(f"layout-goal-clearance {self.goal_clearance} leaves no free space in a room of "
                         f"layout-min-room-side {self.min_room_side} m")
+    if self.scene:
+      self._validate_scene()
+    elif self.goal_cell != LayoutOptions.goal_cell:
+      raise ConfigError("layout-goal-cell applies with layout-scene only")
+
+  def _validate_scene(self) -> None:
+    from eden_jax.scenes import SceneError, load_scene
+
+    try:
+      scene = load_scene(self.scene)
+    except SceneError as e:
+      raise ConfigError(f"layout-scene: {e}") from None
+    if _scene_boxes(self.scene) is None:
+      raise ConfigError(f"layout-scene {self.scene!r} has obstacles that are not upright axis-aligned boxes")
+    x0, y0, x1, y1 = scene.arena
+    if (x0, y0) != (0.0, 0.0) or max(x1, y1) > self.arena_max:
+      raise ConfigError(f"layout-scene {self.scene!r}'s arena {scene.arena} must start at the origin and fit in "
+                        f"layout-arena-max {self.arena_max} m")
+    if len(scene.door_centres) > self.rooms_max - 1:
+      raise ConfigError(f"layout-scene {self.scene!r} has {len(scene.door_centres)} doors: layout-rooms-max must be "
+                        f"at least {len(scene.door_centres) + 1}")
+    if not self.goal_cell > 0:
+      raise ConfigError(f"layout-goal-cell must be positive, got {self.goal_cell}")
+    _ = scene_points(self)  # raises where a stream has no goal
 
 
 class Layout(NamedTuple):
@@ -195,6 +234,82 @@ def place_tags(key: jax.Array, walls: jax.Array, wall_mask: jax.Array, arena: ja
                        ctr - s * right - s * up], -2)  # TL, TR, BR, BL
   T = opts.max_tags
   return corners.reshape(T, 4, 3), n3.reshape(T, 3), mask.reshape(T)
+
+
+@functools.lru_cache(maxsize=8)
+def _scene_boxes(name: str) -> np.ndarray | None:
+  """(B, 4) the scene's obstacle boxes as centre x, y and half sizes x, y; None when one is not an upright
+  axis-aligned box (walls are taken as full height)."""
+  import mujoco
+
+  from eden_jax.scenes import load_scene
+
+  boxes = []
+  for gtype, pos, mat, size in load_scene(name).obstacle_boxes:
+    if gtype != mujoco.mjtGeom.mjGEOM_BOX or not np.allclose(np.abs(mat), np.eye(3), atol=1e-6):
+      return None
+    boxes.append([pos[0], pos[1], size[0], size[1]])
+  return np.asarray(boxes, np.float32).reshape(-1, 4)
+
+
+@functools.lru_cache(maxsize=8)
+def scene_points(opts: "LayoutOptions") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+  """A fixed scene's candidate (starts, training goals, held-out goals), each (K, 2): the centres of the
+  occupancy-grid cells at least `goal_clearance` from every wall (inside the arena), the goals split by the parity
+  of their `goal_cell` checkerboard cell."""
+  from eden_jax.scenes import load_scene
+
+  boxes = _scene_boxes(opts.scene)
+  scene = load_scene(opts.scene)
+  xy = cell_centres(opts).reshape(-1, 2).astype(np.float64)
+  d = np.maximum(np.abs(xy[:, None] - boxes[None, :, :2]) - boxes[None, :, 2:], 0.0)
+  clear = np.linalg.norm(d, axis=-1).min(axis=1) >= opts.goal_clearance + opts.resolution
+  inside = (xy[:, 0] < scene.arena[2]) & (xy[:, 1] < scene.arena[3])
+  pts = xy[clear & inside]
+  parity = (np.floor(pts[:, 0] / opts.goal_cell) + np.floor(pts[:, 1] / opts.goal_cell)).astype(int) % 2
+  train, held = pts[parity == 0], pts[parity == 1]
+  if len(train) == 0 or len(held) == 0:
+    raise ConfigError(f"layout-goal-cell {opts.goal_cell} m leaves a goal stream of layout-scene {opts.scene!r} "
+                      f"empty")
+  return pts.astype(np.float32), train.astype(np.float32), held.astype(np.float32)
+
+
+def _scene_layout(key: jax.Array, layout_id: jax.Array, opts: "LayoutOptions") -> "Layout":
+  """The fixed scene's floorplan with a start drawn from `key` and the goal from `layout_id`'s stream."""
+  from eden_jax.scenes import load_scene
+
+  scene = load_scene(opts.scene)
+  boxes = _scene_boxes(opts.scene)
+  starts, train, held = scene_points(opts)
+  k_goal, k_start, k_theta = jax.random.split(key, 3)
+  i_train = jax.random.randint(k_goal, (), 0, len(train))
+  i_held = jax.random.randint(k_goal, (), 0, len(held))
+  goal = jnp.where((layout_id & 1) == 1, jnp.asarray(held)[i_held], jnp.asarray(train)[i_train])
+  # The start: the first of 4 draws outside the goal's disc of 1.2 m (a start in it would end the episode at once).
+  cand = jnp.asarray(starts)[jax.random.randint(k_start, (4,), 0, len(starts))]
+  far = jnp.linalg.norm(cand - goal, axis=-1) > 1.2
+  start = cand[jnp.argmax(far)]
+  theta = jax.random.uniform(k_theta, (), minval=-jnp.pi, maxval=jnp.pi)
+  R = opts.rooms_max
+  doors = np.zeros((R - 1, 4), np.float32)
+  doors[:len(scene.door_centres)] = np.tile(scene.door_centres, 2)  # zero-size gaps at the door centres
+  door_mask = np.arange(R - 1) < len(scene.door_centres)
+  x0, y0, x1, y1 = scene.arena
+  return Layout(arena=jnp.array([x0, y0, x1, y1], jnp.float32), walls=jnp.asarray(boxes),
+                wall_mask=jnp.ones(len(boxes), bool), rooms=jnp.zeros((R, 4)), room_mask=jnp.zeros(R, bool),
+                doors=jnp.asarray(doors), door_mask=jnp.asarray(door_mask), door_width=jnp.zeros(R - 1),
+                num_rooms=jnp.zeros((), jnp.int32), start=jnp.concatenate([start, theta[None]]), goal=goal,
+                tag_corners=jnp.asarray(scene.landmark_corners, jnp.float32),
+                tag_normals=jnp.asarray(scene.landmark_normals, jnp.float32),
+                tag_mask=jnp.ones(scene.num_landmarks, bool))
+
+
+def layout_for_id(layout_id: jax.Array, opts: "LayoutOptions") -> "Layout":
+  """The layout a layout id names: drawn by `generate` from `layout_key(layout_id)`, or with a fixed scene
+  (`LayoutOptions.scene`) that scene with the start and a goal of the id's stream."""
+  if opts.scene:
+    return _scene_layout(layout_key(layout_id), layout_id, opts)
+  return generate(layout_key(layout_id), opts)
 
 
 def _box(x0, y0, x1, y1):

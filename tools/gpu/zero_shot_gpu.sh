@@ -4,8 +4,9 @@
 #   tools/gpu/zero_shot_gpu.sh SECONDS OUT
 #
 # 1. bench env on procedural layouts beside complex_room, 65,536 envs each, one after the other in this call;
-# 2. experiments/zero_shot.py (grid, position and detector, 5 seeds, 1,000 held-out layouts a seed) in the time left, its
-#    runs in runs/zero_shot (a second call on the same warm machine resumes them). Everything lands in OUT.
+# 2. experiments/zero_shot.py (grid, position and detector on drawn layouts and on complex_room's held-out goals,
+#    5 seeds, 1,000 test episodes a seed, ZS_STEPS env steps a seed) in the time left, its runs in runs/zero_shot (a
+#    second call on the same warm machine resumes them). Everything lands in OUT.
 set -uo pipefail
 secs=$1
 out=$2
@@ -19,11 +20,11 @@ for s in procedural complex_room; do
 done
 resume=""
 [[ -d runs/zero_shot ]] && resume="--resume"
-timeout -s TERM -k 20 $((secs - SECONDS)) python experiments/zero_shot.py --steps "${ZS_STEPS:-50e6}" $resume \
+timeout -s TERM -k 20 $((secs - SECONDS)) python experiments/zero_shot.py --steps "${ZS_STEPS:-20e6}" $resume \
   --out "$out/zs" --work runs/zero_shot > "$out/zero_shot.log" 2>&1
 echo "zero_shot: exit $? at ${SECONDS}s" >> "$out/zero_shot.log"
 tail -5 "$out/zero_shot.log"
-for m in grid position detector; do
-  [[ -f runs/zero_shot/$m/metrics.jsonl ]] && cp runs/zero_shot/$m/metrics.jsonl "$out/zs_${m}_metrics.jsonl"
+for d in runs/zero_shot/*/; do  # progress of every run, finished or cut by the time limit
+  [[ -f $d/metrics.jsonl ]] && cp "$d/metrics.jsonl" "$out/zs_$(basename "$d")_metrics.jsonl"
 done
 (cd "$out" && tar czf all.tgz --remove-files -- *)  # one file back (the machine returns at most 8)
