@@ -639,7 +639,7 @@ def section_zero_shot(results: Path) -> list[str]:
       plan = "drawn per episode (layouts)" if r["floorplans"] == "drawn" else f"{r['floorplans']} (goals)"
       out.append(f"| {plan} | {r['modality']} | {r['env_steps_per_seed']:,} | {s['n']} | {_pct(s['mean'])} "
                  f"[{_pct(s['ci95'][0])}, {_pct(s['ci95'][1])}] | {spl['mean']:.3f} [{spl['ci95'][0]:.3f}, "
-                 f"{spl['ci95'][1]:.3f}] | {per} | {rec['device']} |")
+                 f"{spl['ci95'][1]:.3f}] | {per} | {_machine(rec['device'], rec.get('cpu_model'))} |")
       png = f"zero_shot_{r['floorplans']}_{r['modality']}_{rec['device']}_trajectories.png"
       if (results / png).exists():
         figures.append(f"![{plan}, {r['modality']}: held-out test episodes](results/{png})")

@@ -92,7 +92,10 @@ def main(argv: list[str] | None = None) -> int:
       rows.append(row(plan, m, run_dir, time.perf_counter() - t0))
       shutil.copy(run_dir / "eval_trajectories.png", args.out / f"zero_shot_{plan}_{m}_{tag}_trajectories.png")
   cfg = json.loads((args.work / f"{args.floorplans[0]}-{args.modalities[0]}" / "config.json").read_text())
+  from eden_jax.machine import cpu_model
+
   record = {"experiment": "zero-shot navigation: held-out procedural layouts, held-out goals", "device": tag,
+            "cpu_model": cpu_model() if tag.startswith("cpu") else None,
             "smoke": args.smoke, "max_steps": cfg["env"]["max_steps"] or 400, "preset": cfg["preset"],
             "num_envs": cfg["ppo"]["num_envs"], "rows": rows}
   out = args.out / f"zero_shot_{tag}.json"
