@@ -51,7 +51,7 @@ def eval_key(run_seed: int) -> jax.Array:
   return jax.random.PRNGKey(run_seed + EVAL_SEED_OFFSET)
 
 
-def test_env(trainer):
+def evaluation_env(trainer):
   """The env a run is tested in: the one it trained in, or for procedural layouts the same env drawing from the
   held-out layout stream (`eden_jax.scenes.procedural.draw_layout_id`): a zero-shot test on layouts never trained
   on."""
@@ -66,7 +66,7 @@ def make_episode_runner(trainer, episodes: int, num_trajectories: int = 8, deter
   With `reader` (an `eden_jax.encoder.online.EncoderReader`) the policy reads
   the encoder's predicted code instead of the ground truth, the encoder's carry
   stepped per env from the paper's h0; `encoder_params` are its parameters.
-  `env`: the (unwrapped) env to run in (default: `test_env(trainer)`).
+  `env`: the (unwrapped) env to run in (default: `evaluation_env(trainer)`).
 
   Returned keys: start_pose [E, 3], success, return, steps, path_length [E],
   code_sq_error [E] (mean squared error of the code the policy read, 0 without
@@ -74,7 +74,7 @@ def make_episode_runner(trainer, episodes: int, num_trajectories: int = 8, deter
   layout per episode also shortest_path and normalizer_l1 [E] (its `references`), layout_id [E] and layouts (the
   first n episodes' `Layout`).
   """
-  env = test_env(trainer) if env is None else env
+  env = evaluation_env(trainer) if env is None else env
   horizon = env.config.max_steps
   n = min(num_trajectories, episodes)
 
@@ -227,7 +227,7 @@ def evaluate_seeds(trainer, state, key, episodes: int, deterministic: bool = Tru
   """
   if reader is None and trainer.online is not None:
     reader = trainer.online
-  runner = make_episode_runner(trainer, episodes, deterministic=deterministic, reader=reader)  # in test_env
+  runner = make_episode_runner(trainer, episodes, deterministic=deterministic, reader=reader)  # in evaluation_env
   num_seeds = jax.tree.leaves(state.params)[0].shape[0]
   summaries, raws = [], []
   for s in range(num_seeds):
@@ -248,7 +248,7 @@ def readings(cfg) -> dict:
   out = {}
   if cfg.env.modality == "position":
     out["position_encoding"] = cfg.env.position_encoding
-  if cfg.env.procedural:  # test_env: zero-shot, on the layout stream training never draws from
+  if cfg.env.procedural:  # evaluation_env: zero-shot, on the layout stream training never draws from
     out["layouts"] = "held_out goals" if cfg.layout.scene else "held_out"
     if cfg.layout.scene:
       out["layout_scene"] = cfg.layout.scene

@@ -238,10 +238,10 @@ def _evaluate_group(trainer, state, group: list[Setting], selection_episodes: in
   seed0 = group[0].cfg.ppo.seed
   members = len(group) * seeds
   out = []
-  # Selection in the training env (on procedural layouts: the training stream), the test in `test_env` (there:
+  # Selection in the training env (on procedural layouts: the training stream), the test in `evaluation_env` (there:
   # the held-out layouts, never seen by the selection either).
   for episodes, key, where in ((selection_episodes, selection_key(seed0), env),
-                               (test_episodes, evaluate.eval_key(seed0), evaluate.test_env(trainer))):
+                               (test_episodes, evaluate.eval_key(seed0), evaluate.evaluation_env(trainer))):
     runner = jax.jit(jax.vmap(evaluate.make_episode_runner(trainer, episodes, env=where)))
     keys = jnp.stack([jax.random.fold_in(key, m % seeds) for m in range(members)])
     raw = jax.device_get(runner(state.params, state.normalizer, keys))

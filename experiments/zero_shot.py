@@ -1,17 +1,24 @@
-"""Zero-shot navigation on procedural floorplans: train on the layout distribution, test on held-out layouts.
+"""Zero-shot navigation: train on procedural floorplans and test on held-out ones; train on goals of the paper's
+complex_room and test on held-out goals.
 
 ``python experiments/zero_shot.py`` trains each of ``--modalities`` (grid: the agent's and the goal's grid codes;
-position: both positions; detector: the goal only when in sight, the paper's ideal detector) on ``--scene procedural`` with ``--num-seeds`` seeds in one program (fast preset), and
-tests every seed on ``--episodes`` episodes, each on its own layout from the held-out stream (odd layout ids,
-never drawn in training: `eden_jax.scenes.procedural.draw_layout_id`). It writes into ``--out``:
+position: both positions; detector: the goal only when in sight, the paper's ideal detector) on each of
+``--floorplans`` with ``--num-seeds`` seeds in one program (fast preset):
 
-* ``zero_shot_<device>.json``: per modality each seed's success (Wilson 95 % interval over its episodes), SPL and
-  success by shortest-path band, the mean over seeds with a Student-t 95 % interval across seeds, the layout
-  options, env steps and wall-clock seconds;
-* ``zero_shot_<modality>_<device>_trajectories.png``: sample test episodes, each drawn on its layout.
+* drawn: ``--scene procedural``, a new layout every episode; the test on the held-out stream of layouts (odd
+  layout ids, never drawn in training: `eden_jax.scenes.procedural.draw_layout_id`), one layout per episode;
+* a scene name (complex_room): that fixed floorplan with the start and the goal drawn per episode, training goals
+  on the even cells of a 1 m checkerboard and the test's goals on the odd ones (``--layout-scene``).
 
-Runs live in ``--work`` and resume (``--resume``). ``--smoke`` trains a few iterations of one seed per modality on
-the CPU, to check the script end to end.
+Every seed is tested on ``--episodes`` episodes. It writes into ``--out``:
+
+* ``zero_shot_<device>.json``: per floorplan and modality each seed's success (Wilson 95 % interval over its
+  episodes), SPL and success by shortest-path band, the mean over seeds with a Student-t 95 % interval across
+  seeds, the layout options, env steps and wall-clock seconds;
+* ``zero_shot_<floorplan>_<modality>_<device>_trajectories.png``: sample test episodes, each drawn on its layout.
+
+Runs live in ``--work`` and resume (``--resume``); other flags go to the training runs. ``--smoke`` trains a few
+iterations of one seed per run on the CPU, to check the script end to end.
 """
 
 from __future__ import annotations
@@ -73,7 +80,7 @@ def main(argv: list[str] | None = None) -> int:
   sizes = {}
   if args.smoke:
     args.steps, args.num_seeds, args.episodes = 2048, 1, 16
-    sizes = dict(num_envs=16, rollout_length=16, minibatch_size=128, max_steps=40)
+    sizes = dict(num_envs=16, rollout_length=16, minibatch_size=128, max_steps=40, layout_resolution=0.25)
   if args.num_seeds < 1 or args.steps <= 0 or args.episodes < 1:
     p.error("--num-seeds, --steps and --episodes must be positive")
   args.out.mkdir(parents=True, exist_ok=True)
@@ -102,7 +109,8 @@ def main(argv: list[str] | None = None) -> int:
   out.write_text(json.dumps(record, indent=1) + "\n")
   for r in rows:
     s, spl = r["success_over_seeds"], r["spl_over_seeds"]
-    print(f"{r['floorplans']} / {r['modality']}: held-out success {s['mean']:.1%} [{s['ci95'][0]:.1%}, {s['ci95'][1]:.1%}] over "
+    print(f"{r['floorplans']} / {r['modality']}: held-out success {s['mean']:.1%} "
+          f"[{s['ci95'][0]:.1%}, {s['ci95'][1]:.1%}] over "
           f"{s['n']} seed(s), SPL {spl['mean']:.3f}, {r['env_steps_per_seed']:,} env steps per seed")
   print(f"wrote {out}")
   return 0

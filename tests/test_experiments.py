@@ -39,23 +39,21 @@ def smoke_results(tmp_path_factory):
   _smoke("ppo_ground_truth", "--scenes", "open_room", "--modalities", "grid", "--num-seeds", "1", "--out", str(out),
          "--work", str(work / "ppo"), "--also-stochastic")
   _smoke("encoder_pipeline", "--work", str(work / "enc"), "--results", str(out))
-  _smoke("zero_shot", "--modalities", "position", "--floorplans", "drawn", "complex_room", "--out", str(out),
-         "--work", str(work / "zero_shot"))
+  _smoke("zero_shot", "--modalities", "position", "--floorplans", "drawn", "--out", str(out), "--work",
+         str(work / "zero_shot"))  # (complex_room's held-out goals: tests/test_procedural_env.py's run)
   return out
 
 
 def test_the_zero_shot_script_tests_on_held_out_layouts_and_its_report_leaves_smokes_out(smoke_results):
   report = _script("report")
   rec = json.loads(next(smoke_results.glob("zero_shot_*.json")).read_text())
-  row, goals = rec["rows"]
+  (row,) = rec["rows"]
   assert rec["smoke"] and row["modality"] == "position" and row["layouts"] == "held_out"
   assert row["per_seed"][0]["distinct_layouts"] == row["per_seed"][0]["episodes"] == 16
-  assert goals["floorplans"] == "complex_room" and goals["layouts"] == "held_out goals"
-  assert goals["layout"]["scene"] == "complex_room" and row["layout"]["scene"] == ""
+  assert row["floorplans"] == "drawn" and row["layout"]["scene"] == ""
   s = row["success_over_seeds"]
   assert s["n"] == 1 and s["mean"] == row["per_seed"][0]["success_rate"]
-  for plan in ("drawn", "complex_room"):
-    assert (smoke_results / f"zero_shot_{plan}_position_{rec['device']}_trajectories.png").is_file()
+  assert (smoke_results / f"zero_shot_drawn_position_{rec['device']}_trajectories.png").is_file()
   assert report.section_zero_shot(smoke_results)[0].startswith("No record yet")
 
 

@@ -148,21 +148,24 @@ def test_the_evaluation_references_are_the_shortest_path_into_the_goal_disc_and_
   assert ref["normalizer_l1"] == pytest.approx(abs(1.0 - 3.0) + abs(1.0 - 1.5))  # |p0 - D|_1 to the one door
 
 
-def test_a_procedural_run_trains_tests_zero_shot_on_held_out_layouts_and_refuses_what_it_lacks(tmp_path):
+def test_a_procedural_run_tests_on_held_out_goals_through_the_online_encoder_and_refuses_what_it_lacks(tmp_path):
   import json
 
   import eden_jax
   from eden_jax import evaluate
   from eden_jax.ppo.config import validate
 
-  cfg = eden_jax.preset("fast", scene="procedural", modality="position", num_envs=8, rollout_length=8,
-                        minibatch_size=32, total_steps=128, eval_episodes=16, max_steps=30, layout_rooms_max=3,
-                        layout_arena_max=10.0, run_dir=str(tmp_path / "run"))
+  # complex_room's floorplan with the goals held out (drawn layouts: experiments/zero_shot.py's smoke), the grid
+  # modality read through the online encoder, which reads the scene's tags and the velocity.
+  cfg = eden_jax.preset("fast", scene="procedural", layout_scene="complex_room", modality="grid", encoder="online",
+                        num_envs=8, rollout_length=8, minibatch_size=32, total_steps=128, eval_episodes=16,
+                        max_steps=30, layout_resolution=0.25, run_dir=str(tmp_path / "run"))
   eden_jax.train(cfg)
   rec = json.loads((tmp_path / "run" / "eval.json").read_text())
   seed = rec["per_seed"][0]
-  assert rec["scene"] == "procedural" and rec["layouts"] == "held_out"
-  assert seed["layouts"] == {"stream": "held_out", "distinct": 16}  # every test episode on its own unseen layout
+  assert rec["scene"] == "procedural" and rec["layouts"] == "held_out goals" and rec["layout_scene"] == "complex_room"
+  assert rec["code_read_by_policy"] == "online encoder" and seed["code_mse"] > 0
+  assert seed["layouts"] == {"stream": "held_out", "distinct": 16}  # every test episode a goal of the test's cells
   assert 0.0 <= seed["spl"]["mean"] <= seed["success_rate"] + 1e-9
   assert sum(b["episodes"] for b in seed["success_by_shortest_path"]) == 16
   assert (tmp_path / "run" / "eval_trajectories.png").stat().st_size > 10_000
@@ -170,7 +173,8 @@ def test_a_procedural_run_trains_tests_zero_shot_on_held_out_layouts_and_refuses
   assert again == 0
   assert json.loads((tmp_path / "run" / "again.json").read_text())["per_seed"] == rec["per_seed"]
   for bad, says in ((dict(modality="image"), "grid, position, detector modalities"), (dict(physics=True), "physics"),
-                    (dict(layout_door_max=4.0), "layout-door-max"), (dict(encoder="online"), "landmark"),
+                    (dict(layout_door_max=4.0), "layout-door-max"),
+                    (dict(encoder="online", encoder_input="visual"), "encoder-input 'visual' reads the camera"),
                     (dict(scene="open_room"), "layout-arena-max, layout-rooms-max apply to --scene procedural")):
     with pytest.raises(ConfigError, match=says):
       validate(eden_jax.preset("fast", **{"scene": "procedural", "layout_rooms_max": 3, "layout_arena_max": 10.0,
@@ -193,6 +197,20 @@ def test_the_goal_detector_sees_the_goal_through_a_door_and_not_through_a_wall()
   np.testing.assert_allclose(read(1.0, 0.5, math.atan2(2.5, 4.0)), enc(0.0), atol=1e-5)
   s = det.reset(jax.random.PRNGKey(3))
   assert s.obs.shape == (det.observation_size,) == (4,)
+
+
+def test_the_encoders_sensors_are_the_tag_features_and_the_velocity_reading_at_every_step():
+  env = make_procedural_env(ProceduralConfig(layout=SMALL, extra_sensors=("landmarks", "velocity"), max_steps=30))
+  inner = env.unwrapped
+  assert inner.sensors.size("landmarks") == SMALL.max_tags + 16 and inner.obs_sensors[:2] == ("grid", "head_direction")
+  s = jax.jit(env.reset)(jax.random.PRNGKey(1))
+  step = jax.jit(env.step)
+  for t in range(40):  # across an episode's end (30 steps): the reset state's readings too
+    s = step(s, jnp.array([1.0, 0.3 * math.sin(t)]))
+    np.testing.assert_allclose(s.info["sensors"]["landmarks"], inner.tags(s.info["pose"], s.info["layout"]), atol=1e-6)
+    np.testing.assert_array_equal(s.info["sensors"]["velocity"], s.info["measured_velocity"])
+  with pytest.raises(ConfigError, match="no image sensor"):
+    ProceduralNavEnv(ProceduralConfig(extra_sensors=("image",)))
 
 
 def test_tag_features_are_the_projected_corners_of_the_tag_in_view_and_walls_hide_tags():

@@ -48,16 +48,14 @@ def _make_procedural(modality: str, lidar: bool, auto_reset: bool, physics, layo
 
   if physics is not None:
     raise ValueError("scene procedural has no physics tier: MJX compiles one model, not per-env walls")
-  if extra_sensors:
-    raise ValueError(f"scene procedural has no extra sensors ({', '.join(extra_sensors)}): its layouts have no tags "
-                     f"or camera yet")
-  fields = {f.name for f in dataclasses.fields(ProceduralConfig)} - {"layout", "modality", "lidar"}
+  fields = {f.name for f in dataclasses.fields(ProceduralConfig)} - {"layout", "modality", "lidar", "extra_sensors"}
   unknown = sorted(set(overrides) - fields)
   if unknown:
     raise ValueError(f"unknown procedural env option(s) {', '.join(unknown)}; ProceduralConfig has "
                      f"{', '.join(sorted(fields))}")
   overrides = {k: v for k, v in overrides.items() if v is not None}
-  config = ProceduralConfig(layout=layout or procedural.LayoutOptions(), modality=modality, lidar=lidar, **overrides)
+  config = ProceduralConfig(layout=layout or procedural.LayoutOptions(), modality=modality, lidar=lidar,
+                            extra_sensors=tuple(extra_sensors), **overrides)
   return make_procedural_env(config, auto_reset)
 
 

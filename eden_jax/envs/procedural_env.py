@@ -12,9 +12,11 @@ of the boxes in the plane (walls are full height). The observation is the modali
 * detector: the paper's ideal goal detector (2: the goal's image x as sin and cos, zeros while the goal is out of
   the field of view or behind a wall) + velocity (2): the goal is given only by sight, as in the fixed scenes.
 
-`make_procedural_env` wraps it in `AutoReset`, which draws the next episode's layout. `tags` computes the
-encoder's tag features on a layout (its tags: `procedural.place_tags`). Not yet: the camera image on generated
-layouts, the tag features as the online encoder's input, and the physics tier (NOTES.md).
+`make_procedural_env` wraps it in `AutoReset`, which draws the next episode's layout. With `extra_sensors`
+("landmarks", "velocity") info["sensors"] holds the online encoder's inputs: the tag features on the layout
+(`tags`; its tags: `procedural.place_tags`) and the velocity reading; `obs_sensors` and `sensors.size` give the
+reader the observation's layout, as NavEnv's do. Not yet: the camera image on generated layouts and the physics
+tier (NOTES.md).
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ from eden_jax.envs.wrappers import AutoReset
 from eden_jax.scenes import procedural
 
 MODALITIES = ("grid", "position", "detector")
+EXTRA_SENSORS = ("landmarks", "velocity")  # what info["sensors"] can hold: the online encoder's inputs
 _NEAR = 1e-2  # m: a goal closer than this in front of the camera is not detected (`sensors._NEAR`)
 
 
@@ -62,6 +65,9 @@ class ProceduralConfig:
   """Height of the camera (m; the MiniWorld scenes')."""
   layout_stream: str = "train"
   """Which layout ids the resets draw (`procedural.draw_layout_id`): train, or held_out for zero-shot tests."""
+  extra_sensors: tuple[str, ...] = ()
+  """Sensors computed into info["sensors"] besides the observation (of `EXTRA_SENSORS`: the encoder's inputs, the
+  tag features as `landmarks` and the velocity reading)."""
 
   def validate(self) -> None:
     from eden_jax.config_checks import ConfigError, one_of, positive
@@ -70,13 +76,35 @@ class ProceduralConfig:
     one_of(self, "modality", MODALITIES)
     one_of(self, "position_encoding", POSITION_ENCODINGS)
     one_of(self, "layout_stream", procedural.LAYOUT_STREAMS)
+    unknown = sorted(set(self.extra_sensors) - set(EXTRA_SENSORS))
+    if unknown:
+      raise ConfigError(f"scene procedural has no {', '.join(unknown)} sensor; its extra sensors are "
+                        f"{', '.join(EXTRA_SENSORS)}")
     positive(self, "max_steps", "v_max", "w_max", "success_radius", "lidar_beams", "lidar_range", "fov_deg")
     if self.success_radius >= self.layout.min_room_side / 2:
       raise ConfigError(f"success-radius {self.success_radius} m is half a room or more")
 
 
+class SensorSizes:
+  """The size of each of the env's readings, as `Sensors.size` gives them for a fixed scene (the online encoder
+  sizes its input and output with it)."""
+
+  def __init__(self, env: "ProceduralNavEnv"):
+    cfg, codes = env.config, env.cells.wave_vectors.shape[0]
+    self._sizes = {"grid": codes, "head_direction": 2, "velocity": 2, "position": 4, "detector": 2,
+                   "lidar": cfg.lidar_beams, "landmarks": cfg.layout.max_tags + 16, "goal_grid": codes,
+                   "goal_position": 4}
+
+  def size(self, name: str) -> int:
+    return self._sizes[name]
+
+
 class ProceduralNavEnv(Env):
   """brax `Env` on one env (batch with `jax.vmap`); pure, jittable `reset` and `step`."""
+
+  OBS_SENSORS = {"grid": ("grid", "head_direction", "velocity", "goal_grid"),
+                 "position": ("position", "velocity", "goal_position"), "detector": ("detector", "velocity")}
+  """The observation's parts, in order, per modality (then the LiDAR's, with lidar)."""
 
   OBSERVATION_INFO = ("rng", "pose", "measured_velocity", "layout")
   """The info entries the observation is read from (`AutoReset`'s deferred terminal observation)."""
@@ -95,14 +123,14 @@ class ProceduralNavEnv(Env):
     thinnest = lay.wall_thickness
     self._collision_points = max(1, math.ceil(config.v_max / (2 * lay.agent_radius + thinnest - 1e-3)))
     self._beam_angles = 2 * jnp.pi * jnp.arange(config.lidar_beams) / config.lidar_beams
+    self.obs_sensors = self.OBS_SENSORS[config.modality] + (("lidar",) if config.lidar else ())
+    self.sensors = SensorSizes(self)
 
   # -- brax Env interface --------------------------------------------------------------
 
   @property
   def observation_size(self) -> int:
-    codes = self.cells.wave_vectors.shape[0]
-    own, goal = {"grid": (codes + 2, codes), "position": (4, 4), "detector": (2, 0)}[self.config.modality]
-    return own + 2 + goal + (self.config.lidar_beams if self.config.lidar else 0)
+    return sum(self.sensors.size(n) for n in self.obs_sensors)
 
   @property
   def action_size(self) -> int:
@@ -133,7 +161,10 @@ class ProceduralNavEnv(Env):
     return State(None, jnp.zeros(self.observation_size), zero, zero, metrics, info)
 
   def observe(self, state: State) -> State:
-    return state.replace(obs=self.observation(state))
+    info, extra = state.info, self.config.extra_sensors
+    readings = {"landmarks": lambda: self.tags(info["pose"], info["layout"]),
+                "velocity": lambda: info["measured_velocity"]}
+    return state.replace(obs=self.observation(state), info={**info, "sensors": {n: readings[n]() for n in extra}})
 
   def observation(self, state: State) -> jax.Array:
     info = state.info

@@ -447,9 +447,9 @@ def _validate_layout(cfg: TrainConfig) -> None:
   from eden_jax.envs.procedural_env import ProceduralConfig
 
   ProceduralConfig(layout=cfg.layout, modality=cfg.env.modality).validate()
-  if cfg.online_encoder is not None:
-    raise ConfigError("encoder online reads landmark sightings or images; the procedural layouts have no tags or "
-                      "camera yet")
+  if cfg.online_encoder is not None and cfg.online_encoder.input != "landmarks":
+    raise ConfigError(f"encoder-input {cfg.online_encoder.input!r} reads the camera, which the procedural layouts "
+                      f"have not yet: the encoder reads their tags (encoder-input landmarks)")
 
 
 def check_resume(stored: TrainConfig, requested: dict) -> TrainConfig:
