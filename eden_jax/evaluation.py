@@ -165,9 +165,9 @@ def _references(scene: Scene | None, ep: dict) -> tuple[np.ndarray, np.ndarray]:
 
 def _layout_summary(ids: np.ndarray) -> dict:
   """Which layout stream the episodes' layouts came from and how many distinct ones there were."""
-  from eden_jax.scenes.procedural import layout_stream
+  from eden_jax.scenes.procedural import LAYOUT_STREAMS
 
-  streams = sorted({layout_stream(i) for i in np.unique(ids)})
+  streams = [LAYOUT_STREAMS[p] for p in np.unique(np.asarray(ids) & 1)]  # an id's stream is its lowest bit
   return {"stream": streams[0] if len(streams) == 1 else streams, "distinct": int(np.unique(ids).size)}
 
 

@@ -30,13 +30,13 @@ from brax.envs.base import Env, State
 
 from eden_jax import gridcode
 from eden_jax.envs import motion
-from eden_jax.envs.sensors import _OCCLUSION_EPS, POSITION_ENCODINGS, encode_detection, encode_position
+from eden_jax.envs.sensors import (_NEAR, _OCCLUSION_EPS, POSITION_ENCODINGS, encode_detection, encode_position,
+                                   encode_tag)
 from eden_jax.envs.wrappers import AutoReset
 from eden_jax.scenes import procedural
 
 MODALITIES = ("grid", "position", "detector")
 EXTRA_SENSORS = ("landmarks", "velocity")  # what info["sensors"] can hold: the online encoder's inputs
-_NEAR = 1e-2  # m: a goal closer than this in front of the camera is not detected (`sensors._NEAR`)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -266,11 +266,7 @@ class ProceduralNavEnv(Env):
     vis = layout.tag_mask & (zc > _NEAR) & jnp.all(jnp.abs(uv) <= 1.0, axis=-1)
     vis &= jnp.sum(layout.tag_normals * (cam - centres), axis=-1) > 0.0
     vis &= hit > dist - _OCCLUSION_EPS
-    idx = jnp.argmin(jnp.where(vis, jnp.sum(uv**2, axis=-1), jnp.inf))
-    corners = jnp.clip(project(layout.tag_corners[idx])[0].reshape(-1), -1.0, 1.0)
-    enc = jnp.concatenate([jnp.sin(jnp.pi * corners / 2), jnp.cos(jnp.pi * corners / 2)])
-    onehot = jax.nn.one_hot(idx, layout.tag_mask.shape[0], dtype=jnp.float32)
-    return jnp.concatenate([onehot, enc]) * vis[idx].astype(jnp.float32)
+    return encode_tag(vis, uv, lambda i: project(layout.tag_corners[i])[0])
 
   def ray_distance(self, layout: procedural.Layout, origin: jax.Array, angles: jax.Array) -> jax.Array:
     """(N,) distance from `origin` (2,) along each angle to the nearest wall box (the slab test in the plane;

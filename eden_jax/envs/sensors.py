@@ -57,6 +57,18 @@ def encode_detection(u: jnp.ndarray, seen: jnp.ndarray) -> jnp.ndarray:
   return jnp.stack([jnp.sin(jnp.pi * u / 2), jnp.cos(jnp.pi * u / 2)]) * seen.astype(jnp.float32)
 
 
+def encode_tag(vis: jnp.ndarray, centre_uv: jnp.ndarray, corners_uv) -> jnp.ndarray:
+  """The tag features (L + 16,) of `Sensors.tags` from each tag's visibility (L,) and centre's image coordinates
+  (L, 2): the visible tag nearest the image centre, as its one-hot id and the image coordinates of its corners
+  (`corners_uv(i)`: (4, 2) of tag i) clipped to [-1, 1] and encoded [sin(pi c / 2), cos(pi c / 2)]; zeros when
+  none is visible."""
+  idx = jnp.argmin(jnp.where(vis, jnp.sum(centre_uv**2, axis=-1), jnp.inf))
+  c = jnp.clip(corners_uv(idx).reshape(-1), -1.0, 1.0)
+  enc = jnp.concatenate([jnp.sin(jnp.pi * c / 2), jnp.cos(jnp.pi * c / 2)])
+  onehot = jax.nn.one_hot(idx, vis.shape[0], dtype=jnp.float32)
+  return jnp.concatenate([onehot, enc]) * vis[idx].astype(jnp.float32)
+
+
 def _ray_model(scene: Scene) -> tuple[mjx.Model, mjx.Data, BoxCaster | None]:
   """MJX model/data holding only obstacles and the goal (what rays can hit), and their slab-test caster (None
   unless every one is a box)."""
@@ -266,14 +278,7 @@ class Sensors:
     """
     vis = self.visible(pose, self._lm_centres, self._lm_normals)
     uv, _ = self.project(pose, self._lm_centres)
-    score = jnp.where(vis, jnp.sum(uv**2, axis=-1), jnp.inf)
-    idx = jnp.argmin(score)
-    seen = vis[idx].astype(jnp.float32)
-    corners_uv, _ = self.project(pose, jnp.asarray(self._lm_corners)[idx])
-    c = jnp.clip(corners_uv.reshape(-1), -1.0, 1.0)
-    enc = jnp.concatenate([jnp.sin(jnp.pi * c / 2), jnp.cos(jnp.pi * c / 2)])
-    onehot = jax.nn.one_hot(idx, self.scene.num_landmarks, dtype=jnp.float32)
-    return jnp.concatenate([onehot, enc]) * seen
+    return encode_tag(vis, uv, lambda i: self.project(pose, jnp.asarray(self._lm_corners)[i])[0])
 
   def object_sight(self, pose: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray, jnp.ndarray, jnp.ndarray]:
     """Per object, the image coordinates (K, 5, 2) and depths (K, 5) of its 5 sight-line points (the bounding
