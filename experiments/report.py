@@ -650,7 +650,8 @@ def section_zero_shot(results: Path) -> list[str]:
                 "(odd ids, never trained on), one per episode. Goals: complex_room's floorplan with the start and "
                 "the goal drawn per episode (`--layout-scene complex_room`), training goals on the even cells of a "
                 "1 m checkerboard, test goals on the odd ones. Deterministic policy; the goal's grid code (grid) or "
-                "position (position) in the observation, the detector sees it only in view.", "", *figures, ""]
+                "position (position) in the observation; the detector and the camera (image: a blue cube on the floor) see "
+                "it only in view.", "", *figures, ""]
 
 
 def build(results: Path) -> str:

@@ -2,7 +2,8 @@
 complex_room and test on held-out goals.
 
 ``python experiments/zero_shot.py`` trains each of ``--modalities`` (grid: the agent's and the goal's grid codes;
-position: both positions; detector: the goal only when in sight, the paper's ideal detector) on each of
+position: both positions; detector: the goal only when in sight, the paper's ideal detector; image: the camera,
+the goal a blue cube in sight, the paper's CNN) on each of
 ``--floorplans`` with ``--num-seeds`` seeds in one program (fast preset):
 
 * drawn: ``--scene procedural``, a new layout every episode; the test on the held-out stream of layouts (odd
@@ -17,7 +18,8 @@ Every seed is tested on ``--episodes`` episodes. It writes into ``--out``:
   seeds, the layout options, env steps and wall-clock seconds;
 * ``zero_shot_<floorplan>_<modality>_<device>_trajectories.png``: sample test episodes, each drawn on its layout.
 
-Runs live in ``--work`` and resume (``--resume``); other flags go to the training runs. ``--smoke`` trains a few
+Runs live in ``--work`` and resume (``--resume``); other flags go to the training runs. A record already in
+``--out`` keeps its rows of the floorplans and modalities not run this time. ``--smoke`` trains a few
 iterations of one seed per run on the CPU, to check the script end to end.
 """
 
@@ -39,7 +41,7 @@ compile_fast_if_smoke(__name__)  # before JAX starts
 from common import device_tag, prepare_run, train_run  # noqa: E402
 from fig_modalities import mean_ci  # noqa: E402
 
-MODALITIES = ("grid", "position", "detector")  # the layouts: LayoutOptions' defaults (8-14 m, 2-6 rooms, 1-1.6 m doors)
+MODALITIES = ("grid", "position", "detector", "image")  # the layouts: LayoutOptions' defaults (8-14 m, 2-6 rooms, 1-1.6 m doors)
 
 
 def row(floorplan: str, modality: str, run_dir: Path, seconds: float) -> dict:
@@ -53,6 +55,7 @@ def row(floorplan: str, modality: str, run_dir: Path, seconds: float) -> dict:
       "modality": modality,
       "layouts": ev["layouts"],
       "env_steps_per_seed": ev["env_steps_per_seed"],
+      "num_envs": cfg["ppo"]["num_envs"],
       "train_seconds": round(seconds, 1),
       "seeds": ev["seeds"],
       "success_over_seeds": mean_ci([s["success_rate"] for s in per], (0.0, 1.0)),
@@ -106,6 +109,11 @@ def main(argv: list[str] | None = None) -> int:
             "smoke": args.smoke, "max_steps": cfg["env"]["max_steps"] or 400, "preset": cfg["preset"],
             "num_envs": cfg["ppo"]["num_envs"], "rows": rows}
   out = args.out / f"zero_shot_{tag}.json"
+  if out.exists():  # the rows of other floorplans and modalities stay (runs split over several calls)
+    old = json.loads(out.read_text())
+    if old.get("smoke") == args.smoke:
+      done = {(r["floorplans"], r["modality"]) for r in rows}
+      record["rows"] = [r for r in old["rows"] if (r["floorplans"], r["modality"]) not in done] + rows
   out.write_text(json.dumps(record, indent=1) + "\n")
   for r in rows:
     s, spl = r["success_over_seeds"], r["spl_over_seeds"]

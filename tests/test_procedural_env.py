@@ -101,7 +101,7 @@ def test_the_observation_holds_the_goals_grid_code_and_every_reset_draws_a_layou
   np.testing.assert_allclose(np.asarray(s.info["terminal_obs"][-72:]),
                              np.asarray(gridcode.grid_code(lay.goal, cells)), atol=1e-6)
   with pytest.raises(ConfigError, match="modality"):
-    ProceduralNavEnv(ProceduralConfig(modality="image"))
+    ProceduralNavEnv(ProceduralConfig(modality="landmarks"))
 
 
 def test_a_tiny_run_on_small_layouts_learns_and_a_learning_rate_of_0_does_not():
@@ -172,9 +172,9 @@ def test_a_procedural_run_tests_on_held_out_goals_through_the_online_encoder_and
   again = evaluate.main([str(tmp_path / "run"), "--name", "again"])
   assert again == 0
   assert json.loads((tmp_path / "run" / "again.json").read_text())["per_seed"] == rec["per_seed"]
-  for bad, says in ((dict(modality="image"), "grid, position, detector modalities"), (dict(physics=True), "physics"),
+  for bad, says in ((dict(physics=True), "physics"),
                     (dict(layout_door_max=4.0), "layout-door-max"),
-                    (dict(encoder="online", encoder_input="visual"), "encoder-input 'visual' reads the camera"),
+                    (dict(encoder="online", encoder_input="visual"), "encoder-input 'visual' reads the camera's image features"),
                     (dict(scene="open_room"), "layout-arena-max, layout-rooms-max apply to --scene procedural")):
     with pytest.raises(ConfigError, match=says):
       validate(eden_jax.preset("fast", **{"scene": "procedural", "layout_rooms_max": 3, "layout_arena_max": 10.0,
@@ -234,3 +234,66 @@ def test_tag_features_are_the_projected_corners_of_the_tag_in_view_and_walls_hid
   np.testing.assert_allclose(got[T:T + 8][[0, 2]], -got[T:T + 8][[2, 0]], atol=1e-6)  # TL and TR mirror in u
   back = lay._replace(tag_normals=lay.tag_normals.at[5].set(jnp.array([1.0, 0.0, 0.0])))
   assert not read(back, 4.0, 2.0, 0.0).any()  # a tag facing away is not seen
+
+
+def _column(img, col=None):
+  """The image's centre column (or `col`) as rows of RGB."""
+  return np.asarray(img)[:, img.shape[1] // 2 if col is None else col].astype(int)
+
+
+def test_the_camera_sees_walls_tags_and_the_goal_cube_where_the_geometry_puts_them():
+  # A 6 x 4 m room with a wall on x = 4 (4 +- 0.05, the door at y in [1, 2]) and the goal cube at (5, 3) (0.5 m);
+  # the camera 0.6 m up, 60 degrees: pixel row i of 32 looks at height z = 0.6 + t v tan 30 at depth t, with
+  # v = 1 - (2 i + 1) / 32. A face seen along x is shaded 0.75, a top face 0.9, the ceiling 0.9 grey.
+  cam = ProceduralNavEnv(ProceduralConfig(layout=SMALL, modality="image", image_size=32))
+  lay = _with_tag(_room(inner_x=4.0, door=(1.0, 2.0)), 0, (3.94, 3.0, 1.0), (-1.0, 0.0))
+  render = jax.jit(cam.image)
+  v = 1 - (2 * np.arange(32) + 1) / 32
+  tan = math.tan(math.radians(30))
+  rgb = lambda c, shade: np.round(np.asarray(c) * shade * 255).astype(int)
+  wall, goal = rgb((0.75, 0.72, 0.65), 0.75), rgb((0.1, 0.2, 0.9), 0.75)
+  tag = rgb(pr.tag_palette(1)[0], 0.75)
+  floor, ceiling = rgb((0.35, 0.35, 0.38), 1.0), rgb((0.9, 0.9, 0.9), 1.0)
+  # From (1, 3) facing east: the wall's face at x = 3.95, the tag's at 3.94 (z in [0.75, 1.25]).
+  col = _column(render(jnp.array([1.0, 3.0, 0.0]), lay))
+  z_wall, z_tag = 0.6 + 2.95 * v * tan, 0.6 + 2.94 * v * tan
+  for i in range(32):
+    want = (tag if 0.75 <= z_tag[i] <= 1.25 else wall if 0.0 <= z_wall[i] <= 1.5
+            else ceiling if v[i] > 0 else floor)
+    np.testing.assert_allclose(col[i], want, atol=1, err_msg=f"row {i}")
+  assert sum((np.abs(col - tag) <= 1).all(-1)) >= 4
+  # From (4.5, 3) facing east: the cube's west face at t = 0.25 (z in [0, 0.5]), its top (z = 0.5) out to t = 0.75,
+  # then the east wall at x = 6 (t = 1.5) up to the top row.
+  col = _column(render(jnp.array([4.5, 3.0, 0.0]), lay))
+  for i in range(32):
+    z_face = 0.6 + 0.25 * v[i] * tan
+    t_top = -0.1 / (v[i] * tan) if v[i] < 0 else np.inf  # where the ray comes down to the cube's top
+    want = goal if 0.0 <= z_face <= 0.5 else rgb((0.1, 0.2, 0.9), 0.9) if t_top <= 0.75 else wall
+    np.testing.assert_allclose(col[i], want, atol=1, err_msg=f"row {i}")
+  # Through the door, from (1, 1.5) facing east: no wall until the outer one at x = 6 (t = 5).
+  col = _column(render(jnp.array([1.0, 1.5, 0.0]), lay))
+  z_far = 0.6 + 5.0 * v * tan
+  for i in range(32):
+    want = wall if 0.0 <= z_far[i] <= 1.5 else ceiling if v[i] > 0 else floor
+    np.testing.assert_allclose(col[i], want, atol=1, err_msg=f"row {i}")
+
+
+def test_the_image_modality_observes_the_camera_and_the_velocity_and_defers_the_terminal_image():
+  env = make_procedural_env(ProceduralConfig(layout=SMALL, modality="image", image_size=36, max_steps=4))
+  inner = env.unwrapped
+  assert inner.observation_size == {"image": (36, 36, 3), "vector": 2}
+  image = jax.jit(inner.image)
+  s = jax.jit(env.reset)(jax.random.PRNGKey(0))
+  assert s.obs["image"].dtype == jnp.uint8 and s.obs["image"].shape == (36, 36, 3)
+  np.testing.assert_array_equal(s.obs["image"], image(s.info["pose"], s.info["layout"]))
+  deferred = env.deferred()
+  step = jax.jit(deferred.step)
+  lay = s.info["layout"]
+  for _ in range(4):  # truncated at step 4: the terminal image is the ended episode's, on its layout
+    s = step(s, jnp.array([1.0, 0.5]))
+  assert float(s.done) == 1.0
+  ended = s.info["ended"]
+  terminal = jax.jit(deferred.terminal_observation)(ended)
+  np.testing.assert_array_equal(terminal["image"], image(ended["pose"], lay))
+  assert not np.array_equal(terminal["image"], s.obs["image"])  # the new episode's, on a new layout
+  np.testing.assert_array_equal(s.obs["image"], image(s.info["pose"], s.info["layout"]))

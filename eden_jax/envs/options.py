@@ -125,7 +125,7 @@ class EnvOptions:
 
     if self.modality not in PROCEDURAL_MODALITIES:
       raise ConfigError(f"scene procedural has the {', '.join(PROCEDURAL_MODALITIES)} modalities, not "
-                        f"{self.modality!r}: its layouts have no camera yet")
+                        f"{self.modality!r}")
     for name, why in (("physics", "the physics tier (MJX compiles one model, not per-env walls)"),
                       ("detector_miss_rate", "detector misses"), ("detector_noise", "detector noise"),
                       ("control_period", "a control period (a MiniWorld-tier step)"),
@@ -164,7 +164,7 @@ class EnvOptions:
     if self.procedural:
       return make_env(self.scene, modality=self.modality, lidar=self.lidar, auto_reset=auto_reset, layout=layout,
                       max_steps=self.max_steps or None, position_encoding=self.position_encoding,
-                      extra_sensors=tuple(extra_sensors))
+                      image_size=self.image_size, extra_sensors=tuple(extra_sensors))
 
     return make_env(self.scene, modality=self.modality, lidar=self.lidar, max_steps=self.max_steps or None,
                     extra_sensors=tuple(extra_sensors), auto_reset=auto_reset, **self.make_options(visual_extractor))

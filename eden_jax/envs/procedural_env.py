@@ -10,13 +10,16 @@ of the boxes in the plane (walls are full height). The observation is the modali
 * grid: grid code (72) + head direction (2) + velocity (2) + the goal's grid code (72: the same cells at the goal);
 * position: the agent's position encoding (4) + velocity (2) + the goal's (4), both over the layout's arena;
 * detector: the paper's ideal goal detector (2: the goal's image x as sin and cos, zeros while the goal is out of
-  the field of view or behind a wall) + velocity (2): the goal is given only by sight, as in the fixed scenes.
+  the field of view or behind a wall) + velocity (2): the goal is given only by sight, as in the fixed scenes;
+* image: {"image": the egocentric RGB camera (uint8 [S, S, 3]), "vector": velocity (2)}, the goal again given by
+  sight: a blue cube on the floor, as in the fixed scenes. The camera (`eden_jax.envs.camera.Caster`) renders the
+  layout's walls (`procedural.WALL_HEIGHT` high), its tags (the fixed scenes' palette, by slot) and the goal cube
+  (`boxes`).
 
 `make_procedural_env` wraps it in `AutoReset`, which draws the next episode's layout. With `extra_sensors`
 ("landmarks", "velocity") info["sensors"] holds the online encoder's inputs: the tag features on the layout
 (`tags`; its tags: `procedural.place_tags`) and the velocity reading; `obs_sensors` and `sensors.size` give the
-reader the observation's layout, as NavEnv's do. Not yet: the camera image on generated layouts and the physics
-tier (NOTES.md).
+reader the observation's layout, as NavEnv's do. Not yet: the physics tier (NOTES.md).
 """
 
 from __future__ import annotations
@@ -30,13 +33,15 @@ from brax.envs.base import Env, State
 
 from eden_jax import gridcode
 from eden_jax.envs import motion
+from eden_jax.envs.camera import Boxes, Caster
 from eden_jax.envs.sensors import (_NEAR, _OCCLUSION_EPS, POSITION_ENCODINGS, encode_detection, encode_position,
                                    encode_tag)
 from eden_jax.envs.wrappers import AutoReset
 from eden_jax.scenes import procedural
 
-MODALITIES = ("grid", "position", "detector")
+MODALITIES = ("grid", "position", "detector", "image")
 EXTRA_SENSORS = ("landmarks", "velocity")  # what info["sensors"] can hold: the online encoder's inputs
+WALL_RGB, GOAL_RGB = (0.75, 0.72, 0.65), (0.1, 0.2, 0.9)  # the fixed scenes' wall and goal materials
 
 
 @dataclasses.dataclass(frozen=True)
@@ -63,6 +68,8 @@ class ProceduralConfig:
   """The camera's field of view, both axes (the paper's: 60 degrees): the detector's and the tags'."""
   camera_height: float = 0.6
   """Height of the camera (m; the MiniWorld scenes')."""
+  image_size: int = 96
+  """Side of the square camera image (image modality; the paper's 96)."""
   layout_stream: str = "train"
   """Which layout ids the resets draw (`procedural.draw_layout_id`): train, or held_out for zero-shot tests."""
   extra_sensors: tuple[str, ...] = ()
@@ -80,7 +87,11 @@ class ProceduralConfig:
     if unknown:
       raise ConfigError(f"scene procedural has no {', '.join(unknown)} sensor; its extra sensors are "
                         f"{', '.join(EXTRA_SENSORS)}")
-    positive(self, "max_steps", "v_max", "w_max", "success_radius", "lidar_beams", "lidar_range", "fov_deg")
+    positive(self, "max_steps", "v_max", "w_max", "success_radius", "lidar_beams", "lidar_range", "fov_deg",
+             "image_size")
+    if not 0.0 < self.camera_height < procedural.WALL_HEIGHT:
+      raise ConfigError(f"camera-height {self.camera_height} m must lie between the floor and the walls' top "
+                        f"({procedural.WALL_HEIGHT} m)")
     if self.success_radius >= self.layout.min_room_side / 2:
       raise ConfigError(f"success-radius {self.success_radius} m is half a room or more")
 
@@ -93,17 +104,23 @@ class SensorSizes:
     cfg, codes = env.config, env.cells.wave_vectors.shape[0]
     self._sizes = {"grid": codes, "head_direction": 2, "velocity": 2, "position": 4, "detector": 2,
                    "lidar": cfg.lidar_beams, "landmarks": cfg.layout.max_tags + 16, "goal_grid": codes,
-                   "goal_position": 4}
+                   "goal_position": 4, "image": 3 * cfg.image_size ** 2}
+    self._image = (cfg.image_size, cfg.image_size, 3)
 
   def size(self, name: str) -> int:
     return self._sizes[name]
+
+  def shape(self, name: str) -> tuple[int, ...]:
+    """Shape of one reading: (size,) for vectors, (height, width, 3) uint8 for the image."""
+    return self._image if name == "image" else (self._sizes[name],)
 
 
 class ProceduralNavEnv(Env):
   """brax `Env` on one env (batch with `jax.vmap`); pure, jittable `reset` and `step`."""
 
   OBS_SENSORS = {"grid": ("grid", "head_direction", "velocity", "goal_grid"),
-                 "position": ("position", "velocity", "goal_position"), "detector": ("detector", "velocity")}
+                 "position": ("position", "velocity", "goal_position"), "detector": ("detector", "velocity"),
+                 "image": ("image", "velocity")}
   """The observation's parts, in order, per modality (then the LiDAR's, with lidar)."""
 
   OBSERVATION_INFO = ("rng", "pose", "measured_velocity", "layout")
@@ -125,12 +142,23 @@ class ProceduralNavEnv(Env):
     self._beam_angles = 2 * jnp.pi * jnp.arange(config.lidar_beams) / config.lidar_beams
     self.obs_sensors = self.OBS_SENSORS[config.modality] + (("lidar",) if config.lidar else ())
     self.sensors = SensorSizes(self)
+    self.caster = Caster(config.image_size, config.image_size, math.radians(config.fov_deg), config.camera_height)
+    self._tag_rgb = jnp.asarray(procedural.tag_palette(config.layout.max_tags), jnp.float32)
 
   # -- brax Env interface --------------------------------------------------------------
 
   @property
-  def observation_size(self) -> int:
-    return sum(self.sensors.size(n) for n in self.obs_sensors)
+  def vector_sensors(self) -> tuple[str, ...]:
+    """The observation's sensors that are vectors (all of them but the image)."""
+    return tuple(n for n in self.obs_sensors if n != "image")
+
+  @property
+  def observation_size(self):
+    """Size of the observation vector; for the image modality {"image": (S, S, 3), "vector": size}."""
+    vec = sum(self.sensors.size(n) for n in self.vector_sensors)
+    if "image" in self.obs_sensors:
+      return {"image": self.sensors.shape("image"), "vector": vec}
+    return vec
 
   @property
   def action_size(self) -> int:
@@ -158,7 +186,10 @@ class ProceduralNavEnv(Env):
             "truncation": zero, "rng": rng, "layout": layout, "layout_id": layout_id, "sensors": {}}
     metrics = {"collision": zero, "success": zero, "reward/step": zero, "reward/collision": zero,
                "reward/goal": zero, "nonfinite_action": zero}
-    return State(None, jnp.zeros(self.observation_size), zero, zero, metrics, info)
+    size = self.observation_size
+    obs = ({"image": jnp.zeros(size["image"], jnp.uint8), "vector": jnp.zeros(size["vector"])}
+           if isinstance(size, dict) else jnp.zeros(size))
+    return State(None, obs, zero, zero, metrics, info)
 
   def observe(self, state: State) -> State:
     info, extra = state.info, self.config.extra_sensors
@@ -175,10 +206,14 @@ class ProceduralNavEnv(Env):
     elif self.config.modality == "position":
       parts = [self.position(pose, layout), info["measured_velocity"],
                self.position(jnp.concatenate([layout.goal, jnp.zeros(1)]), layout)]
-    else:
+    elif self.config.modality == "detector":
       parts = [self.detector(pose, layout), info["measured_velocity"]]
+    else:
+      parts = [info["measured_velocity"]]
     if self.config.lidar:
       parts.append(self.lidar(pose, layout))
+    if self.config.modality == "image":
+      return {"image": self.image(pose, layout), "vector": jnp.concatenate(parts)}
     return jnp.concatenate(parts)
 
   def transition(self, state: State, action: jax.Array) -> State:
@@ -267,6 +302,31 @@ class ProceduralNavEnv(Env):
     vis &= jnp.sum(layout.tag_normals * (cam - centres), axis=-1) > 0.0
     vis &= hit > dist - _OCCLUSION_EPS
     return encode_tag(vis, uv, lambda i: project(layout.tag_corners[i])[0])
+
+  def boxes(self, layout: procedural.Layout) -> Boxes:
+    """The camera's scene of a layout: its walls (the fixed scenes' wall colour, `procedural.WALL_HEIGHT` high),
+    its tags (0.5 m squares 0.01 m deep on their faces, coloured by slot) and the goal cube, as one padded table."""
+    W, T = layout.walls.shape[0], layout.tag_mask.shape[0]
+    normal = layout.tag_normals[:, :2]
+    centres = jnp.mean(layout.tag_corners, axis=1)[:, :2] - normal * (procedural.TAG_OFFSET / 2)
+    across = jnp.abs(normal)  # a tag is TAG_SIZE wide along its face and TAG_OFFSET deep across it
+    tag_half = procedural.TAG_SIZE / 2 * (1.0 - across) + procedural.TAG_OFFSET / 2 * across
+    g = procedural.GOAL_SIZE / 2
+    ones = lambda n, v: jnp.full((n,), v, jnp.float32)
+    return Boxes(
+        centre=jnp.concatenate([layout.walls[:, :2], centres, layout.goal[None]]),
+        yaw=jnp.zeros(W + T + 1),
+        half=jnp.concatenate([layout.walls[:, 2:], tag_half, jnp.full((1, 2), g)]),
+        zlo=jnp.concatenate([ones(W, 0.0), ones(T, procedural.TAG_HEIGHT - procedural.TAG_SIZE / 2), ones(1, 0.0)]),
+        zhi=jnp.concatenate([ones(W, procedural.WALL_HEIGHT), ones(T, procedural.TAG_HEIGHT + procedural.TAG_SIZE / 2),
+                             ones(1, 2 * g)]),
+        rgb=jnp.concatenate([jnp.broadcast_to(jnp.asarray(WALL_RGB), (W, 3)), self._tag_rgb,
+                             jnp.asarray(GOAL_RGB)[None]]),
+        mask=jnp.concatenate([layout.wall_mask, layout.tag_mask, jnp.ones(1, bool)]))
+
+  def image(self, pose: jax.Array, layout: procedural.Layout) -> jax.Array:
+    """uint8 RGB image (S, S, 3) of the egocentric camera on the layout (`boxes`)."""
+    return self.caster.render(pose, self.boxes(layout))
 
   def ray_distance(self, layout: procedural.Layout, origin: jax.Array, angles: jax.Array) -> jax.Array:
     """(N,) distance from `origin` (2,) along each angle to the nearest wall box (the slab test in the plane;

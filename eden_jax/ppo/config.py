@@ -448,8 +448,8 @@ def _validate_layout(cfg: TrainConfig) -> None:
 
   ProceduralConfig(layout=cfg.layout, modality=cfg.env.modality).validate()
   if cfg.online_encoder is not None and cfg.online_encoder.input != "landmarks":
-    raise ConfigError(f"encoder-input {cfg.online_encoder.input!r} reads the camera, which the procedural layouts "
-                      f"have not yet: the encoder reads their tags (encoder-input landmarks)")
+    raise ConfigError(f"encoder-input {cfg.online_encoder.input!r} reads the camera's image features, which the "
+                      f"procedural env does not compute: the encoder reads the layouts' tags (encoder-input landmarks)")
 
 
 def check_resume(stored: TrainConfig, requested: dict) -> TrainConfig:

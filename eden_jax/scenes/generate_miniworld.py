@@ -21,6 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
+from eden_jax.scenes.procedural import tag_palette
+
 HERE = Path(__file__).parent
 
 WALL_HEIGHT = 1.5
@@ -39,8 +41,7 @@ FOV_DEG = 60.0
 
 # Distinct flat colours for the 22 tags (used by renderers to tell tags apart).
 def _tag_rgba(i: int) -> str:
-  h = (i * 0.61803398875) % 1.0
-  r, g, b = (0.5 + 0.5 * math.cos(2 * math.pi * (h + s)) for s in (0.0, 1 / 3, 2 / 3))
+  r, g, b = tag_palette(i + 1)[i]
   return f"{r:.3f} {g:.3f} {b:.3f} 1"
 
 

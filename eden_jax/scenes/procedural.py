@@ -188,6 +188,15 @@ class Layout(NamedTuple):
 # The tags: squares of TAG_SIZE m, their centre TAG_HEIGHT m up, TAG_OFFSET m in front of their wall's face (the
 # fixed scenes' tags: 0.5 m, 0.75-1.25 m high, 0.01 m off the wall).
 TAG_SIZE, TAG_HEIGHT, TAG_OFFSET = 0.5, 1.0, 0.01
+# What the camera sees (`eden_jax.envs.procedural_env`): walls WALL_HEIGHT m high under a ceiling, and the goal as a
+# cube of GOAL_SIZE m on the floor (the MiniWorld scenes' 1.5 m walls and 0.5 m goal box).
+WALL_HEIGHT, GOAL_SIZE = 1.5, 0.5
+
+
+def tag_palette(n: int) -> np.ndarray:
+  """(n, 3) distinct flat colours in [0, 1] of tags 0..n-1 (hues a golden ratio apart; the fixed scenes' tags)."""
+  h = (np.arange(n) * 0.61803398875) % 1.0
+  return np.stack([0.5 + 0.5 * np.cos(2 * np.pi * (h + s)) for s in (0.0, 1 / 3, 2 / 3)], -1)
 
 
 def place_tags(key: jax.Array, walls: jax.Array, wall_mask: jax.Array, arena: jax.Array, opts: "LayoutOptions"):

@@ -4,9 +4,10 @@
 #   tools/gpu/zero_shot_gpu.sh SECONDS OUT
 #
 # 1. bench env on procedural layouts beside complex_room, 65,536 envs each, one after the other in this call;
-# 2. experiments/zero_shot.py (grid, position and detector on drawn layouts and on complex_room's held-out goals,
-#    5 seeds, 1,000 test episodes a seed, ZS_STEPS env steps a seed) in the time left, its runs in runs/zero_shot (a
-#    second call on the same warm machine resumes them). Everything lands in OUT.
+# 2. experiments/zero_shot.py (ZS_MODALITIES, default grid, position and detector, on drawn layouts and on
+#    complex_room's held-out goals, 5 seeds, 1,000 test episodes a seed, ZS_STEPS env steps a seed) in the time left,
+#    its runs in runs/zero_shot (a second call on the same warm machine resumes them; ZS_MODALITIES=image for the
+#    image rows, ~30x slower a step). Everything lands in OUT.
 set -uo pipefail
 secs=$1
 out=$2
@@ -21,6 +22,7 @@ done
 resume=""
 [[ -d runs/zero_shot ]] && resume="--resume"
 timeout -s TERM -k 20 $((secs - SECONDS)) python experiments/zero_shot.py --steps "${ZS_STEPS:-20e6}" $resume \
+  --modalities ${ZS_MODALITIES:-grid position detector} \
   --out "$out/zs" --work runs/zero_shot > "$out/zero_shot.log" 2>&1
 echo "zero_shot: exit $? at ${SECONDS}s" >> "$out/zero_shot.log"
 tail -5 "$out/zero_shot.log"
