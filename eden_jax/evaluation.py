@@ -252,6 +252,8 @@ def readings(cfg) -> dict:
     out["layouts"] = "held_out goals" if cfg.layout.scene else "held_out"
     if cfg.layout.scene:
       out["layout_scene"] = cfg.layout.scene
+    if cfg.env.physics:
+      out.update(tier="physics", control_period_s=cfg.env.control_period_s, physics_timestep_s=cfg.env.physics_timestep)
   elif load_scene(cfg.env.scene).tier == "gazebo":
     out["control_period_s"] = cfg.env.control_period_s
     if cfg.env.physics:

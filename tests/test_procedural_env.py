@@ -172,7 +172,8 @@ def test_a_procedural_run_tests_on_held_out_goals_through_the_online_encoder_and
   again = evaluate.main([str(tmp_path / "run"), "--name", "again"])
   assert again == 0
   assert json.loads((tmp_path / "run" / "again.json").read_text())["per_seed"] == rec["per_seed"]
-  for bad, says in ((dict(physics=True), "physics"),
+  for bad, says in ((dict(physics=True, layout_goal_clearance=0.3), "exceed the robot's radius"),
+                    (dict(control_period=1.0), "control-period does not apply"),
                     (dict(layout_door_max=4.0), "layout-door-max"),
                     (dict(encoder="online", encoder_input="visual"), "encoder-input 'visual' reads the camera's image features"),
                     (dict(scene="open_room"), "layout-arena-max, layout-rooms-max apply to --scene procedural")):
@@ -297,3 +298,35 @@ def test_the_image_modality_observes_the_camera_and_the_velocity_and_defers_the_
   np.testing.assert_array_equal(terminal["image"], image(ended["pose"], lay))
   assert not np.array_equal(terminal["image"], s.obs["image"])  # the new episode's, on a new layout
   np.testing.assert_array_equal(s.obs["image"], image(s.info["pose"], s.info["layout"]))
+
+
+def test_the_physics_tier_stops_the_base_at_each_envs_own_walls():
+  # One MJX model, each env's walls placed into it: two envs side by side in one vmapped program, the inner wall at
+  # x = 3 in one and x = 4 in the other (4 cm thick... 0.1 m: faces at x - 0.05), the door away from the robot's
+  # lane (y in [3, 3.9]). Driven east at full speed from (1, 1), the Jackal's front (0.254 m ahead of its centre)
+  # stops at the face: its centre at x - 0.05 - 0.254.
+  from eden_jax.envs.physics import RobotConfig
+  from eden_jax.envs.procedural_env import ProceduralPhysicsNavEnv
+
+  env = ProceduralPhysicsNavEnv(ProceduralConfig(layout=SMALL, max_steps=200), RobotConfig())
+  layouts = [_room(inner_x=x, door=(3.0, 3.9)) for x in (3.0, 4.0)]
+  batch = jax.tree.map(lambda *a: jnp.stack(a), *layouts)
+
+  @jax.jit
+  @jax.vmap
+  def drive(layout):
+    s = env.start_state(jax.random.PRNGKey(0))
+    s = s.replace(info={**s.info, "layout": layout, "pose": jnp.array([1.0, 1.0, 0.0])})
+
+    def step(s, _):
+      s = env.transition(s, jnp.array([1.0, 0.0]))
+      return s, (s.metrics["collision"], s.info["pose"][0])
+
+    return jax.lax.scan(step, s, None, length=80)[1]
+
+  hits, xs = drive(batch)
+  np.testing.assert_allclose(np.asarray(xs[:, -1]), [3.0 - 0.05 - 0.254, 4.0 - 0.05 - 0.254], atol=5e-3)
+  assert np.diff(np.asarray(xs), axis=1).min() > -0.02, np.diff(np.asarray(xs), axis=1).min()  # no rebound beyond 2 cm
+  first = np.argmax(np.asarray(hits) > 0, axis=1)
+  assert np.asarray(hits).any(axis=1).all() and first[0] < first[1]  # the nearer wall is met first
+  assert float(xs[1, first[0]]) < 3.0  # while the other env's base is still short of x = 3 (its lane is free)

@@ -46,8 +46,6 @@ def _make_procedural(modality: str, lidar: bool, auto_reset: bool, physics, layo
                      **overrides):
   from eden_jax.envs.procedural_env import ProceduralConfig, make_procedural_env
 
-  if physics is not None:
-    raise ValueError("scene procedural has no physics tier: MJX compiles one model, not per-env walls")
   fields = {f.name for f in dataclasses.fields(ProceduralConfig)} - {"layout", "modality", "lidar", "extra_sensors"}
   unknown = sorted(set(overrides) - fields)
   if unknown:
@@ -56,7 +54,7 @@ def _make_procedural(modality: str, lidar: bool, auto_reset: bool, physics, layo
   overrides = {k: v for k, v in overrides.items() if v is not None}
   config = ProceduralConfig(layout=layout or procedural.LayoutOptions(), modality=modality, lidar=lidar,
                             extra_sensors=tuple(extra_sensors), **overrides)
-  return make_procedural_env(config, auto_reset)
+  return make_procedural_env(config, auto_reset, physics)
 
 
 __all__ = ["MODALITIES", "SENSOR_NAMES", "AutoReset", "EnvConfig", "NavEnv", "PhysicsNavEnv", "RobotConfig",

@@ -126,10 +126,11 @@ class EnvOptions:
     if self.modality not in PROCEDURAL_MODALITIES:
       raise ConfigError(f"scene procedural has the {', '.join(PROCEDURAL_MODALITIES)} modalities, not "
                         f"{self.modality!r}")
-    for name, why in (("physics", "the physics tier (MJX compiles one model, not per-env walls)"),
-                      ("detector_miss_rate", "detector misses"), ("detector_noise", "detector noise"),
-                      ("control_period", "a control period (a MiniWorld-tier step)"),
+    for name, why in (("detector_miss_rate", "detector misses"), ("detector_noise", "detector noise"),
+                      ("control_period", "a control period without --physics (a MiniWorld-tier step)"),
                       ("lidar_rays_per_beam", "sector-averaged LiDAR beams"), ("lidar_noise", "LiDAR noise")):
+      if name == "control_period" and self.physics:
+        continue  # the physics tier's control period: simulated seconds per env step
       if getattr(self, name) != getattr(EnvOptions, name):
         raise ConfigError(f"{name.replace('_', '-')} does not apply to scene procedural: it has no {why}")
 
@@ -164,7 +165,8 @@ class EnvOptions:
     if self.procedural:
       return make_env(self.scene, modality=self.modality, lidar=self.lidar, auto_reset=auto_reset, layout=layout,
                       max_steps=self.max_steps or None, position_encoding=self.position_encoding,
-                      image_size=self.image_size, extra_sensors=tuple(extra_sensors))
+                      image_size=self.image_size, extra_sensors=tuple(extra_sensors),
+                      physics=self.make_options()["physics"])
 
     return make_env(self.scene, modality=self.modality, lidar=self.lidar, max_steps=self.max_steps or None,
                     extra_sensors=tuple(extra_sensors), auto_reset=auto_reset, **self.make_options(visual_extractor))

@@ -96,17 +96,17 @@ class RobotConfig:
     return 0.5 * math.hypot(self.length, self.width)
 
 
-def robot_model(scene: Scene, robot: RobotConfig) -> mujoco.MjModel:
-  """The scene's MJCF with its mocap agent replaced by the jointed, actuated base."""
+def _check(robot: RobotConfig) -> None:
   if robot.substeps < 1 or robot.control_dt <= 0 or robot.solver_iterations < 1:
     raise ValueError(f"physics needs substeps >= 1, control_dt > 0 and solver_iterations >= 1, got "
                      f"{robot.substeps}, {robot.control_dt}, {robot.solver_iterations}")
-  spec = mujoco.MjSpec.from_file(str(scene.mjcf_path))
+
+
+def _add_robot(spec: mujoco.MjSpec, robot: RobotConfig, camera_height: float, lidar_height: float, fovy: float):
+  """Add the jointed, actuated base (its camera and LiDAR site at the given heights) and the solver settings."""
   spec.option.timestep = robot.control_dt / robot.substeps
   spec.option.iterations = robot.solver_iterations
   spec.option.ls_iterations = robot.solver_iterations
-  agent = spec.body(scene.model.body(scene.agent_body).name)
-  spec.delete(agent)
   z = robot.height / 2
   body = spec.worldbody.add_body(name=ROBOT_BODY, pos=[0.0, 0.0, z])
   for name, kind, axis in (("x", mujoco.mjtJoint.mjJNT_SLIDE, [1, 0, 0]), ("y", mujoco.mjtJoint.mjJNT_SLIDE, [0, 1, 0]),
@@ -116,14 +116,22 @@ def robot_model(scene: Scene, robot: RobotConfig) -> mujoco.MjModel:
                 mass=robot.mass, rgba=[0.9, 0.7, 0.1, 1.0], contype=1, conaffinity=0)
   quat = np.zeros(4)  # the camera looks along the body's +x, image up along +z (MJCF xyaxes="0 -1 0 0 0 1")
   mujoco.mju_mat2Quat(quat, np.array([[0, 0, -1], [-1, 0, 0], [0, 1, 0]], np.float64).ravel())
-  body.add_camera(name="eye", pos=[0, 0, scene.camera_height - z], quat=quat, fovy=math.degrees(scene.fovy))
-  body.add_site(name="lidar", pos=[0, 0, scene.lidar_height - z], size=[0.02, 0.02, 0.02])
+  body.add_camera(name="eye", pos=[0, 0, camera_height - z], quat=quat, fovy=math.degrees(fovy))
+  body.add_site(name="lidar", pos=[0, 0, lidar_height - z], size=[0.02, 0.02, 0.02])
   for joint, kv, limit in (("x", robot.kv_linear, robot.force_limit), ("y", robot.kv_linear, robot.force_limit),
                            ("yaw", robot.kv_angular, robot.torque_limit)):
     act = spec.add_actuator(name=f"v_{joint}", target=joint, trntype=mujoco.mjtTrn.mjTRN_JOINT)
     act.set_to_velocity(kv=kv)
     act.forcelimited = True
     act.forcerange = [-limit, limit]
+
+
+def robot_model(scene: Scene, robot: RobotConfig) -> mujoco.MjModel:
+  """The scene's MJCF with its mocap agent replaced by the jointed, actuated base."""
+  _check(robot)
+  spec = mujoco.MjSpec.from_file(str(scene.mjcf_path))
+  spec.delete(spec.body(scene.model.body(scene.agent_body).name))
+  _add_robot(spec, robot, scene.camera_height, scene.lidar_height, scene.fovy)
   model = spec.compile()
   obstacles = model.geom_group == GROUP_OBSTACLE
   if not np.all(model.geom_conaffinity[obstacles] & 1):
@@ -134,6 +142,37 @@ def robot_model(scene: Scene, robot: RobotConfig) -> mujoco.MjModel:
       spec.add_numeric(name="max_geom_pairs", data=[float(bound)])
       model = spec.compile()
   return model
+
+
+WALL_GEOM = "wall_{}"  # the walls of `layout_model`, one box geom per slot of a layout's wall table
+
+
+def layout_model(max_walls: int, robot: RobotConfig, wall_height: float, camera_height: float, fovy: float):
+  """A model of the base on a floor with `max_walls` box walls (`WALL_GEOM`), to be placed per env: MJX compiles
+  one model, but its geom_pos, geom_size and geom_rbound are arrays that `place_walls` replaces per env under vmap
+  (the contact pairs, chassis x wall, are fixed by the model; a wall moved under the floor meets nothing)."""
+  _check(robot)
+  spec = mujoco.MjSpec()
+  spec.worldbody.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[50, 50, 0.1], contype=0,
+                          conaffinity=0)
+  for i in range(max_walls):
+    spec.worldbody.add_geom(name=WALL_GEOM.format(i), type=mujoco.mjtGeom.mjGEOM_BOX, group=GROUP_OBSTACLE,
+                            size=[1.0, 1.0, wall_height / 2], pos=[0.0, 0.0, _BURIED], contype=0, conaffinity=1)
+  _add_robot(spec, robot, camera_height, camera_height, fovy)
+  return spec.compile()
+
+
+_BURIED = -100.0  # the height of a wall slot a layout leaves empty: far below the floor, out of every contact
+
+
+def place_walls(pm, wall_ids: np.ndarray, walls: jax.Array, mask: jax.Array, wall_height: float):
+  """The MJX model `pm` of `layout_model` with its walls at a layout's boxes (centre x, y, half sizes x, y; (W, 4))
+  and the slots `mask` leaves empty buried under the floor."""
+  h = wall_height / 2
+  pos = jnp.concatenate([walls[:, :2], jnp.where(mask, h, _BURIED)[:, None]], -1)
+  size = jnp.concatenate([walls[:, 2:], jnp.full((walls.shape[0], 1), h)], -1)
+  return pm.replace(geom_pos=pm.geom_pos.at[wall_ids].set(pos), geom_size=pm.geom_size.at[wall_ids].set(size),
+                    geom_rbound=pm.geom_rbound.at[wall_ids].set(jnp.linalg.norm(size, axis=-1)))
 
 
 def collision_bound(model: mujoco.MjModel, step: float = 0.05) -> int:
@@ -186,36 +225,12 @@ class PhysicsNavEnv(NavEnv):
   def simulate(self, pose: jax.Array, qvel: jax.Array, twist: jax.Array):
     """One control step of physics from `pose` (x, y, yaw) and joint velocities `qvel` under the Twist (v, w) in
     m/s and rad/s: (pose, qvel, collided)."""
-    d = self._pd.replace(qpos=pose, qvel=qvel)
-
-    def substep(carry, _):
-      d, hit = carry
-      yaw = d.qpos[2]
-      d = d.replace(ctrl=jnp.stack([twist[0] * jnp.cos(yaw), twist[0] * jnp.sin(yaw), twist[1]]))
-      d = mjx.step(self._pm, d)
-      contact = d._impl.contact
-      touching = (contact.dist < 0) & ((contact.geom[:, 0] == self._chassis) | (contact.geom[:, 1] == self._chassis))
-      return (d, hit | jnp.any(touching)), None
-
-    (d, hit), _ = jax.lax.scan(substep, (d, jnp.zeros((), bool)), None, length=self.robot.substeps)
-    return d.qpos, d.qvel, hit
+    return simulate(self._pm, self._pd, self._chassis, self.robot.substeps, pose, qvel, twist)
 
   def move(self, info: dict, action: jax.Array):
     """The physics step under the Twist of the updated velocity (see `NavEnv.move` for what it returns)."""
-    cfg, robot = self.config, self.robot
-    pose = info["pose"]
-    raw = info["velocity"] + jnp.asarray((cfg.beta_v, cfg.beta_w)) * action
-    vel = motion.update_velocity(info["velocity"], action, (cfg.beta_v, cfg.beta_w))
-    limits = jnp.asarray((robot.v_max, robot.w_max))
-    qpos, qvel, collided = self.simulate(pose, info["qvel"], vel * limits)
-    ok = jnp.all(jnp.isfinite(qpos)) & jnp.all(jnp.isfinite(qvel))
-    new_pose = jnp.where(ok, qpos.at[2].set((qpos[2] + jnp.pi) % (2 * jnp.pi) - jnp.pi), pose)
-    qvel = jnp.where(ok, qvel, 0.0)
-    yaw = new_pose[2]
-    measured = jnp.stack([qvel[0] * jnp.cos(yaw) + qvel[1] * jnp.sin(yaw), qvel[2]]) / limits
-    f = lambda b: b.astype(jnp.float32)
-    metrics = {"twist_clipped": f(jnp.any(jnp.abs(raw) > 1.0)), "physics_nonfinite": f(~ok)}
-    return new_pose, vel, collided & ok, ok, {"qvel": qvel, "measured_velocity": measured}, metrics
+    return drive(self._pm, self._pd, self._chassis, self.robot, (self.config.beta_v, self.config.beta_w), info,
+                 action)
 
   def velocity_reading(self, info: dict, key: jax.Array) -> jax.Array:
     """The simulated base's normalized (v, w), with odometry noise."""
@@ -223,3 +238,40 @@ class PhysicsNavEnv(NavEnv):
     if self.robot.odometry_noise > 0:
       vel = vel + self.robot.odometry_noise * jax.random.normal(jax.random.fold_in(key, 2), (2,))
     return vel
+
+
+def simulate(pm, pd, chassis: int, substeps: int, pose: jax.Array, qvel: jax.Array, twist: jax.Array):
+  """`substeps` physics steps of model `pm` (data template `pd`) from `pose` (x, y, yaw) and joint velocities `qvel`
+  under the Twist (v, w) in m/s and rad/s: (pose, qvel, whether the chassis geom touched anything)."""
+  d = pd.replace(qpos=pose, qvel=qvel)
+
+  def substep(carry, _):
+    d, hit = carry
+    yaw = d.qpos[2]
+    d = d.replace(ctrl=jnp.stack([twist[0] * jnp.cos(yaw), twist[0] * jnp.sin(yaw), twist[1]]))
+    d = mjx.step(pm, d)
+    contact = d._impl.contact
+    touching = (contact.dist < 0) & ((contact.geom[:, 0] == chassis) | (contact.geom[:, 1] == chassis))
+    return (d, hit | jnp.any(touching)), None
+
+  (d, hit), _ = jax.lax.scan(substep, (d, jnp.zeros((), bool)), None, length=substeps)
+  return d.qpos, d.qvel, hit
+
+
+def drive(pm, pd, chassis: int, robot: RobotConfig, betas, info: dict, action: jax.Array):
+  """One env step of the base: the paper's velocity update, then `simulate` under its Twist. (new pose, velocity,
+  collided, finite, info updates {qvel, measured_velocity}, metrics {twist_clipped, physics_nonfinite}); a
+  non-finite state keeps the pose (`NavEnv.move`'s contract)."""
+  pose = info["pose"]
+  raw = info["velocity"] + jnp.asarray(betas) * action
+  vel = motion.update_velocity(info["velocity"], action, betas)
+  limits = jnp.asarray((robot.v_max, robot.w_max))
+  qpos, qvel, collided = simulate(pm, pd, chassis, robot.substeps, pose, info["qvel"], vel * limits)
+  ok = jnp.all(jnp.isfinite(qpos)) & jnp.all(jnp.isfinite(qvel))
+  new_pose = jnp.where(ok, qpos.at[2].set((qpos[2] + jnp.pi) % (2 * jnp.pi) - jnp.pi), pose)
+  qvel = jnp.where(ok, qvel, 0.0)
+  yaw = new_pose[2]
+  measured = jnp.stack([qvel[0] * jnp.cos(yaw) + qvel[1] * jnp.sin(yaw), qvel[2]]) / limits
+  f = lambda b: b.astype(jnp.float32)
+  metrics = {"twist_clipped": f(jnp.any(jnp.abs(raw) > 1.0)), "physics_nonfinite": f(~ok)}
+  return new_pose, vel, collided & ok, ok, {"qvel": qvel, "measured_velocity": measured}, metrics

@@ -19,7 +19,8 @@ of the boxes in the plane (walls are full height). The observation is the modali
 `make_procedural_env` wraps it in `AutoReset`, which draws the next episode's layout. With `extra_sensors`
 ("landmarks", "velocity") info["sensors"] holds the online encoder's inputs: the tag features on the layout
 (`tags`; its tags: `procedural.place_tags`) and the velocity reading; `obs_sensors` and `sensors.size` give the
-reader the observation's layout, as NavEnv's do. Not yet: the physics tier (NOTES.md).
+reader the observation's layout, as NavEnv's do. `ProceduralPhysicsNavEnv` is the physics tier: the office tier's
+Jackal base moved by MJX among each env's own walls.
 """
 
 from __future__ import annotations
@@ -29,10 +30,14 @@ import math
 
 import jax
 import jax.numpy as jnp
+import mujoco
+import numpy as np
 from brax.envs.base import Env, State
+from mujoco import mjx
 
 from eden_jax import gridcode
-from eden_jax.envs import motion
+from eden_jax.config_checks import ConfigError
+from eden_jax.envs import motion, physics
 from eden_jax.envs.camera import Boxes, Caster
 from eden_jax.envs.sensors import (_NEAR, _OCCLUSION_EPS, POSITION_ENCODINGS, encode_detection, encode_position,
                                    encode_tag)
@@ -77,7 +82,7 @@ class ProceduralConfig:
   tag features as `landmarks` and the velocity reading)."""
 
   def validate(self) -> None:
-    from eden_jax.config_checks import ConfigError, one_of, positive
+    from eden_jax.config_checks import one_of, positive
 
     self.layout.validate()
     one_of(self, "modality", MODALITIES)
@@ -224,22 +229,29 @@ class ProceduralNavEnv(Env):
     finite = jnp.isfinite(action)
     action = jnp.clip(jnp.where(finite, action, 0.0), -1.0, 1.0)
     pose, steps, layout = info["pose"], info["steps"] + 1, info["layout"]
-    vel = motion.update_velocity(info["velocity"], action, (cfg.beta_v, cfg.beta_w))
-    collided = self.move_collides(layout, pose, vel)
-    new_pose = jnp.where(collided, pose, motion.arc_move(pose, vel[0] * cfg.v_max, vel[1] * cfg.w_max))
-    vel = vel.at[0].set(jnp.where(collided, 0.0, vel[0]))
+    new_pose, vel, collided, ok, moved, extra = self.move(info, action)
     success = jnp.linalg.norm(new_pose[:2] - layout.goal) <= cfg.success_radius
-    truncation = (steps >= cfg.max_steps) & ~success
+    truncation = ((steps >= cfg.max_steps) | ~ok) & ~success
     f = lambda b: b.astype(jnp.float32)
     r_step = jnp.full((), cfg.reward_step)
     r_col = cfg.reward_collision * f(collided)
     r_goal = f(success) * (cfg.reward_goal - cfg.goal_time_penalty * steps / cfg.max_steps)
-    info = {**info, "pose": new_pose, "velocity": vel, "measured_velocity": jnp.where(collided, 0.0, vel),
-            "steps": steps, "path_length": info["path_length"] + jnp.linalg.norm(new_pose[:2] - pose[:2]),
+    info = {**info, **moved, "pose": new_pose, "velocity": vel, "steps": steps, "path_length": info["path_length"] + jnp.linalg.norm(new_pose[:2] - pose[:2]),
             "truncation": f(truncation), "rng": jax.random.split(info["rng"])[0]}
     metrics = {**state.metrics, "collision": f(collided), "success": f(success), "reward/step": r_step,
-               "reward/collision": r_col, "reward/goal": r_goal, "nonfinite_action": f(~jnp.all(finite))}
+               "reward/collision": r_col, "reward/goal": r_goal, "nonfinite_action": f(~jnp.all(finite)), **extra}
     return state.replace(reward=r_step + r_col + r_goal, done=f(success | truncation), metrics=metrics, info=info)
+
+  def move(self, info: dict, action: jax.Array):
+    """The kinematic tier's step: (new pose, new velocity, collided, finite, info updates, metric updates), as
+    `NavEnv.move`: the paper's velocity update and arc, the move rejected (forward speed zeroed) where the agent's
+    disc would touch a wall."""
+    cfg, pose = self.config, info["pose"]
+    vel = motion.update_velocity(info["velocity"], action, (cfg.beta_v, cfg.beta_w))
+    collided = self.move_collides(info["layout"], pose, vel)
+    new_pose = jnp.where(collided, pose, motion.arc_move(pose, vel[0] * cfg.v_max, vel[1] * cfg.w_max))
+    vel = vel.at[0].set(jnp.where(collided, 0.0, vel[0]))
+    return new_pose, vel, collided, jnp.ones((), bool), {"measured_velocity": jnp.where(collided, 0.0, vel)}, {}
 
   # -- what the evaluation measures against ----------------------------------------------------------------
 
@@ -358,7 +370,42 @@ class ProceduralNavEnv(Env):
     return jnp.any(procedural.wall_distance(layout, pts[:, :2]) < cfg.layout.agent_radius)
 
 
-def make_procedural_env(config: ProceduralConfig = ProceduralConfig(), auto_reset: bool = True):
-  """The env on procedural layouts, auto-resetting onto a new layout after every episode (unbatched)."""
-  env = ProceduralNavEnv(config)
+class ProceduralPhysicsNavEnv(ProceduralNavEnv):
+  """The physics tier on procedural layouts: the office tier's Jackal base (`physics.RobotConfig`) moved by MJX
+  physics among the walls of each env's own layout. MJX compiles one model (`physics.layout_model`: the base and
+  `max_walls` box walls), and every physics step reads it with the env's layout's walls placed into its geom
+  arrays (`physics.place_walls`), so that under vmap each env simulates its own floorplan. Everything else (the
+  sensors, the rewards, the goal) is `ProceduralNavEnv`'s; the Twist is the robot's (v_max m/s, w_max rad/s) held
+  for its control period, and a move that would go non-finite keeps the pose and truncates the episode."""
+
+  def __init__(self, config: ProceduralConfig = ProceduralConfig(), robot=None):
+    super().__init__(config)
+    self.robot = robot or physics.RobotConfig()
+    if self.robot.radius + 0.01 > config.layout.goal_clearance:
+      raise ConfigError(f"layout-goal-clearance {config.layout.goal_clearance} m must exceed the robot's radius "
+                        f"{self.robot.radius:.3f} m: a start closer to a wall would begin in contact")
+    self.model = physics.layout_model(config.layout.max_walls, self.robot, procedural.WALL_HEIGHT,
+                                      config.camera_height, math.radians(config.fov_deg))
+    self._pm = mjx.put_model(self.model)
+    self._pd = mjx.make_data(self._pm)
+    self._chassis = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, physics.CHASSIS)
+    self._wall_ids = np.asarray([mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, physics.WALL_GEOM.format(i))
+                                 for i in range(config.layout.max_walls)])
+
+  def start_state(self, rng: jax.Array) -> State:
+    state = super().start_state(rng)
+    metrics = {**state.metrics, "twist_clipped": jnp.zeros(()), "physics_nonfinite": jnp.zeros(())}
+    return state.replace(info={**state.info, "qvel": jnp.zeros(3)}, metrics=metrics)
+
+  def move(self, info: dict, action: jax.Array):
+    layout = info["layout"]
+    pm = physics.place_walls(self._pm, self._wall_ids, layout.walls, layout.wall_mask, procedural.WALL_HEIGHT)
+    return physics.drive(pm, self._pd, self._chassis, self.robot, (self.config.beta_v, self.config.beta_w), info,
+                         action)
+
+
+def make_procedural_env(config: ProceduralConfig = ProceduralConfig(), auto_reset: bool = True, physics=None):
+  """The env on procedural layouts, auto-resetting onto a new layout after every episode (unbatched); `physics`
+  (a `physics.RobotConfig`): the physics tier."""
+  env = ProceduralNavEnv(config) if physics is None else ProceduralPhysicsNavEnv(config, physics)
   return AutoReset(env) if auto_reset else env

@@ -15,7 +15,8 @@ layout has fewer rooms than drawn (`Layout.num_rooms` says how many). Walls are 
 thickness centred on the split lines; the arena's outer walls lie outside [0, width] x [0, height].
 
 Why not MuJoCo geometry: MJX compiles one model per program, so per-env walls are arrays here, and the kinematic
-tier's sensors and collision read them as boxes (`eden_jax.envs.raycast`'s slab test takes box arrays).
+tier's sensors and collision read them as boxes (the slab test in the plane); the physics tier places them into the
+geom arrays of one MJX model per env step (`eden_jax.envs.physics.place_walls`).
 """
 
 from __future__ import annotations
