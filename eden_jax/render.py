@@ -10,7 +10,9 @@ GIF (Pillow) or, for an ``.mp4`` path, an MP4 (needs ``imageio`` with
 
 The pictures are `eden_jax.envs.frames` (its docstring says which OpenGL
 backend MuJoCo needs where). On the physics tier the robot
-is drawn as the scene's agent sphere at the robot's pose.
+is drawn as the scene's agent sphere at the robot's pose. A run on procedural
+layouts draws its test episodes (held-out layouts), each on its own layout, without
+OpenGL (`frames.LayoutFrameRenderer`: the top view rasterized, the camera view cast).
 """
 
 from __future__ import annotations
@@ -29,14 +31,18 @@ def episode_poses(run_dir: Path, episodes: int, seed: int = 0,
                   run_seed: int = 0) -> tuple[list[np.ndarray], list[bool], object]:
   """(poses [T_i, 3] per episode, success per episode, config) of the run's seed number `run_seed` (0 is the
   first of its --num-seeds), deterministic policy; `seed` draws the episodes' starts."""
+  return episodes_of(run_dir, episodes, seed, run_seed)[:3]
+
+
+def episodes_of(run_dir: Path, episodes: int, seed: int = 0, run_seed: int = 0):
+  """`episode_poses`' (poses, successes, config) and (layouts, env): on procedural layouts each episode's layout
+  (`procedural.Layout` of numpy arrays; the episodes of `evaluation.evaluation_env`, on held-out layouts) and the
+  env that drew them; (None, None) in a fixed scene."""
   from eden_jax.evaluation import make_episode_runner
   from eden_jax.ppo.config import load_run_config
   from eden_jax.runs import RunError, load_run
 
   cfg = load_run_config(run_dir)
-  if cfg.env.procedural:
-    raise RenderError(f"{run_dir} trained on procedural layouts, which render does not draw yet (one layout per "
-                      f"episode): its eval_trajectories.png shows test episodes, each on its own layout")
   if not 0 <= run_seed < cfg.ppo.num_seeds:
     raise RenderError(f"--run-seed {run_seed}: {run_dir} trained {cfg.ppo.num_seeds} seed(s), numbered 0 to "
                       f"{cfg.ppo.num_seeds - 1}")
@@ -55,7 +61,10 @@ def episode_poses(run_dir: Path, episodes: int, seed: int = 0,
     alive = raw["alive"][:, j] > 0
     poses.append(np.asarray(raw["trajectory"][: int(alive.sum()) + 1, j]))
     oks.append(bool(raw["success"][j] > 0))
-  return poses, oks, cfg
+  if "layouts" not in raw:
+    return poses, oks, cfg, None, None
+  layouts = [jax.tree.map(lambda x, j=j: np.asarray(x[j]), raw["layouts"]) for j in range(episodes)]
+  return poses, oks, cfg, layouts, trainer.env.unwrapped
 
 
 def render_frames(scene, poses: list[np.ndarray], size: int = 240, grid_code: bool = True, every: int = 1,
@@ -64,6 +73,15 @@ def render_frames(scene, poses: list[np.ndarray], size: int = 240, grid_code: bo
   panels = ("top", "eye", "grid_code") if grid_code and cells is not None else ("top", "eye")
   with FrameRenderer(scene, size, panels, cells) as r:
     return [r.frame(pose) for ep in poses for pose in ep[::every]]
+
+
+def render_layout_frames(env, layouts: list, poses: list[np.ndarray], size: int = 240, grid_code: bool = True,
+                         every: int = 1) -> list[np.ndarray]:
+  """`render_frames` on procedural layouts: each episode drawn on its own layout (`LayoutFrameRenderer`)."""
+  from eden_jax.envs.frames import LayoutFrameRenderer
+
+  r = LayoutFrameRenderer(env, size, ("top", "eye", "grid_code") if grid_code else ("top", "eye"))
+  return [r.frame(pose, layout) for ep, layout in zip(poses, layouts, strict=True) for pose in ep[::every]]
 
 
 def write_video(frames: list[np.ndarray], path: Path, fps: int) -> Path:
@@ -111,10 +129,13 @@ def main(argv: list[str] | None = None) -> int:
       raise ConfigError("--episodes, --size, --fps and --every must be positive")
     if out.suffix not in (".gif", ".mp4"):
       raise ConfigError(f"--out {out} must end in .gif or .mp4")
-    poses, oks, cfg = episode_poses(args.run_dir, args.episodes, args.seed, args.run_seed)
-    scene = load_scene(cfg.env.scene)
-    cells = gridcode.make_grid_cells(gridcode.GridCodeConfig(max_spacing=scene.grid_max_spacing))  # the env's
-    frames = render_frames(scene, poses, args.size, not args.no_grid_code, args.every, cells)
+    poses, oks, cfg, layouts, env = episodes_of(args.run_dir, args.episodes, args.seed, args.run_seed)
+    if layouts is not None:  # procedural: each episode on its own (held-out) layout
+      frames = render_layout_frames(env, layouts, poses, args.size, not args.no_grid_code, args.every)
+    else:
+      scene = load_scene(cfg.env.scene)
+      cells = gridcode.make_grid_cells(gridcode.GridCodeConfig(max_spacing=scene.grid_max_spacing))  # the env's
+      frames = render_frames(scene, poses, args.size, not args.no_grid_code, args.every, cells)
     write_video(frames, out, args.fps)
   except (ConfigError, EncoderCheckpointError, RenderError) as e:
     print(f"error: {e}", file=sys.stderr)

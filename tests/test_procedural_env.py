@@ -168,6 +168,14 @@ def test_a_procedural_run_tests_on_held_out_goals_through_the_online_encoder_and
   assert seed["layouts"] == {"stream": "held_out", "distinct": 16}  # every test episode a goal of the test's cells
   assert 0.0 <= seed["spl"]["mean"] <= seed["success_rate"] + 1e-9
   assert sum(b["episodes"] for b in seed["success_by_shortest_path"]) == 16
+  from PIL import Image
+
+  from eden_jax import render
+
+  gif = tmp_path / "episode.gif"  # render draws a test episode on its own layout, without OpenGL
+  assert render.main([str(tmp_path / "run"), "--episodes", "1", "--size", "40", "--every", "10", "--out", str(gif)]) == 0
+  with Image.open(gif) as im:
+    assert im.size == (3 * 40, 40) and im.n_frames >= 1
   assert (tmp_path / "run" / "eval_trajectories.png").stat().st_size > 10_000
   again = evaluate.main([str(tmp_path / "run"), "--name", "again"])
   assert again == 0
@@ -330,3 +338,19 @@ def test_the_physics_tier_stops_the_base_at_each_envs_own_walls():
   first = np.argmax(np.asarray(hits) > 0, axis=1)
   assert np.asarray(hits).any(axis=1).all() and first[0] < first[1]  # the nearer wall is met first
   assert float(xs[1, first[0]]) < 3.0  # while the other env's base is still short of x = 3 (its lane is free)
+
+
+def test_the_top_view_draws_the_walls_the_goal_and_the_agent_where_they_are():
+  from eden_jax.envs.frames import LayoutFrameRenderer
+
+  env = ProceduralNavEnv(ProceduralConfig(layout=SMALL))
+  lay = jax.tree.map(np.asarray, _room(inner_x=4.0, door=(1.0, 2.0)))
+  top = LayoutFrameRenderer(env, size=140).top(np.array([2.0, 1.0, 0.0]), lay)
+  # The view spans the 6 x 4 m arena with 0.5 m of margin: 7 m over 140 pixels, 20 a metre, y up.
+  at = lambda x, y: top[139 - int((y + 0.5) * 20), int((x + 0.5) * 20)].astype(int)
+  np.testing.assert_array_equal(at(4.0, 3.0), np.round(np.array([0.75, 0.72, 0.65]) * 255))  # the inner wall
+  np.testing.assert_array_equal(at(4.0, 1.5), np.round(np.array([0.35, 0.35, 0.38]) * 255))  # its door: floor
+  np.testing.assert_array_equal(at(5.0, 3.0), np.round((np.array([0.1, 0.2, 0.9]) * 0.6 + 0.14) * 255))  # goal
+  np.testing.assert_array_equal(at(1.9, 1.0), np.round(np.array([0.9, 0.1, 0.1]) * 255))  # the agent, behind its
+  np.testing.assert_array_equal(at(2.3, 1.0), [255, 255, 255])  # heading (east)
+  np.testing.assert_array_equal(at(6.1, 2.0), np.round(np.array([0.75, 0.72, 0.65]) * 255))  # the east wall

@@ -108,3 +108,66 @@ class FrameRenderer:
 
   def __exit__(self, *exc):
     self.close()
+
+
+class LayoutFrameRenderer:
+  """Draws poses on procedural layouts (`eden_jax.envs.procedural_env`), no OpenGL needed: `frame(pose, layout)` is
+  an RGB image [size, k * size, 3] of the `panels` asked for: the top view of the layout (walls, tags, the goal's
+  success disc, the agent's disc and heading) rasterized in numpy, the agent's camera view cast by the env's own
+  camera (`ProceduralNavEnv.boxes` through a `Caster` of `size` pixels), the grid code of the pose."""
+
+  def __init__(self, env, size: int = 240, panels: tuple[str, ...] = ("top", "eye")):
+    from eden_jax.envs.camera import Caster
+
+    unknown = [p for p in panels if p not in PANELS]
+    if unknown or not panels:
+      raise ValueError(f"panels are some of {', '.join(PANELS)}; got {panels}")
+    self.env, self.size, self.panels = env, size, tuple(panels)
+    cfg = env.config
+    caster = Caster(size, size, np.deg2rad(cfg.fov_deg), cfg.camera_height)
+    self._eye = jax.jit(lambda pose, layout: caster.render(pose, env.boxes(layout)))
+
+  def top(self, pose: np.ndarray, layout) -> np.ndarray:
+    """The top view [size, size, 3] of the layout's arena (x right, y up), 0.5 m of margin around it."""
+    from eden_jax.envs.procedural_env import GOAL_RGB, WALL_RGB
+    from eden_jax.scenes import procedural
+
+    arena = np.asarray(layout.arena, np.float64)
+    lo, span = arena[:2] - 0.5, max(arena[2] - arena[0], arena[3] - arena[1]) + 1.0
+    px = (np.arange(self.size) + 0.5) / self.size * span
+    x, y = np.meshgrid(lo[0] + px, lo[1] + px[::-1])  # row 0 at the top (largest y)
+    img = np.empty((self.size, self.size, 3))
+    img[:] = (0.35, 0.35, 0.38)
+    radius = self.env.config.success_radius
+    goal = np.asarray(layout.goal)
+    img[np.hypot(x - goal[0], y - goal[1]) <= radius] = np.asarray(GOAL_RGB) * 0.6 + 0.4 * 0.35
+    cell = span / self.size  # a tag is drawn at least 2 pixels deep, to be seen
+    for (cx, cy, hx, hy), on in zip(np.asarray(layout.walls), np.asarray(layout.wall_mask), strict=True):
+      if on:
+        img[(np.abs(x - cx) <= max(hx, cell / 2)) & (np.abs(y - cy) <= max(hy, cell / 2))] = WALL_RGB
+    palette = procedural.tag_palette(len(np.asarray(layout.tag_mask)))
+    for corners, on, rgb in zip(np.asarray(layout.tag_corners), np.asarray(layout.tag_mask), palette, strict=True):
+      if on:
+        (x0, y0), (x1, y1) = corners[0, :2], corners[1, :2]
+        hx, hy = max(abs(x1 - x0) / 2, cell), max(abs(y1 - y0) / 2, cell)
+        img[(np.abs(x - (x0 + x1) / 2) <= hx) & (np.abs(y - (y0 + y1) / 2) <= hy)] = rgb
+    p = np.asarray(pose, np.float64)
+    agent = self.env.config.layout.agent_radius
+    img[np.hypot(x - p[0], y - p[1]) <= agent] = (0.9, 0.1, 0.1)
+    along = (x - p[0]) * np.cos(p[2]) + (y - p[1]) * np.sin(p[2])
+    across = -(x - p[0]) * np.sin(p[2]) + (y - p[1]) * np.cos(p[2])
+    img[(along >= 0) & (along <= 2 * agent) & (np.abs(across) <= max(cell, agent / 5))] = (1.0, 1.0, 1.0)
+    return np.clip(np.round(img * 255), 0, 255).astype(np.uint8)
+
+  def frame(self, pose, layout) -> np.ndarray:
+    """The panels at `pose` (x, y, theta) on `layout` (one `procedural.Layout`, numpy or jax arrays)."""
+    out = []
+    for p in self.panels:
+      if p == "top":
+        out.append(self.top(pose, layout))
+      elif p == "eye":
+        out.append(np.asarray(self._eye(jax.numpy.asarray(pose, jax.numpy.float32),
+                                        jax.tree.map(jax.numpy.asarray, layout))))
+      else:
+        out.append(grid_panel(np.asarray(pose), self.env.cells, self.size))
+    return np.concatenate(out, axis=1)
