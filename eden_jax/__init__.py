@@ -1,7 +1,5 @@
 """eden_jax: EDEN grid-cell navigation (env, sensors, PPO) as one XLA program."""
 
-import contextlib as _contextlib
-import io as _io
 import os as _os
 
 # mujoco picks its OpenGL backend (for mujoco.Renderer: videos, tests) when imported. Without a display the
@@ -20,21 +18,15 @@ if "MUJOCO_GL" not in _os.environ and not _os.environ.get("DISPLAY"):
     _os.environ["MUJOCO_GL"] = _backend
     break
 
-# mujoco.mjx prints "Failed to import warp" when its optional Warp backend is
-# absent; we use the JAX backend only, so keep that out of users' output.
-with _contextlib.redirect_stdout(_io.StringIO()):
-  from mujoco import mjx as _mjx  # noqa: F401
-
-from eden_jax.envs import EnvConfig, make_env  # noqa: E402
-from eden_jax.scenes import list_scenes, load_scene  # noqa: E402
-
 __version__ = "0.1.0"
 __all__ = ["EnvConfig", "TrainResult", "analyze_encoder", "collect_dataset", "evaluate", "evaluate_dropin",
            "list_scenes", "load_run", "load_scene", "make_env", "preset", "resume_config", "train", "train_encoder"]
 
-# The API (eden_jax.api), imported on first use so that `import eden_jax` stays the env's cost. `train` and
+# Everything is imported on first use, so that `import eden_jax` costs nothing and `eden_jax.deploy` (numpy and
+# onnxruntime only) imports on a robot without JAX. The envs and scenes, and the API (eden_jax.api). `train` and
 # `evaluate` are the CLIs' modules, callable as the API's functions.
-_API = {"preset": "eden_jax.api", "load_run": "eden_jax.api", "TrainResult": "eden_jax.api",
+_API = {"EnvConfig": "eden_jax.envs", "make_env": "eden_jax.envs", "list_scenes": "eden_jax.scenes",
+        "load_scene": "eden_jax.scenes", "preset": "eden_jax.api", "load_run": "eden_jax.api", "TrainResult": "eden_jax.api",
         "resume_config": "eden_jax.api",
         "ConfigError": "eden_jax.api", "RunError": "eden_jax.api", "RunInUse": "eden_jax.api", "train": None, "evaluate": None,
         **{n: "eden_jax.encoder_pipeline" for n in ("collect_dataset", "train_encoder", "evaluate_dropin",

@@ -481,6 +481,52 @@ def bench_smokes(scripts: list[str], repeats: int, against_o3: bool, experiments
           "cpu_s_max": max(v["cpu_s"])} for k, v in summary.items()}, **_device_record()}
 
 
+def bench_controller(export_dir: Path, steps: int, warmup: int = 200) -> dict:
+  """Latency of `eden_jax.deploy.Controller.step` (one robot, one call a control period) on the exported run in
+  `export_dir`: p50, p99 and max over `steps` timed calls after `warmup`, sensors of the card's shapes (an
+  episode of readings drawn once: the graphs' cost does not depend on their values), and the files' sizes."""
+  import numpy as np
+
+  from eden_jax.deploy import Controller
+
+  ctl = Controller(export_dir)
+  card = ctl.card
+  rng = np.random.default_rng(0)
+  sizes = ctl.sizes
+
+  def reading(t):
+    s = {"velocity": rng.uniform(-0.5, 0.5, 2), "pose": np.array([1.0 + 0.01 * t, 2.0, 0.1 * t])}
+    if ctl.encoder is not None:
+      s.update({n: rng.uniform(-1, 1, ctl.encoder["input_size"] - 2) for n in ctl.encoder["inputs"] if n != "velocity"})
+    if "detector" in ctl.parts:
+      s["detector"] = float(rng.uniform(-1, 1)) if t % 2 else None
+    if "lidar" in ctl.parts:
+      s["lidar"] = rng.uniform(0.1, 6.0, sizes["lidar"])
+    if card["image_shape"] is not None:
+      s["image"] = rng.integers(0, 256, card["image_shape"], dtype=np.uint8)
+    return s
+
+  readings = [reading(t) for t in range(64)]
+  ctl.reset(start_pose=[1.0, 2.0, 0.0])
+  for t in range(warmup):
+    ctl.step(readings[t % 64])
+  times = np.empty(steps)
+  for t in range(steps):
+    t0 = time.perf_counter()
+    ctl.step(readings[t % 64])
+    times[t] = time.perf_counter() - t0
+  us = times * 1e6
+  import onnxruntime
+
+  return {**_device_record(), "benchmark": "deploy.Controller.step latency (numpy + onnxruntime, one thread)",
+          "export_dir": str(export_dir), "scene": card["scene"], "modality": card["modality"],
+          "policy": card["policy"], "encoder": card["encoder"] is not None, "steps": steps, "warmup": warmup,
+          "onnxruntime": onnxruntime.__version__,
+          "p50_us": float(np.percentile(us, 50)), "p99_us": float(np.percentile(us, 99)), "max_us": float(us.max()),
+          "mean_us": float(us.mean()),
+          "files_bytes": {f: (Path(export_dir) / f).stat().st_size for f in card["files"].values()}}
+
+
 def main(argv: list[str] | None = None) -> None:
   p = argparse.ArgumentParser(prog="python -m eden_jax.bench", description=__doc__,
                               formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -582,7 +628,25 @@ def main(argv: list[str] | None = None) -> None:
   sm.add_argument("--against-o3", action="store_true",
                   help="also run each with XLA at -O3, right after it (what the smokes' -O0 saves)")
   sm.add_argument("--out", type=Path, default=None)
+  ct = sub.add_parser("controller", help="latency of the exported run's JAX-free controller step (eden_jax.deploy)")
+  ct.add_argument("export_dir", type=Path, help="a folder python -m eden_jax.export wrote")
+  ct.add_argument("--steps", type=int, default=5000)
+  ct.add_argument("--out", type=Path, default=None)
   args = p.parse_args(argv)
+
+  if args.what == "controller":
+    from eden_jax.deploy import ControllerError
+
+    if args.steps < 100:
+      p.error(f"--steps must be >= 100 (a p99), got {args.steps}")
+    try:
+      rec = bench_controller(args.export_dir, args.steps)
+    except ControllerError as e:
+      p.error(str(e))
+    print(f"{rec['device']}: Controller.step ({rec['scene']} / {rec['modality']}, encoder {rec['encoder']}): "
+          f"p50 {rec['p50_us']:.0f} us, p99 {rec['p99_us']:.0f} us over {rec['steps']} steps")
+    _write(args.out, f"bench_controller_{rec['scene']}_{rec['modality']}_{device_tag(rec)}", rec)
+    return
 
   if args.what == "smokes":
     if args.repeats < 1:

@@ -1,0 +1,187 @@
+"""A trained run for a robot: ``python -m eden_jax.export RUN_DIR [--out DIR] [--run-seed N]``.
+
+Writes into DIR (default RUN_DIR/export) ONNX models made by jax2onnx from the run's own JAX functions (no
+hand-written graph), for one env (batch 1), and what a controller needs to drive them:
+
+* ``policy.onnx``: the observation (``observation`` [1, V]; for the image policy ``image`` uint8 [1, S, S, 3] and
+  ``vector`` [1, V]) -> ``action`` [1, 2], the deterministic action (the tanh-Gaussian's mode) in [-1, 1], the
+  run's observation normalizer inside the graph. The recurrent policy also takes and gives its LSTM carry
+  (``c``, ``h`` [1, 128] in, ``c_out``, ``h_out`` out) and an episode-start flag ``start`` [1].
+* ``pose_features.onnx``, where the observation has parts read off the pose: ``pose`` [3] (x, y in metres in the
+  scene's frame, heading in radians) -> those parts (grid code and head direction, or the position encoding), with
+  the run's own grid cells or the scene's bounds: every step for a ground-truth policy, at the start pose only
+  (the encoder's initial carry) for an online-encoder run.
+* ``encoder_step.onnx`` and ``encoder_reset.onnx``, for a run with the online grid encoder: (``inputs`` [1, I]
+  the landmark features and the velocity, ``c``, ``h`` [1, L]) -> (``code`` [1, C] the predicted grid code and
+  head direction, ``c_out``, ``h_out``), and ``code`` [1, C] (the start pose's) -> the paper's initial carry.
+* ``model_card.json``: the observation's parts in order with sizes and units, the action and the motion scheme's
+  constants (beta, v_max, w_max, the control period), the files, the run (config, env steps, card, test success).
+
+`eden_jax.deploy.Controller` runs them with numpy and onnxruntime alone. A run that cannot be exported (no
+checkpoint, an op jax2onnx cannot convert, procedural layouts) is an `ExportError` (exit code 2 on the CLI).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+CARD = "model_card.json"
+UNITS = {"grid": "grid-cell code in [-1, 1] (the run's cells at the pose)", "head_direction": "[sin, cos] of the heading",
+         "position": "position encoding over the scene's bounds (the run's position-encoding)",
+         "velocity": "odometry (v, w) divided by (v_max, w_max): the controller divides m/s and rad/s",
+         "detector": "goal detector (sin(pi u / 2), cos(pi u / 2)) of the goal's image x u, zeros when unseen",
+         "landmarks": "tag features: one-hot id of the tag nearest the image centre, sin and cos of pi c / 2 of its "
+                      "corners' image coordinates c (TL, TR, BR, BL; zeros when none is seen)",
+         "lidar": "ranges divided by the LiDAR's range, clipped at 1 (beam 0 ahead, counter-clockwise)",
+         "image": "uint8 RGB camera image, row 0 at the top"}
+
+
+class ExportError(RuntimeError):
+  """A run that cannot be exported; the message says why."""
+
+
+def _motion(cfg, inner) -> dict:
+  """The motion scheme's constants: normalized velocity v <- clip(v + beta a, -1, 1); the command is
+  (v_max v, w_max w) in m/s and rad/s."""
+  c = inner.config
+  robot = getattr(inner, "robot", None)
+  if robot is not None:  # the physics tier: the Twist in m/s and rad/s, held for the control period
+    period, v_max, w_max = robot.control_dt, robot.v_max, robot.w_max
+  elif cfg.env.control_period or inner.scene.tier == "gazebo":  # the office scenes' kinematic tier
+    period = cfg.env.control_period_s
+    v_max, w_max = c.v_max / period, c.w_max / period
+  else:  # MiniWorld steps: the paper's reading of a step as about one simulated second
+    period, v_max, w_max = 1.0, c.v_max, c.w_max
+  return {"beta": [c.beta_v, c.beta_w], "v_max_m_per_s": v_max, "w_max_rad_per_s": w_max, "control_period_s": period}
+
+
+def _save(fn, inputs, names, outputs, path: Path) -> str:
+  from jax2onnx import to_onnx
+
+  try:
+    to_onnx(fn, inputs, model_name=path.stem, input_names=names, output_names=outputs, return_mode="file",
+            output_path=str(path))
+  except Exception as e:  # noqa: BLE001 (jax2onnx raises many kinds for an op it has no plugin for)
+    raise ExportError(f"jax2onnx could not convert {path.stem} ({type(e).__name__}: {e})") from None
+  return path.name
+
+
+def export_run(run_dir: str | Path, out: str | Path | None = None, seed_index: int = 0) -> Path:
+  """Writes the run's ONNX models and model card into `out` (default RUN_DIR/export); returns `out`."""
+  from eden_jax.runs import RunError, load_run
+
+  run_dir = Path(run_dir)
+  out = Path(out) if out is not None else run_dir / "export"
+  try:
+    run = load_run(run_dir)
+    params, normalizer = run.seed_params(seed_index)
+  except RunError as e:
+    raise ExportError(str(e)) from None
+  cfg, tr = run.cfg, run.trainer
+  inner = tr.env.unwrapped
+  if cfg.env.procedural:
+    raise ExportError(f"{run_dir} trained on procedural layouts: their goal-conditioned observation is not exported "
+                      f"yet (the fixed scenes' runs are)")
+  out.mkdir(parents=True, exist_ok=True)
+  f32 = lambda *shape: jax.ShapeDtypeStruct(shape, jnp.float32)
+  key = jax.random.PRNGKey(0)
+  files = {}
+  size = inner.observation_size
+  vec = size["vector"] if tr.images else size
+  if tr.images:
+    side = size["image"]
+
+    def policy(image, vector):
+      return tr.policy(params, normalizer, {"image": image, "vector": vector}, key, deterministic=True)
+
+    files["policy"] = _save(policy, [jax.ShapeDtypeStruct((1, *side), jnp.uint8), f32(1, vec)],
+                            ["image", "vector"], ["action"], out / "policy.onnx")
+  elif tr.recurrent:
+    c0, h0 = tr.initial_policy_carry(1)
+    width = c0.shape[-1]
+
+    def policy(observation, c, h, start):
+      (c, h), action = tr.act(params, normalizer, (c, h), observation, start, key, deterministic=True)
+      return action, c, h
+
+    files["policy"] = _save(policy, [f32(1, vec), f32(1, width), f32(1, width), f32(1)],
+                            ["observation", "c", "h", "start"], ["action", "c_out", "h_out"], out / "policy.onnx")
+  else:
+    files["policy"] = _save(lambda observation: tr.policy(params, normalizer, observation, key, deterministic=True),
+                            [f32(1, vec)], ["observation"], ["action"], out / "policy.onnx")
+  parts = list(inner.vector_sensors) if hasattr(inner, "vector_sensors") else list(inner.obs_sensors)
+  pose_parts = [p for p in ("grid", "head_direction", "position") if p in parts]
+  if tr.online is not None:  # the encoder gives the grid code and head direction from landmarks and velocity
+    enc = jax.tree.map(lambda x: x[seed_index], run.state.encoder.params)
+    reader = tr.online  # an EncoderReader: the module, its sizes and the paper's initial carry
+    n_in, n_code, lstm = reader.input_size, reader.code_size, reader.lstm_size
+
+    def encoder_step(inputs, c, h):
+      (c, h), code = reader.module.apply(enc, (c, h), inputs)
+      return code, c, h
+
+    files["encoder_step"] = _save(encoder_step, [f32(1, n_in), f32(1, lstm), f32(1, lstm)], ["inputs", "c", "h"],
+                                  ["code", "c_out", "h_out"], out / "encoder_step.onnx")
+    files["encoder_reset"] = _save(lambda code: reader.fresh_carry(code), [f32(1, n_code)], ["code"], ["c", "h"],
+                                   out / "encoder_reset.onnx")
+    encoder = {"inputs": list(reader.input_sensors), "input_size": n_in, "code_size": n_code, "lstm_size": lstm,
+               "final_mix_weight": float(reader.weight(cfg.ppo.total_iterations))}
+  else:
+    encoder = None
+  if pose_parts:
+    sens = inner.sensors
+
+    def pose_features(pose):
+      return jnp.concatenate([getattr(sens, p)(pose) for p in pose_parts])
+
+    files["pose_features"] = _save(pose_features, [f32(3)], ["pose"], ["features"], out / "pose_features.onnx")
+  ev = run_dir / "eval.json"
+  test = json.loads(ev.read_text()) if ev.exists() else None
+  card = {
+      "run": str(run_dir), "run_seed": seed_index, "env_steps_per_seed": run.step,
+      "scene": cfg.env.scene, "modality": cfg.env.modality, "policy": cfg.network.policy,
+      "tier": "physics" if cfg.env.physics else "kinematic",
+      "observation": [{"name": p, "size": int(inner.sensors.size(p)) if p != "image" else None,
+                       "units": UNITS.get(p, "")} for p in inner.obs_sensors],
+      "pose_parts": pose_parts, "encoder": encoder,
+      "image_shape": list(size["image"]) if tr.images else None,
+      "lidar_range_m": float(inner.sensors.cfg.lidar_range) if "lidar" in parts else None,
+      "policy_carry_size": int(tr.initial_policy_carry(1)[0].shape[-1]) if tr.recurrent else None,
+      "action": "accelerations (a_v, a_w) in [-1, 1]: the deterministic policy's",
+      "motion": _motion(cfg, inner),
+      "files": files,
+      "device": test and test.get("device"),
+      "test_success_rate": test and test.get("success_rate_mean_over_seeds"),
+      "config": cfg.flat() if hasattr(cfg, "flat") else None,
+  }
+  (out / CARD).write_text(json.dumps(card, indent=1, default=str) + "\n")
+  return out
+
+
+def main(argv: list[str] | None = None) -> int:
+  p = argparse.ArgumentParser(prog="python -m eden_jax.export", description=__doc__,
+                              formatter_class=argparse.RawDescriptionHelpFormatter)
+  p.add_argument("run_dir", type=Path)
+  p.add_argument("--out", type=Path, default=None, help="folder for the models (default: RUN_DIR/export)")
+  p.add_argument("--run-seed", type=int, default=0, help="which of the run's --num-seeds policies (0: the first)")
+  args = p.parse_args(argv)
+  try:
+    out = export_run(args.run_dir, args.out, args.run_seed)
+  except ExportError as e:
+    print(f"error: {e}", file=sys.stderr)
+    return 2
+  card = json.loads((out / CARD).read_text())
+  sizes = ", ".join(f"{f} {(out / f).stat().st_size / 1024:.0f} KiB" for f in card["files"].values())
+  print(f"wrote {out}: {sizes}, {CARD}")
+  return 0
+
+
+if __name__ == "__main__":
+  sys.exit(main())

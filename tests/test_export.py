@@ -1,0 +1,97 @@
+"""Export to ONNX and the JAX-free controller: the exported policy acts as the JAX one on 1,000 recorded steps, the
+controller runs with jax, flax and mujoco blocked, and bad sensors or runs are named errors."""
+
+import json
+import subprocess
+import sys
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import eden_jax
+from eden_jax import export
+from eden_jax.deploy import Controller, ControllerError
+
+
+@pytest.fixture(scope="module")
+def exported(tiny_run, tmp_path_factory):
+  return export.export_run(tiny_run, tmp_path_factory.mktemp("export") / "out")
+
+
+@pytest.fixture(scope="module")
+def recorded(tiny_run):
+  """1,000 steps of the run's deterministic JAX policy in its env: poses, velocity readings, actions, velocities."""
+  run = eden_jax.load_run(tiny_run)
+  env, act = run.env, run.policy()
+  step, state = jax.jit(env.step), jax.jit(env.reset)(jax.random.PRNGKey(5))
+  rows = []
+  for _ in range(1000):
+    a = act(state.obs)
+    rows.append((np.asarray(state.info["pose"]), np.asarray(state.info["measured_velocity"]), np.asarray(a),
+                 int(state.info["steps"])))
+    state = step(state, a)
+  return rows, env.unwrapped
+
+
+def test_the_exported_policy_acts_as_the_jax_policy_on_1000_recorded_steps(exported, recorded):
+  ctl = Controller(exported)
+  rows, inner = recorded
+  limits = np.array([inner.config.v_max, inner.config.w_max])  # open_room: m and rad a MiniWorld step (1 s)
+  worst = 0.0
+  for pose, vel, a, steps in rows:
+    if steps == 0:
+      ctl.reset()
+    got = ctl.action({"pose": pose, "velocity": vel * limits})
+    worst = max(worst, float(np.abs(got - a).max()))
+  assert worst <= 1e-5, worst
+  card = json.loads((exported / "model_card.json").read_text())
+  assert [p["name"] for p in card["observation"]] == ["grid", "head_direction", "velocity"]
+  assert card["motion"] == {"beta": [0.5, 0.5], "v_max_m_per_s": 0.5, "w_max_rad_per_s": pytest.approx(np.pi / 4),
+                            "control_period_s": 1.0}
+  assert card["env_steps_per_seed"] == 256 and card["test_success_rate"] is not None
+
+
+def test_the_controller_applies_the_papers_motion_scheme(exported, recorded):
+  ctl = Controller(exported)
+  (pose, vel, _, _), limits = recorded[0][0], np.array([0.5, np.pi / 4])
+  a = ctl.action({"pose": pose, "velocity": vel * limits})
+  ctl.reset()
+  v, w = ctl.step({"pose": pose, "velocity": vel * limits})  # from rest: v = clip(0 + 0.5 a) times the limits
+  np.testing.assert_allclose([v, w], np.clip(0.5 * a, -1, 1) * limits, rtol=1e-6)
+
+
+def test_the_controller_runs_with_jax_flax_and_mujoco_blocked(exported, recorded):
+  pose, vel, a, _ = recorded[0][3]
+  script = f"""
+import sys
+class Block:
+  def find_spec(self, name, path=None, target=None):
+    if name.split('.')[0] in ('jax', 'jaxlib', 'flax', 'mujoco', 'optax', 'brax', 'orbax'):
+      raise ImportError('blocked: ' + name)
+sys.meta_path.insert(0, Block())
+from eden_jax.deploy import Controller
+ctl = Controller({str(exported)!r})
+print(ctl.action({{'pose': {pose.tolist()}, 'velocity': {(vel * [0.5, np.pi / 4]).tolist()}}}).tolist())
+"""
+  out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+  assert out.returncode == 0, out.stderr
+  np.testing.assert_allclose(json.loads(out.stdout.strip().splitlines()[-1]), a, atol=1e-5)
+
+
+def test_bad_sensors_and_runs_are_named_errors(exported, tmp_path, capsys):
+  ctl = Controller(exported)
+  pose = [1.0, 1.0, 0.0]
+  with pytest.raises(ControllerError, match="no 'pose'"):
+    ctl.step({"velocity": [0.0, 0.0]})
+  with pytest.raises(ControllerError, match=r"'velocity'\] must have shape \(2,\)"):
+    ctl.step({"pose": pose, "velocity": [0.0]})
+  with pytest.raises(ControllerError, match="non-finite"):
+    ctl.step({"pose": [np.nan, 1.0, 0.0], "velocity": [0.0, 0.0]})
+  with pytest.raises(ControllerError, match="model_card.json"):
+    Controller(tmp_path)
+  with pytest.raises(export.ExportError, match="config.json"):
+    export.export_run(tmp_path / "nothing")
+  assert export.main([str(tmp_path / "nothing")]) == 2
+  assert "error:" in capsys.readouterr().err
