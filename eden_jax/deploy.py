@@ -45,6 +45,7 @@ class Controller:
           from None
     opts = ort.SessionOptions()
     opts.intra_op_num_threads = opts.inter_op_num_threads = 1  # one small graph a step: threads only add latency
+    opts.log_severity_level = 3  # errors only: not its notes on constants the exporter left unused
     self._sessions = {name: ort.InferenceSession(str(d / f), opts, providers=list(providers))
                       for name, f in self.card["files"].items()}
     self.parts = [p["name"] for p in self.card["observation"]]
@@ -53,7 +54,10 @@ class Controller:
     self._beta = np.asarray(m["beta"], np.float32)
     self._limits = np.asarray([m["v_max_m_per_s"], m["w_max_rad_per_s"]], np.float32)
     self.encoder = self.card["encoder"]
-    self.reset()
+    if self.encoder is None:
+      self.reset()
+    else:  # the encoder's carry starts from the start pose's code: reset(start_pose=...) before the first step
+      self._encoder_carry = None
 
   # -- the episode -----------------------------------------------------------------------------
 
@@ -61,8 +65,8 @@ class Controller:
     """A new episode: velocity zero, the policy's carry zero, the encoder's carry the paper's initial one from
     the start pose's code (`start_pose` x, y, theta is needed for an online-encoder run)."""
     self.velocity = np.zeros(2, np.float32)
-    size = self.card["policy_carry_size"]
-    self._policy_carry = None if size is None else (np.zeros((1, size), np.float32), np.zeros((1, size), np.float32))
+    shapes = self.card["policy_carry_shapes"]
+    self._policy_carry = None if shapes is None else [np.zeros(s, np.float32) for s in shapes]
     self._start = np.ones(1, np.float32)
     self._encoder_carry = None
     if self.encoder is not None:
@@ -86,6 +90,9 @@ class Controller:
     parts = {"velocity": self._array("velocity", sensors.get("velocity"), (2,)) / self._limits}
     pose_parts = [p for p in self.card["pose_parts"] if p in self.parts]
     if self.encoder is not None:
+      if self._encoder_carry is None:
+        raise ControllerError("call reset(start_pose=(x, y, theta)) first: the encoder starts from the start pose's "
+                              "code")
       x = np.concatenate([parts["velocity"] if n == "velocity" else
                           self._array(n, sensors.get(n), (self.encoder["input_size"] - 2,))
                           for n in self.encoder["inputs"]])
@@ -113,9 +120,10 @@ class Controller:
                               f"{image.dtype} {image.shape}")
       return self._sessions["policy"].run(None, {"image": image[None], "vector": vector})[0][0]
     if self._policy_carry is not None:
-      action, c, h = self._sessions["policy"].run(None, {"observation": vector, "c": self._policy_carry[0],
-                                                         "h": self._policy_carry[1], "start": self._start})
-      self._policy_carry, self._start = (c, h), np.zeros(1, np.float32)
+      feeds = {"observation": vector, "start": self._start,
+               **{f"carry_{i}": c for i, c in enumerate(self._policy_carry)}}
+      action, *self._policy_carry = self._sessions["policy"].run(None, feeds)
+      self._start = np.zeros(1, np.float32)
       return action[0]
     return self._sessions["policy"].run(None, {"observation": vector})[0][0]
 

@@ -5,8 +5,8 @@ hand-written graph), for one env (batch 1), and what a controller needs to drive
 
 * ``policy.onnx``: the observation (``observation`` [1, V]; for the image policy ``image`` uint8 [1, S, S, 3] and
   ``vector`` [1, V]) -> ``action`` [1, 2], the deterministic action (the tanh-Gaussian's mode) in [-1, 1], the
-  run's observation normalizer inside the graph. The recurrent policy also takes and gives its LSTM carry
-  (``c``, ``h`` [1, 128] in, ``c_out``, ``h_out`` out) and an episode-start flag ``start`` [1].
+  run's observation normalizer inside the graph. The recurrent policy also takes an episode-start flag ``start``
+  [1] and its LSTM carries (``carry_0`` ... in, ``carry_out_0`` ... out: the actor's and the critic's c and h).
 * ``pose_features.onnx``, where the observation has parts read off the pose: ``pose`` [3] (x, y in metres in the
   scene's frame, heading in radians) -> those parts (grid code and head direction, or the position encoding), with
   the run's own grid cells or the scene's bounds: every step for a ground-truth policy, at the start pose only
@@ -103,16 +103,20 @@ def export_run(run_dir: str | Path, out: str | Path | None = None, seed_index: i
 
     files["policy"] = _save(policy, [jax.ShapeDtypeStruct((1, *side), jnp.uint8), f32(1, vec)],
                             ["image", "vector"], ["action"], out / "policy.onnx")
-  elif tr.recurrent:
-    c0, h0 = tr.initial_policy_carry(1)
-    width = c0.shape[-1]
+  elif tr.recurrent:  # the LSTM carries (actor's and critic's (c, h)) in and out, flattened: carry_0, ...
+    leaves, tree = jax.tree.flatten(tr.initial_policy_carry(1))
+    n = len(leaves)
 
-    def policy(observation, c, h, start):
-      (c, h), action = tr.act(params, normalizer, (c, h), observation, start, key, deterministic=True)
-      return action, c, h
+    from eden_jax.networks.recurrent import RecurrentActorCritic
 
-    files["policy"] = _save(policy, [f32(1, vec), f32(1, width), f32(1, width), f32(1)],
-                            ["observation", "c", "h", "start"], ["action", "c_out", "h_out"], out / "policy.onnx")
+    def policy(observation, start, *carry):  # Trainer.act's numbers, one step without flax's scan (one_step)
+      carry, logits, _ = tr.net.apply(params, jax.tree.unflatten(tree, carry), tr.normalize(normalizer, observation),
+                                      start, method=RecurrentActorCritic.one_step)
+      return (tr.dist.mode(logits), *jax.tree.leaves(carry))
+
+    files["policy"] = _save(policy, [f32(1, vec), f32(1), *[f32(*x.shape) for x in leaves]],
+                            ["observation", "start", *[f"carry_{i}" for i in range(n)]],
+                            ["action", *[f"carry_out_{i}" for i in range(n)]], out / "policy.onnx")
   else:
     files["policy"] = _save(lambda observation: tr.policy(params, normalizer, observation, key, deterministic=True),
                             [f32(1, vec)], ["observation"], ["action"], out / "policy.onnx")
@@ -153,7 +157,8 @@ def export_run(run_dir: str | Path, out: str | Path | None = None, seed_index: i
       "pose_parts": pose_parts, "encoder": encoder,
       "image_shape": list(size["image"]) if tr.images else None,
       "lidar_range_m": float(inner.sensors.cfg.lidar_range) if "lidar" in parts else None,
-      "policy_carry_size": int(tr.initial_policy_carry(1)[0].shape[-1]) if tr.recurrent else None,
+      "policy_carry_shapes": ([list(x.shape) for x in jax.tree.leaves(tr.initial_policy_carry(1))] if tr.recurrent
+                              else None),
       "action": "accelerations (a_v, a_w) in [-1, 1]: the deterministic policy's",
       "motion": _motion(cfg, inner),
       "files": files,
@@ -165,15 +170,85 @@ def export_run(run_dir: str | Path, out: str | Path | None = None, seed_index: i
   return out
 
 
+def check_parity(run_dir: str | Path, export_dir: str | Path, steps: int = 1000, seed_index: int = 0,
+                 key: int = 3) -> dict:
+  """Drives the run's env `steps` steps with its deterministic JAX policy (the online encoder's prediction as the
+  code, as on a robot) and feeds the `eden_jax.deploy.Controller` of `export_dir` the same readings in its units
+  (velocity in m/s and rad/s, LiDAR in m, the pose, the tag features, the image): the largest difference between
+  the two actions, written into the model card as `parity` and returned."""
+  from eden_jax.deploy import Controller
+  from eden_jax.runs import load_run
+
+  run = load_run(run_dir)
+  tr, env = run.trainer, run.env
+  params, normalizer = run.seed_params(seed_index)
+  ctl = Controller(export_dir)
+  online = tr.online
+  enc = None if online is None else jax.tree.map(lambda x: x[seed_index], run.state.encoder.params)
+  one = lambda t: jax.tree.map(lambda x: x[None], t)
+  k = jax.random.PRNGKey(0)
+  encode = jax.jit(lambda c, s: online.step(enc, c, s)) if online is not None else None
+  policy = jax.jit(lambda o: tr.policy(params, normalizer, o, k, deterministic=True)[0])
+  recurrent = jax.jit(lambda c, o, s: tr.act(params, normalizer, c, o, s, k, True))
+  step, state = jax.jit(env.step), jax.jit(env.reset)(jax.random.PRNGKey(key))
+  vector_parts = [p for p in ctl.parts if p != "image"]
+  offsets = {p: sum(ctl.sizes[q] for q in vector_parts[:i]) for i, p in enumerate(vector_parts)}
+  worst, carry, pcarry = 0.0, None, None
+  for _ in range(steps):
+    first = int(state.info["steps"]) == 0
+    obs = one(state.obs)
+    if first:
+      ctl.reset(start_pose=np.asarray(state.info["pose"]))
+      carry = None if online is None else online.fresh_carry(obs)
+      pcarry = tr.initial_policy_carry(1)
+    sensors = {"pose": np.asarray(state.info["pose"]),
+               "velocity": np.asarray(state.info["measured_velocity"]) * ctl._limits}
+    vector = np.asarray(state.obs["vector"] if tr.images else state.obs)
+    part = lambda name: vector[offsets[name]:offsets[name] + ctl.sizes[name]]
+    if "lidar" in offsets:
+      sensors["lidar"] = part("lidar") * ctl.card["lidar_range_m"]
+    if "detector" in offsets:  # the reading (sin, cos) of pi u / 2, or zeros: back to u, or None
+      sin_cos = part("detector")
+      sensors["detector"] = float(np.arctan2(*sin_cos) * 2 / np.pi) if np.any(sin_cos) else None
+    if online is not None:
+      carry, pred, _, _ = encode(carry, one(state))
+      obs = online.mix(obs, pred, 1.0)
+      sensors.update({n: np.asarray(state.info["sensors"][n]) for n in online.input_sensors if n != "velocity"})
+    if tr.images:
+      sensors["image"] = np.asarray(state.obs["image"])
+    if tr.recurrent:
+      pcarry, a = recurrent(pcarry, obs, jnp.asarray([float(first)]))
+      a = a[0]
+    else:
+      a = policy(obs)
+    worst = max(worst, float(np.abs(ctl.action(sensors) - np.asarray(a)).max()))
+    state = step(state, a)
+  record = {"steps": steps, "max_abs_action_difference": worst, "env_key": key}
+  card_path = Path(export_dir) / CARD
+  card = json.loads(card_path.read_text())
+  card["parity"] = record
+  card_path.write_text(json.dumps(card, indent=1, default=str) + "\n")
+  return record
+
+
 def main(argv: list[str] | None = None) -> int:
   p = argparse.ArgumentParser(prog="python -m eden_jax.export", description=__doc__,
                               formatter_class=argparse.RawDescriptionHelpFormatter)
   p.add_argument("run_dir", type=Path)
   p.add_argument("--out", type=Path, default=None, help="folder for the models (default: RUN_DIR/export)")
   p.add_argument("--run-seed", type=int, default=0, help="which of the run's --num-seeds policies (0: the first)")
+  p.add_argument("--check", type=int, default=1000, metavar="STEPS",
+                 help="drive the env this many steps with the JAX policy and the exported controller side by side "
+                      "and record their largest action difference in the model card (0: skip)")
   args = p.parse_args(argv)
+  if args.check < 0:
+    print(f"error: --check must be >= 0, got {args.check}", file=sys.stderr)
+    return 2
   try:
     out = export_run(args.run_dir, args.out, args.run_seed)
+    if args.check:
+      par = check_parity(args.run_dir, out, args.check, args.run_seed)
+      print(f"parity over {par['steps']} steps: largest action difference {par['max_abs_action_difference']:.2e}")
   except ExportError as e:
     print(f"error: {e}", file=sys.stderr)
     return 2

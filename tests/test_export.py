@@ -17,7 +17,9 @@ from eden_jax.deploy import Controller, ControllerError
 
 @pytest.fixture(scope="module")
 def exported(tiny_run, tmp_path_factory):
-  return export.export_run(tiny_run, tmp_path_factory.mktemp("export") / "out")
+  out = tmp_path_factory.mktemp("export") / "out"
+  assert export.main([str(tiny_run), "--out", str(out), "--check", "100"]) == 0  # the CLI checks its own export
+  return out
 
 
 @pytest.fixture(scope="module")
@@ -51,6 +53,7 @@ def test_the_exported_policy_acts_as_the_jax_policy_on_1000_recorded_steps(expor
   assert card["motion"] == {"beta": [0.5, 0.5], "v_max_m_per_s": 0.5, "w_max_rad_per_s": pytest.approx(np.pi / 4),
                             "control_period_s": 1.0}
   assert card["env_steps_per_seed"] == 256 and card["test_success_rate"] is not None
+  assert card["parity"]["steps"] == 100 and card["parity"]["max_abs_action_difference"] <= 1e-5
 
 
 def test_the_controller_applies_the_papers_motion_scheme(exported, recorded):

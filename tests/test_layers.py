@@ -18,7 +18,7 @@ def _lint(cwd: Path) -> subprocess.CompletedProcess:
 def test_the_package_keeps_its_layers():
   out = _lint(ROOT)
   assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-2000:]
-  assert "1 kept, 0 broken" in out.stdout
+  assert "2 kept, 0 broken" in out.stdout  # the layers, and the robot's controller standing alone
 
 
 def test_an_upward_import_breaks_the_contract(tmp_path):
@@ -29,3 +29,12 @@ def test_an_upward_import_breaks_the_contract(tmp_path):
   out = _lint(tmp_path)
   assert out.returncode == 1 and "BROKEN" in out.stdout
   assert "eden_jax.envs.raycast -> eden_jax.ppo.losses" in out.stdout
+
+
+def test_the_controller_importing_the_library_breaks_its_contract(tmp_path):
+  shutil.copytree(ROOT / "eden_jax", tmp_path / "eden_jax", ignore=shutil.ignore_patterns("__pycache__"))
+  shutil.copy(ROOT / "pyproject.toml", tmp_path / "pyproject.toml")
+  deploy = tmp_path / "eden_jax" / "deploy.py"
+  deploy.write_text(deploy.read_text() + "\nfrom eden_jax.envs import motion  # noqa\n")
+  out = _lint(tmp_path)
+  assert out.returncode == 1 and "BROKEN" in out.stdout and "eden_jax.deploy -> eden_jax.envs" in out.stdout

@@ -2,14 +2,9 @@
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
-import io
 
-# mujoco.mjx prints "Failed to import warp" when its optional Warp backend is absent; we use the JAX backend only,
-# so keep that out of users' output (the first import of mjx is here: every env module imports it after).
-with contextlib.redirect_stdout(io.StringIO()):
-  from mujoco import mjx  # noqa: F401
+from eden_jax import _mjx  # noqa: F401 (mjx without its Warp notes, before any env module imports it)
 
 from eden_jax.envs.nav_env import MODALITIES, EnvConfig, NavEnv
 from eden_jax.envs.physics import PhysicsNavEnv, RobotConfig

@@ -83,6 +83,16 @@ class RecurrentActorCritic(nn.Module):
     carry, (ha, hc) = scan(self, carry, (za, zc, start))
     return carry, self.actor(None, ha, "out"), self.critic(None, hc, "out")[..., 0]
 
+  def one_step(self, carry, obs, start):
+    """One time step [B, obs] -> (carry, logits [B, 2A], value [B]) without the scan: `__call__` on a sequence
+    of one, with the same parameters (`apply(..., method=RecurrentActorCritic.one_step)`). The ONNX export traces
+    this: jax2onnx cannot trace flax's lifted scan."""
+    c = reset(carry, start)
+    za, zc = self.actor(None, obs, "in"), self.critic(None, obs, "in")
+    ca, ha = self.actor(c[0], za, "cell")
+    cc, hc = self.critic(c[1], zc, "cell")
+    return (ca, cc), self.actor(None, ha, "out"), self.critic(None, hc, "out")[..., 0]
+
 
 def initial_carry(batch: int, lstm: int = LSTM):
   """Zero carries for `batch` envs: ((c, h) actor, (c, h) critic)."""
