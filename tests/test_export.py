@@ -98,3 +98,18 @@ def test_bad_sensors_and_runs_are_named_errors(exported, tmp_path, capsys):
     export.export_run(tmp_path / "nothing")
   assert export.main([str(tmp_path / "nothing")]) == 2
   assert "error:" in capsys.readouterr().err
+
+
+def test_the_recurrent_policys_one_step_equals_its_scan_of_one_step():
+  from eden_jax.networks import recurrent as rn
+
+  net = rn.RecurrentActorCritic(action_size=2)
+  obs = jax.random.normal(jax.random.PRNGKey(1), (3, 10))
+  carry = jax.tree.map(lambda x: x + 0.3, rn.initial_carry(3))
+  start = jnp.array([0.0, 1.0, 0.0])
+  params = net.init(jax.random.PRNGKey(0), carry, obs[None], start[None])
+  want = rn.step(net, params, carry, obs, start)  # the scan the trainer runs, over a sequence of one
+  got = net.apply(params, carry, obs, start, method=rn.RecurrentActorCritic.one_step)
+  for a, b in zip(jax.tree.leaves(got), jax.tree.leaves(want), strict=True):
+    np.testing.assert_allclose(np.asarray(a), np.asarray(b), atol=1e-6)
+  assert not np.allclose(np.asarray(got[0][0][0][1]), np.asarray(carry[0][0][1]))  # the carry moved
