@@ -85,7 +85,31 @@ class EnvConfig:
   """LiDAR and detector settings."""
 
 
-class NavEnv(Env):
+class ObservationLayout:
+  """The observation's layout from an env's `obs_sensors` (names, in order) and `sensors` (`size`, `shape`):
+  shared by `NavEnv` and the procedural env."""
+
+  @property
+  def vector_sensors(self) -> tuple[str, ...]:
+    """The observation's sensors that are vectors (all of them but the image)."""
+    return tuple(n for n in self.obs_sensors if n != "image")
+
+  @property
+  def observation_size(self):
+    """Size of the observation vector; for an image modality {"image": (H, W, 3), "vector": size}."""
+    vec = sum(self.sensors.size(n) for n in self.vector_sensors)
+    if "image" in self.obs_sensors:
+      return {"image": self.sensors.shape("image"), "vector": vec}
+    return vec
+
+  def _zero_obs(self):
+    size = self.observation_size
+    if isinstance(size, dict):
+      return {"image": jnp.zeros(size["image"], jnp.uint8), "vector": jnp.zeros(size["vector"])}
+    return jnp.zeros(size)
+
+
+class NavEnv(ObservationLayout, Env):
   """Navigation in one scene; brax `Env` interface on a single (unbatched) env."""
 
   def __init__(self, scene: Scene, config: EnvConfig = EnvConfig()):
@@ -125,25 +149,6 @@ class NavEnv(Env):
     self._spawn = geometry.free_cells(scene, config.spawn_resolution)
 
   # -- brax Env interface ----------------------------------------------------------
-
-  @property
-  def vector_sensors(self) -> tuple[str, ...]:
-    """The observation's sensors that are vectors (all of them but the image)."""
-    return tuple(n for n in self.obs_sensors if n != "image")
-
-  @property
-  def observation_size(self):
-    """Size of the observation vector; for an image modality {"image": (H, W, 3), "vector": size}."""
-    vec = sum(self.sensors.size(n) for n in self.vector_sensors)
-    if "image" in self.obs_sensors:
-      return {"image": self.sensors.shape("image"), "vector": vec}
-    return vec
-
-  def _zero_obs(self):
-    size = self.observation_size
-    if isinstance(size, dict):
-      return {"image": jnp.zeros(size["image"], jnp.uint8), "vector": jnp.zeros(size["vector"])}
-    return jnp.zeros(size)
 
   def _compose(self, readings: dict):
     vec = jnp.concatenate([readings[n] for n in self.vector_sensors])

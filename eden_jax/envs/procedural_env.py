@@ -39,6 +39,7 @@ from eden_jax import gridcode
 from eden_jax.config_checks import ConfigError
 from eden_jax.envs import motion, physics
 from eden_jax.envs.camera import Boxes, Caster
+from eden_jax.envs.nav_env import ObservationLayout
 from eden_jax.envs.sensors import (_NEAR, _OCCLUSION_EPS, POSITION_ENCODINGS, encode_detection, encode_position,
                                    encode_tag)
 from eden_jax.envs.wrappers import AutoReset
@@ -120,7 +121,7 @@ class SensorSizes:
     return self._image if name == "image" else (self._sizes[name],)
 
 
-class ProceduralNavEnv(Env):
+class ProceduralNavEnv(ObservationLayout, Env):
   """brax `Env` on one env (batch with `jax.vmap`); pure, jittable `reset` and `step`."""
 
   OBS_SENSORS = {"grid": ("grid", "head_direction", "velocity", "goal_grid"),
@@ -153,19 +154,6 @@ class ProceduralNavEnv(Env):
   # -- brax Env interface --------------------------------------------------------------
 
   @property
-  def vector_sensors(self) -> tuple[str, ...]:
-    """The observation's sensors that are vectors (all of them but the image)."""
-    return tuple(n for n in self.obs_sensors if n != "image")
-
-  @property
-  def observation_size(self):
-    """Size of the observation vector; for the image modality {"image": (S, S, 3), "vector": size}."""
-    vec = sum(self.sensors.size(n) for n in self.vector_sensors)
-    if "image" in self.obs_sensors:
-      return {"image": self.sensors.shape("image"), "vector": vec}
-    return vec
-
-  @property
   def action_size(self) -> int:
     return 2
 
@@ -191,10 +179,7 @@ class ProceduralNavEnv(Env):
             "truncation": zero, "rng": rng, "layout": layout, "layout_id": layout_id, "sensors": {}}
     metrics = {"collision": zero, "success": zero, "reward/step": zero, "reward/collision": zero,
                "reward/goal": zero, "nonfinite_action": zero}
-    size = self.observation_size
-    obs = ({"image": jnp.zeros(size["image"], jnp.uint8), "vector": jnp.zeros(size["vector"])}
-           if isinstance(size, dict) else jnp.zeros(size))
-    return State(None, obs, zero, zero, metrics, info)
+    return State(None, self._zero_obs(), zero, zero, metrics, info)
 
   def observe(self, state: State) -> State:
     info, extra = state.info, self.config.extra_sensors
