@@ -91,3 +91,29 @@ def parse_fields(cls, flags: list[str] | tuple[str, ...], prog: str = "--train-a
   p = argparse.ArgumentParser(prog=prog, add_help=False)
   add_fields(p, cls)
   return given(p.parse_args(list(flags)), cls)
+
+
+def add_compile_cache(parser: argparse.ArgumentParser) -> None:
+  """--compile-cache DIR / --no-compile-cache: jax's persistent compilation cache, on by default for the CLIs."""
+  parser.add_argument("--compile-cache", metavar="DIR", default=None,
+                      help="jax's persistent compilation cache: a program compiled once loads from here in later "
+                           "processes (default: $JAX_COMPILATION_CACHE_DIR, else ~/.cache/eden_jax/xla)")
+  parser.add_argument("--no-compile-cache", action="store_true", help="compile every program afresh")
+
+
+def use_compile_cache(args: argparse.Namespace) -> str | None:
+  """Points jax at the cache `add_compile_cache`'s flags name (before anything compiles); the folder, or None."""
+  import os
+  from pathlib import Path
+
+  if args.no_compile_cache:
+    import jax
+
+    jax.config.update("jax_enable_compilation_cache", False)  # also against $JAX_COMPILATION_CACHE_DIR
+    return None
+  path = (args.compile_cache or os.environ.get("JAX_COMPILATION_CACHE_DIR")
+          or str(Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "eden_jax" / "xla"))
+  import jax
+
+  jax.config.update("jax_compilation_cache_dir", path)
+  return path

@@ -13,7 +13,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from eden_jax import api
+from eden_jax import api, config_cli
 from eden_jax.encoder.store import EncoderCheckpointError
 # The evaluation library, importable from here as before the API existed (scripts and tests use these names).
 from eden_jax.evaluation import (SHORTEST_PATH_BANDS_M, _wilson, eval_key, eval_record, evaluate_seeds,  # noqa: F401
@@ -33,7 +33,9 @@ def main(argv: list[str] | None = None) -> int:
   p.add_argument("--seed", type=int, default=None,
                  help="seed of the evaluation starts (default: the run's own, which recomputes the eval.json "
                       "that the end of training wrote)")
+  config_cli.add_compile_cache(p)
   args = p.parse_args(argv)
+  config_cli.use_compile_cache(args)
   try:  # the API checks --episodes and --name
     record = api.evaluate(api.load_run(args.run_dir), episodes=args.episodes, seed=args.seed,
                           stochastic=args.stochastic, name=args.name)

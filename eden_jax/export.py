@@ -191,8 +191,7 @@ def check_parity(run_dir: str | Path, export_dir: str | Path, steps: int = 1000,
   policy = jax.jit(lambda o: tr.policy(params, normalizer, o, k, deterministic=True)[0])
   recurrent = jax.jit(lambda c, o, s: tr.act(params, normalizer, c, o, s, k, True))
   step, state = jax.jit(env.step), jax.jit(env.reset)(jax.random.PRNGKey(key))
-  vector_parts = [p for p in ctl.parts if p != "image"]
-  offsets = {p: sum(ctl.sizes[q] for q in vector_parts[:i]) for i, p in enumerate(vector_parts)}
+  readings = _readings(ctl, tr)
   worst, carry, pcarry = 0.0, None, None
   for _ in range(steps):
     first = int(state.info["steps"]) == 0
@@ -201,6 +200,68 @@ def check_parity(run_dir: str | Path, export_dir: str | Path, steps: int = 1000,
       ctl.reset(start_pose=np.asarray(state.info["pose"]))
       carry = None if online is None else online.fresh_carry(obs)
       pcarry = tr.initial_policy_carry(1)
+    sensors = readings(state)
+    if online is not None:
+      carry, pred, _, _ = encode(carry, one(state))
+      obs = online.mix(obs, pred, 1.0)
+    if tr.recurrent:
+      pcarry, a = recurrent(pcarry, obs, jnp.asarray([float(first)]))
+      a = a[0]
+    else:
+      a = policy(obs)
+    worst = max(worst, float(np.abs(ctl.action(sensors) - np.asarray(a)).max()))
+    state = step(state, a)
+  record = {"steps": steps, "max_abs_action_difference": worst, "env_key": key}
+  _update_card(export_dir, "parity", record)
+  return record
+
+
+def closed_loop(run_dir: str | Path, export_dir: str | Path, episodes: int = 200, seed_index: int = 0,
+                key: int = 11) -> dict:
+  """`episodes` episodes of the run's env driven by the exported controller (its action each step, from the
+  readings in a robot's units: `check_parity`'s), and the same episodes (the same keys) by the deterministic JAX
+  policy: each one's success rate with its Wilson 95 % interval, written into the model card as `closed_loop`."""
+  from eden_jax.deploy import Controller
+  from eden_jax.evaluation import _wilson
+  from eden_jax.runs import load_run
+
+  run = load_run(run_dir)
+  tr, env = run.trainer, run.env
+  if tr.online is not None or tr.recurrent:
+    raise ExportError("closed_loop drives memoryless ground-truth policies (the online encoder's and the recurrent "
+                      "policy's carries: check_parity compares them step by step)")
+  params, normalizer = run.seed_params(seed_index)
+  ctl = Controller(export_dir)
+  k = jax.random.PRNGKey(0)
+  policy = jax.jit(lambda o: tr.policy(params, normalizer, o[None], k, deterministic=True)[0])
+  reset, step = jax.jit(env.unwrapped.reset), jax.jit(env.unwrapped.step)
+  readings = _readings(ctl, tr)
+  wins = {"controller": 0, "jax": 0}
+  for ep in range(episodes):
+    for who in wins:
+      state = reset(jax.random.fold_in(jax.random.PRNGKey(key), ep))
+      ctl.reset(start_pose=np.asarray(state.info["pose"]))
+      while True:
+        a = ctl.action(readings(state)) if who == "controller" else policy(state.obs)
+        state = step(state, jnp.asarray(a))
+        if float(state.done) > 0:
+          wins[who] += int(float(state.metrics["success"]) > 0)
+          break
+  rec = {"episodes": episodes, "env_key": key,
+         **{f"{w}_success_rate": n / episodes for w, n in wins.items()},
+         **{f"{w}_success_ci95": _wilson(n, episodes) for w, n in wins.items()}}
+  rec["within_interval"] = rec["jax_success_ci95"][0] <= rec["controller_success_rate"] <= rec["jax_success_ci95"][1]
+  _update_card(export_dir, "closed_loop", rec)
+  return rec
+
+
+def _readings(ctl, tr):
+  """A function from an env state (one env) to the sensors a robot would give the controller: the pose, the
+  velocity in m/s and rad/s, LiDAR ranges in m, the goal's image x or None, the image."""
+  vector_parts = [p for p in ctl.parts if p != "image"]
+  offsets = {p: sum(ctl.sizes[q] for q in vector_parts[:i]) for i, p in enumerate(vector_parts)}
+
+  def readings(state):
     sensors = {"pose": np.asarray(state.info["pose"]),
                "velocity": np.asarray(state.info["measured_velocity"]) * ctl._limits}
     vector = np.asarray(state.obs["vector"] if tr.images else state.obs)
@@ -210,25 +271,20 @@ def check_parity(run_dir: str | Path, export_dir: str | Path, steps: int = 1000,
     if "detector" in offsets:  # the reading (sin, cos) of pi u / 2, or zeros: back to u, or None
       sin_cos = part("detector")
       sensors["detector"] = float(np.arctan2(*sin_cos) * 2 / np.pi) if np.any(sin_cos) else None
-    if online is not None:
-      carry, pred, _, _ = encode(carry, one(state))
-      obs = online.mix(obs, pred, 1.0)
-      sensors.update({n: np.asarray(state.info["sensors"][n]) for n in online.input_sensors if n != "velocity"})
     if tr.images:
       sensors["image"] = np.asarray(state.obs["image"])
-    if tr.recurrent:
-      pcarry, a = recurrent(pcarry, obs, jnp.asarray([float(first)]))
-      a = a[0]
-    else:
-      a = policy(obs)
-    worst = max(worst, float(np.abs(ctl.action(sensors) - np.asarray(a)).max()))
-    state = step(state, a)
-  record = {"steps": steps, "max_abs_action_difference": worst, "env_key": key}
+    if tr.online is not None:
+      sensors.update({n: np.asarray(state.info["sensors"][n]) for n in tr.online.input_sensors if n != "velocity"})
+    return sensors
+
+  return readings
+
+
+def _update_card(export_dir, key: str, record: dict) -> None:
   card_path = Path(export_dir) / CARD
   card = json.loads(card_path.read_text())
-  card["parity"] = record
+  card[key] = record
   card_path.write_text(json.dumps(card, indent=1, default=str) + "\n")
-  return record
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -240,15 +296,23 @@ def main(argv: list[str] | None = None) -> int:
   p.add_argument("--check", type=int, default=1000, metavar="STEPS",
                  help="drive the env this many steps with the JAX policy and the exported controller side by side "
                       "and record their largest action difference in the model card (0: skip)")
+  p.add_argument("--closed-loop", type=int, default=0, metavar="EPISODES",
+                 help="drive this many episodes with the exported controller and with the JAX policy and record "
+                      "both success rates in the model card (memoryless ground-truth policies)")
   args = p.parse_args(argv)
-  if args.check < 0:
-    print(f"error: --check must be >= 0, got {args.check}", file=sys.stderr)
+  if args.check < 0 or args.closed_loop < 0:
+    print(f"error: --check and --closed-loop must be >= 0, got {args.check}, {args.closed_loop}", file=sys.stderr)
     return 2
   try:
     out = export_run(args.run_dir, args.out, args.run_seed)
     if args.check:
       par = check_parity(args.run_dir, out, args.check, args.run_seed)
       print(f"parity over {par['steps']} steps: largest action difference {par['max_abs_action_difference']:.2e}")
+    if args.closed_loop:
+      cl = closed_loop(args.run_dir, out, args.closed_loop, args.run_seed)
+      lo, hi = cl["jax_success_ci95"]
+      print(f"closed loop over {cl['episodes']} episodes: controller {cl['controller_success_rate']:.1%}, JAX policy "
+            f"{cl['jax_success_rate']:.1%} [{lo:.1%}, {hi:.1%}]")
   except ExportError as e:
     print(f"error: {e}", file=sys.stderr)
     return 2

@@ -40,6 +40,7 @@ from pathlib import Path
 
 import numpy as np
 
+from eden_jax import config_cli
 from eden_jax.ppo.config import ConfigError, TrainConfig, preset, validate
 from eden_jax.ppo.hparams import SWEEPABLE
 
@@ -397,7 +398,9 @@ def main(argv: list[str] | None = None) -> int:
   p.add_argument("file", type=Path, help="the sweep file (JSON)")
   p.add_argument("--out", type=Path, default=None, help="output folder (default: runs/sweep-<file name>)")
   p.add_argument("--check", action="store_true", help="validate the file, list its settings and groups, stop")
+  config_cli.add_compile_cache(p)
   args = p.parse_args(argv)
+  config_cli.use_compile_cache(args)
   try:
     spec = load_spec(args.file)
     if args.check:

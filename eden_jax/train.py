@@ -9,7 +9,9 @@ section of `eden_jax.ppo.config.TrainConfig` (grouped below by section);
 TensorBoard events (tb/), orbax checkpoints (checkpoints/), devices.jsonl
 (the card each training segment ran on), eval.json and eval_trajectories.png.
 `--resume RUN_DIR` continues a run from its last checkpoint (only the length
-and logging cadence may change).
+and logging cadence may change). Compiled programs are kept in jax's persistent
+compilation cache (`--compile-cache`, default ~/.cache/eden_jax/xla;
+`--no-compile-cache` turns it off): the same run again starts without compiling.
 
 Exit codes: 0 done, 2 bad options (nothing was compiled), 3 a non-finite loss
 (the last good checkpoint is kept), 130 interrupted.
@@ -36,7 +38,9 @@ def parse_config(argv: list[str] | None) -> tuple[TrainConfig, bool]:
                               formatter_class=argparse.RawDescriptionHelpFormatter)
   p.add_argument("--resume", metavar="RUN_DIR", default=None, help="continue the run in RUN_DIR")
   config_cli.add_fields(p, TrainConfig)
+  config_cli.add_compile_cache(p)
   args = p.parse_args(argv)
+  config_cli.use_compile_cache(args)
   given = config_cli.given(args, TrainConfig)
   if args.resume:
     return api.resume_config(args.resume, **given), True

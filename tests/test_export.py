@@ -113,3 +113,24 @@ def test_the_recurrent_policys_one_step_equals_its_scan_of_one_step():
   for a, b in zip(jax.tree.leaves(got), jax.tree.leaves(want), strict=True):
     np.testing.assert_allclose(np.asarray(a), np.asarray(b), atol=1e-6)
   assert not np.allclose(np.asarray(got[0][0][0][1]), np.asarray(carry[0][0][1]))  # the carry moved
+
+
+def test_the_clis_keep_compiled_programs_in_a_persistent_cache_unless_told_not_to(tiny_run, tmp_path):
+  import os
+
+  import shutil
+
+  shutil.copytree(tiny_run, tmp_path / "run")  # evaluate writes into the run
+  env = {**os.environ, "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0"}  # cache even the quickest compile
+  run = lambda *flags: subprocess.run([sys.executable, "-m", "eden_jax.evaluate", str(tmp_path / "run"),
+                                       "--episodes", "4",
+                                       "--name", "cache_check", *flags], capture_output=True, text=True, env=env,
+                                      timeout=600)
+  cache = tmp_path / "cache"
+  out = run("--compile-cache", str(cache))
+  assert out.returncode == 0, out.stderr[-2000:]
+  assert len(list(cache.iterdir())) > 0
+  env["JAX_COMPILATION_CACHE_DIR"] = str(tmp_path / "from_env")  # --no-compile-cache wins over the variable too
+  out = run("--no-compile-cache")
+  assert out.returncode == 0, out.stderr[-2000:]
+  assert not (tmp_path / "from_env").exists() or not any((tmp_path / "from_env").iterdir())
