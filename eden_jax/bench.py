@@ -7,7 +7,11 @@ settings, steps/s) to ``--out`` (default: experiments/results/).
 
 from __future__ import annotations
 
-import argparse
+import time as _time
+
+_T0 = _time.perf_counter()  # the process's start, near enough: before JAX is imported (bench solve's clock)
+
+import argparse  # noqa: E402
 import json
 import platform
 import sys
@@ -527,6 +531,65 @@ def bench_controller(export_dir: Path, steps: int, warmup: int = 200) -> dict:
           "files_bytes": {f: (Path(export_dir) / f).stat().st_size for f in card["files"].values()}}
 
 
+def bench_solve(scene: str, modality: str, threshold: float, eval_every: int, episodes: int, max_iterations: int,
+                seed: int, overrides: dict) -> dict:
+  """Cold time to a solved floorplan: in this process, with jax's persistent compilation cache off, from the
+  process's start to the first evaluation whose success over `episodes` test episodes reaches `threshold`.
+
+  One compiled program: a `lax.while_loop` whose body trains `eval_every` PPO iterations of one seed and then runs
+  the deterministic evaluation (the run's own episode runner, inside the program), until the threshold or
+  `max_iterations`. Records the seconds to each stage (imports, the trainer, init, compiling, the solve) and the
+  success after every evaluation."""
+  jax.config.update("jax_enable_compilation_cache", False)  # cold: every program compiled in this process
+  t_import = _time.perf_counter() - _T0
+  from eden_jax.evaluation import make_episode_runner
+  from eden_jax.ppo.build import build_trainer
+  from eden_jax.ppo.config import preset, validate
+  from eden_jax.ppo.hparams import HParams
+
+  t = _time.perf_counter()
+  cfg = preset("fast", scene=scene, modality=modality, seed=seed, **overrides)
+  validate(cfg)
+  tr = build_trainer(cfg)
+  runner = make_episode_runner(tr, episodes, num_trajectories=1)
+  chunks = -(-max_iterations // eval_every)
+  t_build = _time.perf_counter() - t
+  hp = HParams.of(cfg)
+
+  def solve(ts, key):
+    def body(c):
+      ts, i, _, curve = c
+      ts, _ = jax.lax.scan(lambda s, _: tr.iteration(s, hp), ts, None, length=eval_every)
+      success = jnp.mean(runner(ts.params, ts.normalizer, jax.random.fold_in(key, i))["success"])
+      return ts, i + 1, success, curve.at[i].set(success)
+
+    cond = lambda c: (c[1] < chunks) & (c[2] < threshold)
+    init = (ts, jnp.int32(0), jnp.float32(0.0), jnp.full((chunks,), jnp.nan, jnp.float32))
+    ts, i, success, curve = jax.lax.while_loop(cond, body, init)
+    return i, success, curve
+
+  t = _time.perf_counter()
+  ts = jax.jit(tr.init)(jax.random.PRNGKey(seed))
+  jax.block_until_ready(ts)
+  t_init = _time.perf_counter() - t
+  t = _time.perf_counter()
+  program = jax.jit(solve).lower(ts, jax.random.PRNGKey(seed + 1)).compile()
+  t_compile = _time.perf_counter() - t
+  t = _time.perf_counter()
+  i, success, curve = jax.device_get(program(ts, jax.random.PRNGKey(seed + 1)))
+  t_solve = _time.perf_counter() - t
+  steps_per_chunk = eval_every * cfg.ppo.batch_size
+  return {**_device_record(), "bench": "solve", "scene": scene, "modality": modality, "seed": seed,
+          "threshold": threshold, "episodes": episodes, "eval_every_iterations": eval_every,
+          "max_iterations": chunks * eval_every, "config": cfg.flat(),
+          "solved": bool(success >= threshold), "final_success": float(success), "evaluations": int(i),
+          "env_steps": int(i) * steps_per_chunk,
+          "success_curve": [{"env_steps": (k + 1) * steps_per_chunk, "success": float(v)}
+                            for k, v in enumerate(curve) if v == v],  # NaN: not reached
+          "seconds": {"imports": t_import, "build": t_build, "init": t_init, "compile": t_compile, "solve": t_solve,
+                      "total": _time.perf_counter() - _T0}}
+
+
 def main(argv: list[str] | None = None) -> None:
   p = argparse.ArgumentParser(prog="python -m eden_jax.bench", description=__doc__,
                               formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -628,11 +691,44 @@ def main(argv: list[str] | None = None) -> None:
   sm.add_argument("--against-o3", action="store_true",
                   help="also run each with XLA at -O3, right after it (what the smokes' -O0 saves)")
   sm.add_argument("--out", type=Path, default=None)
+  so = sub.add_parser("solve", help="cold time to a solved floorplan: from the process's start, no compilation "
+                                    "cache, to the first evaluation at the success threshold (one program)")
+  so.add_argument("--scene", default="complex_room")
+  so.add_argument("--modality", default="grid")
+  so.add_argument("--threshold", type=float, default=0.95, help="test success to stop at")
+  so.add_argument("--eval-every", type=int, default=20, help="PPO iterations between evaluations")
+  so.add_argument("--episodes", type=int, default=1000, help="test episodes per evaluation")
+  so.add_argument("--max-iterations", type=int, default=2000)
+  so.add_argument("--seed", type=int, default=0)
+  so.add_argument("--num-envs", type=int, default=None, help="default: the fast preset's")
+  so.add_argument("--rollout-length", type=int, default=None, help="default: the fast preset's")
+  so.add_argument("--minibatch-size", type=int, default=None, help="default: the fast preset's")
+  so.add_argument("--out", type=Path, default=None)
   ct = sub.add_parser("controller", help="latency of the exported run's JAX-free controller step (eden_jax.deploy)")
   ct.add_argument("export_dir", type=Path, help="a folder python -m eden_jax.export wrote")
   ct.add_argument("--steps", type=int, default=5000)
   ct.add_argument("--out", type=Path, default=None)
   args = p.parse_args(argv)
+
+  if args.what == "solve":
+    if not 0 < args.threshold <= 1 or min(args.eval_every, args.episodes, args.max_iterations) < 1:
+      p.error("--threshold must lie in (0, 1] and --eval-every, --episodes, --max-iterations be >= 1")
+    from eden_jax.ppo.config import ConfigError
+
+    over = {k: getattr(args, k) for k in ("num_envs", "rollout_length", "minibatch_size")
+            if getattr(args, k) is not None}
+    try:
+      rec = bench_solve(args.scene, args.modality, args.threshold, args.eval_every, args.episodes,
+                        args.max_iterations, args.seed, over)
+    except ConfigError as e:
+      p.error(str(e))
+    sec = rec["seconds"]
+    print(f"{rec['device']}: {rec['scene']} / {rec['modality']}: {'solved' if rec['solved'] else 'not solved'} "
+          f"({rec['final_success']:.1%} after {rec['env_steps']:,} env steps) in {sec['total']:.1f} s from the "
+          f"process's start (imports {sec['imports']:.1f}, build {sec['build']:.1f}, init {sec['init']:.1f}, "
+          f"compile {sec['compile']:.1f}, solve {sec['solve']:.1f})")
+    _write(args.out, f"bench_solve_{rec['scene']}_{rec['modality']}_{device_tag(rec)}", rec)
+    return
 
   if args.what == "controller":
     from eden_jax.deploy import ControllerError

@@ -69,6 +69,8 @@ def test_bench_smokes_times_each_script_in_turn_with_o3_right_after(tmp_path, mo
     (["cache", "--processes", "0"], "--processes"),
     (["smokes", "--repeats", "0"], "--repeats"),
     (["recurrent", "--unrolls", "0"], "--unrolls"),
+    (["solve", "--threshold", "0"], "--threshold"),
+    (["controller", "nowhere", "--steps", "10"], "--steps"),
 ])
 def test_bench_bad_input_exits_2(args, message, capsys):
   with pytest.raises(SystemExit) as e:
@@ -93,3 +95,22 @@ def test_the_env_bench_names_the_sensors_it_computes():
   assert "visual" in every and "visual" not in vector and set(every) - set(vector) == {"visual"}
   assert set(every) == set(SENSOR_NAMES) - {"velocity", "image"}
   assert bench.bench_env_sensors("modality") == ()
+
+
+def test_bench_solve_stops_at_the_threshold_and_times_each_stage(tmp_path):
+  import subprocess
+  import sys
+
+  # Its own process (the bench turns jax's cache off in it); 8 test episodes after each iteration, at most 3.
+  out = subprocess.run([sys.executable, "-m", "eden_jax.bench", "solve", "--scene", "open_room", "--threshold", "1e-9",
+                        "--eval-every", "1", "--episodes", "8", "--max-iterations", "3", "--num-envs", "8",
+                        "--rollout-length", "8", "--minibatch-size", "32",
+                        "--out", str(tmp_path / "solve.json")], capture_output=True, text=True, timeout=600)
+  assert out.returncode == 0, out.stderr[-2000:]
+  rec = json.loads((tmp_path / "solve.json").read_text())
+  curve = [c["success"] for c in rec["success_curve"]]
+  assert len(curve) == rec["evaluations"] and rec["env_steps"] == rec["evaluations"] * 8 * 8
+  assert all(c < 1e-9 for c in curve[:-1])  # it went on only while below the threshold
+  assert rec["solved"] == (curve[-1] >= 1e-9) and (rec["solved"] or len(curve) == 3)  # it stopped at it, or at the end
+  sec = rec["seconds"]
+  assert all(v > 0 for v in sec.values()) and sec["total"] >= sec["compile"] + sec["solve"]
