@@ -673,9 +673,24 @@ def section_export(results: Path) -> list[str]:
                  f"{r['steps']:,} | {r['max_abs_action_difference']:.1e} | {files} | {machine} |")
   if len(out) == 2:
     return ["No record yet: `python tools/export_parity.py RUN_DIR ...`.", ""]
-  return out + ["", "`python -m eden_jax.export RUN_DIR` (jax2onnx) and `eden_jax.deploy.Controller` (numpy and "
-                "onnxruntime), fed the recorded readings in a robot's units; the runs are tiny (parity does not "
-                "depend on training). The controller's latency: the Speed section.", ""]
+  out += ["", "`python -m eden_jax.export RUN_DIR` (jax2onnx) and `eden_jax.deploy.Controller` (numpy and "
+          "onnxruntime), fed the recorded readings in a robot's units; the runs are tiny (parity does not "
+          "depend on training). The controller's latency: the Speed section.", ""]
+  loops = ["| run | env steps | largest action difference | episodes | controller's success | JAX policy's success "
+           "[Wilson 95 %] | machine |", "| --- | --- | --- | --- | --- | --- | --- |"]
+  for path in sorted(results.glob("export_closed_loop_*.json")):
+    rec = json.loads(path.read_text())
+    machine = _machine(f"cpu-{rec['cpu_count']}core", rec.get("cpu_model")) if rec["platform"] == "cpu" else rec["device"]
+    for r in rec["rows"]:
+      c = r["closed_loop"]
+      lo, hi = c["jax_success_ci95"]
+      loops.append(f"| {r['scene']} / {r['modality']} | {r['env_steps_per_seed']:,} | "
+                   f"{r['max_abs_action_difference']:.1e} | {c['episodes']} | {_pct(c['controller_success_rate'])} | "
+                   f"{_pct(c['jax_success_rate'])} [{_pct(lo)}, {_pct(hi)}] | {machine} |")
+  if len(loops) > 2:
+    out += ["Closed loop (`tools/export_parity.py --closed-loop 200` on a trained run): the exported controller "
+            "drives the env, the JAX policy the same episodes.", "", *loops, ""]
+  return out
 
 
 def build(results: Path) -> str:

@@ -134,3 +134,11 @@ def test_the_clis_keep_compiled_programs_in_a_persistent_cache_unless_told_not_t
   out = run("--no-compile-cache")
   assert out.returncode == 0, out.stderr[-2000:]
   assert not (tmp_path / "from_env").exists() or not any((tmp_path / "from_env").iterdir())
+
+
+def test_the_controller_drives_the_same_episodes_to_the_same_ends_as_the_jax_policy(tiny_run, exported):
+  rec = export.closed_loop(tiny_run, exported, episodes=6)
+  assert rec["episodes"] == 6 and rec["controller_success_rate"] == rec["jax_success_rate"]
+  lo, hi = rec["jax_success_ci95"]
+  assert 0.0 <= lo <= rec["jax_success_rate"] <= hi <= 1.0 and rec["within_interval"]
+  assert json.loads((exported / "model_card.json").read_text())["closed_loop"] == rec
