@@ -294,8 +294,18 @@ def section_model_sizes(results: Path) -> list[str]:
     p = s.get("paper_mb", {})
     out.append(f"| {name} | {fmt(s['policy_mb'])} / {fmt(s['extractor_mb'])} / {fmt(s['encoder_mb'])} | "
                f"{fmt(p.get('policy'))} / {fmt(p.get('extractor'))} / {fmt(p.get('encoder'))} |")
-  return out + ["", "The paper's extractors (YOLO, DINOv2) are pretrained networks that eden_jax replaces by an "
-                "ideal detector and an offline feature extractor, so their columns stay empty here.", ""]
+  out += ["", "The paper's extractors (YOLO, DINOv2) are pretrained networks that eden_jax replaces by an "
+          "ideal detector and an offline feature extractor, so their columns stay empty here.", ""]
+  exported = []  # the ONNX files a robot loads (tools/export_parity.py's records), beside the sizes above
+  for rec_path in sorted(results.glob("export_parity_*.json")):
+    for r in json.loads(rec_path.read_text())["rows"]:
+      files = ", ".join(f"{f} {b / 2 ** 20:.2f} MB" for f, b in r["files_bytes"].items())
+      enc = " + online encoder" if r["encoder"] else ""
+      exported.append(f"- {r['modality']} ({r['policy']}{enc}, {r['scene']}): {files}")
+  if exported:
+    out += ["Exported for a robot (`python -m eden_jax.export`, ONNX, float32; `export_parity_*.json`):", "",
+            *exported, ""]
+  return out
 
 
 def section_speed(results: Path) -> list[str]:
