@@ -303,7 +303,8 @@ def section_model_sizes(results: Path) -> list[str]:
       enc = " + online encoder" if r["encoder"] else ""
       exported.append(f"- {r['modality']} ({r['policy']}{enc}, {r['scene']}): {files}")
   if exported:
-    out += ["Exported for a robot (`python -m eden_jax.export`, ONNX, float32; `export_parity_*.json`):", "",
+    out += ["Exported for a robot (`python -m eden_jax.export`, ONNX, float32; `export_parity_*.json`; the runs "
+            "named there: the image one at its own image size, the CNN's projection grows with it):", "",
             *exported, ""]
   return out
 
