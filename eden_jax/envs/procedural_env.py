@@ -355,6 +355,14 @@ class ProceduralNavEnv(ObservationLayout, Env):
     return jnp.any(procedural.wall_distance(layout, pts[:, :2]) < cfg.layout.agent_radius)
 
 
+def check_robot_fits(layout: procedural.LayoutOptions, robot) -> None:
+  """ConfigError where the layouts' start clearance does not clear the robot (`physics.RobotConfig`): a start
+  closer to a wall than its radius would begin in contact."""
+  if robot.radius + 0.01 > layout.goal_clearance:
+    raise ConfigError(f"layout-goal-clearance {layout.goal_clearance} m must exceed the robot's radius "
+                      f"{robot.radius:.3f} m on the physics tier: a start closer to a wall would begin in contact")
+
+
 class ProceduralPhysicsNavEnv(ProceduralNavEnv):
   """The physics tier on procedural layouts: the office tier's Jackal base (`physics.RobotConfig`) moved by MJX
   physics among the walls of each env's own layout. MJX compiles one model (`physics.layout_model`: the base and
@@ -366,9 +374,7 @@ class ProceduralPhysicsNavEnv(ProceduralNavEnv):
   def __init__(self, config: ProceduralConfig = ProceduralConfig(), robot=None):
     super().__init__(config)
     self.robot = robot or physics.RobotConfig()
-    if self.robot.radius + 0.01 > config.layout.goal_clearance:
-      raise ConfigError(f"layout-goal-clearance {config.layout.goal_clearance} m must exceed the robot's radius "
-                        f"{self.robot.radius:.3f} m: a start closer to a wall would begin in contact")
+    check_robot_fits(config.layout, self.robot)
     self.model = physics.layout_model(config.layout.max_walls, self.robot, procedural.WALL_HEIGHT,
                                       config.camera_height, math.radians(config.fov_deg))
     self._pm = mjx.put_model(self.model)

@@ -444,15 +444,13 @@ def _validate_layout(cfg: TrainConfig) -> None:
                  if getattr(cfg.layout, f.name) != getattr(LayoutOptions, f.name)]
       raise ConfigError(f"{', '.join(changed)} apply to --scene procedural only, not to {cfg.env.scene!r}")
     return
-  from eden_jax.envs.procedural_env import ProceduralConfig
+  from eden_jax.envs.procedural_env import ProceduralConfig, check_robot_fits
 
   ProceduralConfig(layout=cfg.layout, modality=cfg.env.modality).validate()
   if cfg.env.physics:
     from eden_jax.envs.physics import RobotConfig
 
-    if RobotConfig().radius + 0.01 > cfg.layout.goal_clearance:
-      raise ConfigError(f"layout-goal-clearance {cfg.layout.goal_clearance} m must exceed the robot's radius "
-                        f"{RobotConfig().radius:.3f} m on the physics tier: a start closer to a wall begins in contact")
+    check_robot_fits(cfg.layout, RobotConfig())
   if cfg.online_encoder is not None and cfg.online_encoder.input != "landmarks":
     raise ConfigError(f"encoder-input {cfg.online_encoder.input!r} reads the camera's image features, which the "
                       f"procedural env does not compute: the encoder reads the layouts' tags (encoder-input landmarks)")
