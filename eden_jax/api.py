@@ -199,7 +199,7 @@ def _train_in(cfg: TrainConfig, trainer, run_dir: Path, progress_fn, resume: boo
   if resume:  # into a template of shapes: the fresh init is built only when there is nothing to restore
     # The logs first (RunError for a damaged line before the last), so that a refusal leaves everything in place.
     logged = read_log_if_any(run_dir / METRICS_FILE)
-    read_log_if_any(run_dir / DEVICES_FILE)
+    devices = read_log_if_any(run_dir / DEVICES_FILE)
     if not (run_dir / "checkpoints").is_dir() and logged:
       raise RunError(f"{run_dir}: checkpoints/ is missing, but {METRICS_FILE} logs training; refusing to start "
                      f"over in it (train into another --run-dir, or delete {METRICS_FILE} to start over here)")
@@ -214,7 +214,7 @@ def _train_in(cfg: TrainConfig, trainer, run_dir: Path, progress_fn, resume: boo
   state = trainer.distribute(state, cfg.run.devices, cfg.run.shard)  # DistributeError for a layout it cannot take
   log = MetricsLog(run_dir, start_step if resume else None)
   if resume:  # the segments trained after the checkpoint are redone; a torn last line goes (note_devices appends)
-    truncate_log(run_dir / DEVICES_FILE, start_step, key="from_step")
+    truncate_log(run_dir / DEVICES_FILE, start_step, key="from_step", rows=devices)
   write_atomic(run_dir / CONFIG_FILE, cfg.to_json() + "\n")
   mngr = checkpoint.manager(run_dir)
   if start_fn is not None:

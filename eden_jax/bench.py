@@ -267,7 +267,7 @@ def network_flops_per_env_step(cfg, obs_size: int, action_size: int = 2) -> dict
 
 
 def measure_matmul_tflops(n: int = 8192, precision: str = "highest") -> float:
-  """fp32 matrix-product rate of this device (TFLOP/s), median of 5 after warm-up."""
+  """The float32 [n, n] matrix-product rate of this device at `precision` (TFLOP/s), median of 5 after warm-up."""
   a = jax.random.normal(jax.random.PRNGKey(0), (n, n), jnp.float32)
   b = jax.random.normal(jax.random.PRNGKey(1), (n, n), jnp.float32)
   f = jax.jit(lambda x, y: jnp.dot(x, y, precision=precision))
@@ -325,12 +325,19 @@ def bench_train(preset_name: str, scene: str, modality: str, num_seeds: int, ite
       "network_tflops_achieved": net["network_flops_per_env_step"] * sps / 1e12,
       **_device_record(),
   }
-  if platform == "gpu":
-    fp32 = measure_matmul_tflops(precision="highest")
-    rec["measured_fp32_matmul_tflops"] = fp32
-    rec["measured_default_precision_matmul_tflops"] = measure_matmul_tflops(precision="default")
-    rec["network_fraction_of_fp32_rate"] = rec["network_tflops_achieved"] / fp32
+  rec.update(network_rate_fractions(rec["network_tflops_achieved"], n=8192 if platform == "gpu" else 2048))
   return rec
+
+
+def network_rate_fractions(achieved_tflops: float, n: int) -> dict:
+  """The networks' achieved rate as a fraction of this device's matrix-product rate, measured now at both
+  precisions. The headline, `network_fraction_of_default_precision_rate`, is against the default precision,
+  the one the networks run at (TF32 on an H100's tensor cores); the fp32 (`highest`) fraction is beside it."""
+  default = measure_matmul_tflops(n, precision="default")
+  fp32 = measure_matmul_tflops(n, precision="highest")
+  return {"measured_default_precision_matmul_tflops": default, "measured_fp32_matmul_tflops": fp32,
+          "matmul_size": n, "network_fraction_of_default_precision_rate": achieved_tflops / default,
+          "network_fraction_of_fp32_rate": achieved_tflops / fp32}
 
 
 def bench_recurrent(scene: str, unrolls: list[int], num_seeds: int, iterations: int, repeats: int,
@@ -890,7 +897,9 @@ def main(argv: list[str] | None = None) -> None:
     variant = "".join(f" {k}={v}" for k, v in over.items())
     print(f"{rec['device']}: train {args.preset} {args.scene} {args.modality}{variant} x{args.num_seeds} seeds: "
           f"{rec['env_steps_per_s']:,.0f} env steps/s (compile {rec['compile_s']:.1f} s), "
-          f"networks {rec['network_tflops_achieved']:.2f} TFLOP/s; rollouts {rec['rollout_fraction']:.0%} of it")
+          f"networks {rec['network_tflops_achieved']:.2f} TFLOP/s "
+          f"({rec['network_fraction_of_default_precision_rate']:.1%} of the default-precision matmul rate); "
+          f"rollouts {rec['rollout_fraction']:.0%} of it")
     loop = f"_x{args.num_seeds}_{args.seed_loop}" if args.seed_loop else ""
     _write(args.out, f"bench_train_{args.preset}_{args.scene}_{args.modality}{loop}_{device_tag(rec)}", rec)
     return

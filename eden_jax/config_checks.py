@@ -62,10 +62,14 @@ def one_of(section, name: str, choices) -> None:
     raise ConfigError(f"unknown {flag(section, name)} {v!r}; choose {' or '.join(map(str, choices))}")
 
 
+def no_unknown(given, known, where: str, hint: str = "") -> None:
+  """ConfigError naming the names of `given` that are not in `known` ("<where> has unknown fields [...]")."""
+  unknown = sorted(set(given) - set(known))
+  if unknown:
+    raise ConfigError(f"{where} has unknown fields {unknown}{hint}")
+
+
 def from_dict(cls, raw: dict, where: str):
   """`cls(**raw)` for a section read from JSON (lists become tuples); ConfigError naming unknown fields."""
-  names = {f.name for f in dataclasses.fields(cls)}
-  unknown = sorted(set(raw) - names)
-  if unknown:
-    raise ConfigError(f"{where} has unknown fields {unknown}")
+  no_unknown(raw, {f.name for f in dataclasses.fields(cls)}, where)
   return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in raw.items()})

@@ -84,13 +84,14 @@ def read_log_if_any(path: Path) -> list[dict]:
   return read_log(path) if Path(path).is_file() else []
 
 
-def truncate_log(path: Path, step: int, key: str = "step") -> list[dict]:
+def truncate_log(path: Path, step: int, key: str = "step", rows: list[dict] | None = None) -> list[dict]:
   """Drop the lines of the JSON-lines log `path` whose `key` is past `step` (a resume from the checkpoint at `step`
-  redoes them) and a torn last line; the lines kept. The file is replaced whole (written beside it, then
-  renamed), so that a crash here leaves it as it was."""
+  redoes them) and a torn last line; the lines kept. `rows`: the log as `read_log` already read it (read here
+  otherwise). The file is replaced whole (written beside it, then renamed), so that a crash here leaves it as it
+  was."""
   if not path.exists():
     return []
-  keep = [r for r in read_log(path) if r.get(key, 0) <= step]
+  keep = [r for r in (read_log(path) if rows is None else rows) if r.get(key, 0) <= step]
   write_atomic(path, "".join(json.dumps(r) + "\n" for r in keep))
   return keep
 

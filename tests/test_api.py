@@ -77,7 +77,7 @@ def test_the_policy_of_one_observation_batches_with_vmap(result):
     (dict(num_envs=0), "num-envs must be positive, got 0"),
     (dict(scene="attic"), "unknown scene 'attic'"),
     (dict(modality="sonar"), "unknown modality 'sonar'"),
-    (dict(num_envz=8), "unknown config field(s) num_envz"),
+    (dict(num_envz=8), "unknown fields ['num_envz']"),
 ])
 def test_bad_input_is_the_cli_s_named_error(overrides, message, capsys, tmp_path):
   with pytest.raises(eden_jax.ConfigError) as e:

@@ -22,7 +22,8 @@ import json
 import typing
 from pathlib import Path
 
-from eden_jax.config_checks import ConfigError, at_least_zero, finite_number, flat_name, from_dict, one_of, positive
+from eden_jax.config_checks import (ConfigError, at_least_zero, finite_number, flat_name, from_dict, no_unknown, one_of,
+                                    positive)
 from eden_jax.encoder.config import OnlineEncoderConfig
 from eden_jax.envs.options import EnvOptions
 from eden_jax.networks.config import NetworkConfig
@@ -219,10 +220,8 @@ class TrainConfig:
     """The tree of flat names (any subset; the rest default). ``encoder="online"`` makes the online encoder's
     section; its fields without it are a ConfigError, as are unknown names."""
     where = {f.name: f for f in cls.flat_fields()}
-    unknown = sorted(set(flat) - set(where))
-    if unknown:
-      raise ConfigError(f"unknown config field(s) {', '.join(unknown)}; the fields are TrainConfig's "
-                        "(`python -m eden_jax.train --help` lists them as flags)")
+    no_unknown(flat, where, "the config", "; the fields are TrainConfig's (`python -m eden_jax.train --help` "
+               "lists them as flags)")
     encoder = flat.pop("encoder", "none")
     if encoder not in ("none", "online"):
       raise ConfigError(f"unknown encoder mode {encoder!r}; choose none or online")
@@ -274,9 +273,7 @@ class TrainConfig:
       raise ConfigError("config.json does not hold an object")
     if not any(s in raw for s in cls.SECTIONS):
       return cls.from_flat(**_migrate_flat(raw))
-    unknown = sorted(set(raw) - set(cls.SECTIONS) - {"preset"})
-    if unknown:
-      raise ConfigError(f"config.json has unknown fields {unknown}")
+    no_unknown(raw, {*cls.SECTIONS, "preset"}, "config.json")
     sections = {s: from_dict(klass, raw.get(s) or {}, f"config.json's {s}") for s, klass in cls.SECTIONS.items()
                 if s != "online_encoder"}
     online = raw.get("online_encoder")
@@ -293,9 +290,7 @@ def _migrate_flat(raw: dict) -> dict:
   """The flat config.json of a run written before the config tree, as flat names `from_flat` takes: the online
   encoder's fields (stored at their defaults in every run) go where the encoder was off."""
   names = {f.name: f for f in TrainConfig.flat_fields()}
-  unknown = sorted(set(raw) - set(names))
-  if unknown:
-    raise ConfigError(f"config.json has unknown fields {unknown}")
+  no_unknown(raw, names, "config.json")
   if raw.get("modality") == "position":
     raw = {**LEGACY_POSITION, **raw}
   if raw.get("encoder", "none") == "none":
@@ -460,9 +455,7 @@ def check_resume(stored: TrainConfig, requested: dict) -> TrainConfig:
   """The stored config with the allowed changes (flat names: `RESUMABLE_CHANGES`, and run_dir) applied;
   ConfigError for any other change."""
   have = stored.flat()
-  unknown = sorted(set(requested) - {f.name for f in TrainConfig.flat_fields()})
-  if unknown:
-    raise ConfigError(f"unknown config field(s) {', '.join(unknown)}")
+  no_unknown(requested, {f.name for f in TrainConfig.flat_fields()}, "the resumed config")
   bad = {k: (have.get(k), v) for k, v in requested.items()
          if k not in RESUMABLE_CHANGES and k != "run_dir" and have.get(k) != v}
   steps = stored.ppo.total_steps

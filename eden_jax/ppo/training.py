@@ -1,4 +1,4 @@
-"""The jitted PPO training iteration and the outer scan over iterations.
+"""The jitted PPO training iteration and the outer loop over iterations.
 
 One iteration (pure, one seed):
 
@@ -9,7 +9,7 @@ One iteration (pure, one seed):
 4. `epochs` passes of shuffled minibatches through the clipped PPO loss,
    optax (grad-norm clip + Adam).
 
-`Trainer.run` scans `iterations_per_call` iterations inside one jitted call
+`Trainer.run` loops over `iterations_per_call` iterations inside one jitted call
 and vmaps over seeds (or, with ``seed_loop="map"``, `lax.map`s them in turn):
 the leading axis of every `TrainState` leaf is the seed.
 
@@ -463,20 +463,28 @@ class Trainer:
   def compile(self, ts: TrainState, iterations: int) -> float:
     """Compiles the program of up to `iterations` iterations for states shaped like `ts`; returns seconds taken.
 
-    The program's scan has `iterations` steps and runs the first `count` of them (`count`, an argument of the
-    program, skips the others through `lax.cond`), so a run whose last call is shorter (total steps not a
-    multiple of iterations-per-call) uses the same compiled program instead of compiling a second one."""
+    The program is a `while_loop` of `count` iterations (`count` <= `iterations`, an argument of the program)
+    writing each one's metrics into rows of [iterations] buffers (the rows past `count` stay zero; `run` drops
+    them), so a run whose last call is shorter (total steps not a multiple of iterations-per-call) uses the same
+    compiled program instead of compiling a second one. (It was a scan of `iterations` steps whose body was a
+    `lax.cond` between the iteration and a skip: on the 2-core CPU that traced the iteration twice, once for the
+    skip's metric shapes, and the conditional cost XLA more to compile than the loop's exit test.)"""
     key = self._key(ts, iterations)
     if key in self._compiled:
       return 0.0
-
-    def skip(s, hp):  # an iteration past `count`: the state as it is, metrics of the right shapes (dropped by `run`)
-      shapes = jax.eval_shape(self.iteration, s, hp)[1]
-      return s, jax.tree.map(lambda a: jnp.zeros(a.shape, a.dtype), shapes)
+    step = jax.jit(self.iteration)  # one trace, shared by the metrics' shapes and the loop's body
 
     def many(ts, count, hp):
-      body = lambda s, i: jax.lax.cond(i < count, self.iteration, skip, s, hp)
-      return jax.lax.scan(body, ts, jnp.arange(iterations))
+      shapes = jax.eval_shape(step, ts, hp)[1]
+      rows = jax.tree.map(lambda a: jnp.zeros((iterations,) + a.shape, a.dtype), shapes)
+
+      def body(carry):
+        i, s, rows = carry
+        s, m = step(s, hp)
+        return i + 1, s, jax.tree.map(lambda r, x: r.at[i].set(x), rows, m)
+
+      _, ts, rows = jax.lax.while_loop(lambda c: c[0] < count, body, (jnp.zeros((), jnp.int32), ts, rows))
+      return ts, rows
 
     t0 = time.perf_counter()
     shard = {}
