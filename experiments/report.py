@@ -330,8 +330,11 @@ def section_speed(results: Path) -> list[str]:
         extra += f", {c['epochs']} epochs" if c.get("epochs", 4) != 4 else ""
         seeds = r.get("num_seeds", 1)
         loop = "" if seeds == 1 else " in turn" if c.get("seed_loop") == "map" else " vmapped"
+        frac = r.get("network_fraction_of_default_precision_rate")
+        frac = "" if frac is None else f"; networks at {frac:.1%} of the default-precision matmul rate"
+        comp = f" (compile {r['compile_s']:.1f} s{frac})" if "compile_s" in r else ""
         rows.append(("train", f"{r.get('scene')} / {r.get('modality')}{extra}, {c.get('num_envs')} envs x "
-                     f"{seeds} seeds{loop}", f"{r['env_steps_per_s']:,.0f} env steps/s", dev(r), r))
+                     f"{seeds} seeds{loop}", f"{r['env_steps_per_s']:,.0f} env steps/s{comp}", dev(r), r))
       elif r.get("bench") == "env":
         rows.append(("env", f"{r.get('scene')}, {r.get('tier', 'kinematic')}, sensors: {r.get('sensors')}, "
                      f"{r.get('num_envs')} envs", f"{r['steps_per_s_median']:,.0f} env steps/s", dev(r), r))
@@ -345,6 +348,15 @@ def section_speed(results: Path) -> list[str]:
                        f"paper preset ({c.get('num_envs')} envs x {r.get('num_seeds')} seeds), LSTM scan unroll "
                        f"{u['unroll']}{again}",
                        f"{u['env_steps_per_s_per_seed']:,.0f} env steps/s a seed", dev(r), {**r, **u}))
+      elif r.get("bench") == "solve":
+        t = r["seconds"]
+        stages = ", ".join(f"{k} {t[k]:.1f}" for k in ("imports", "build", "init", "compile", "solve"))
+        rows.append(("cold time to a solved floorplan (`bench solve`: new process, no compilation cache)",
+                     f"{r['scene']} / {r['modality']}, one seed, >= {r['threshold']:.0%} over {r['episodes']:,} test "
+                     f"episodes, evaluated every {r['eval_every_iterations']} iterations",
+                     (f"{t['total']:.1f} s ({stages}); {_pct(r['final_success'])} after {r['env_steps']:,} env steps"
+                      if r["solved"] else f"not solved in {r['env_steps']:,} env steps ({t['total']:.1f} s)"),
+                     dev(r), r))
       elif r.get("bench") == "smokes":
         for name, t in r["summary"].items():
           script, level = name.rsplit(" ", 1)
@@ -639,6 +651,35 @@ def section_sb3(results: Path) -> list[str]:
                 "10 epochs, PPO's update is most of an iteration.", ""]
 
 
+def section_sb3_miniworld(results: Path) -> list[str]:
+  """tools/sb3_miniworld.py's records: the original stack (SB3 training in MiniWorld) and eden_jax's fast preset,
+  one after the other in one run."""
+  out = ["| stack | setting | env steps/s (training) | machine |", "| --- | --- | --- | --- |"]
+  ratios = []
+  for path in sorted(results.glob("sb3_miniworld_*.json")):
+    rec = json.loads(path.read_text())
+    e = rec["eden_jax"]
+    machine = _machine(f"cpu-{e['cpu_count']}core", e.get("cpu_model")) if e["platform"] == "cpu" else e["device"]
+    s = rec["sb3_miniworld"]
+    v = s["versions"]
+    out.append(f"| SB3 {v['stable_baselines3']} + MiniWorld {v['miniworld']} (torch {v['torch']}) | complex_room / grid, "
+               f"paper PPO, {s['num_envs']} envs ({s['vec_env']} VecEnv), camera frame every step | "
+               f"{s['env_steps_per_s']:,.0f} | {machine} |")
+    if "sb3_miniworld_no_render" in rec:
+      out.append(f"| the same without MiniWorld's camera frame | (not what MiniWorld's step does) | "
+                 f"{rec['sb3_miniworld_no_render']['env_steps_per_s']:,.0f} | {machine} |")
+    out.append(f"| eden_jax | complex_room / grid, fast preset, {e['num_envs']} envs, one seed | "
+               f"{e['env_steps_per_s']:,.0f} (compile {e['compile_s']:.1f} s apart) | {machine} |")
+    ratios.append(f"{rec['ratio']:.0f}x on the {machine}")
+  if len(out) == 2:
+    return ["No record yet: `python tools/sb3_miniworld.py` (needs `pip install -e '.[miniworld]'`).", ""]
+  return out + ["", f"eden_jax's fast preset over SB3 + MiniWorld, measured one after the other in one run: "
+                f"{', '.join(ratios)} (the aim: 100x). The MiniWorld env is complex_room rebuilt from "
+                "MiniWorld's rooms and portals, with the paper's motion scheme, rewards and 400-step episodes and the "
+                "ground-truth grid observation; MiniWorld renders its 80x60 camera frame every step (llvmpipe on "
+                "EGL here). Timings on this shared 2-core machine vary by about 30 % from run to run.", ""]
+
+
 def section_zero_shot(results: Path) -> list[str]:
   """experiments/zero_shot.py's records: success on held-out procedural layouts (smoke records left out)."""
   out = ["| floorplans (held out) | modality | env steps a seed | seeds | held-out success, mean [Student-t 95 % over "
@@ -658,7 +699,7 @@ def section_zero_shot(results: Path) -> list[str]:
                  f"[{_pct(s['ci95'][0])}, {_pct(s['ci95'][1])}] | {spl['mean']:.3f} [{spl['ci95'][0]:.3f}, "
                  f"{spl['ci95'][1]:.3f}] | {per} | {_machine(rec['device'], rec.get('cpu_model'))} |")
       png = f"zero_shot_{r['floorplans']}_{r['modality']}_{rec['device']}_trajectories.png"
-      if (results / png).exists():
+      if (results / png).exists() and not any(png in f for f in figures):  # one figure per name (the last run's)
         figures.append(f"![{plan}, {r['modality']}: held-out test episodes](results/{png})")
   if len(out) == 2:
     return ["No record yet: `python experiments/zero_shot.py` (`tools/gpu/zero_shot_gpu.sh` on a GPU).", ""]
@@ -719,7 +760,9 @@ def build(results: Path) -> str:
            "## Export to a robot: ONNX parity with the JAX policy", "", *section_export(results),
            "## Model sizes (paper Table I)", "", *section_model_sizes(results),
            "## Speed", "", *section_speed(results),
-           "### Stable-Baselines3 on eden_jax's env, beside eden_jax's PPO", "", *section_sb3(results)]
+           "### Stable-Baselines3 on eden_jax's env, beside eden_jax's PPO", "", *section_sb3(results),
+           "### The original stack: Stable-Baselines3 in MiniWorld, beside eden_jax", "",
+           *section_sb3_miniworld(results)]
   return "\n".join(parts) + "\n"
 
 

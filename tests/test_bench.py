@@ -114,3 +114,23 @@ def test_bench_solve_stops_at_the_threshold_and_times_each_stage(tmp_path):
   assert rec["solved"] == (curve[-1] >= 1e-9) and (rec["solved"] or len(curve) == 3)  # it stopped at it, or at the end
   sec = rec["seconds"]
   assert all(v > 0 for v in sec.values()) and sec["total"] >= sec["compile"] + sec["solve"]
+
+
+def test_the_sb3_miniworld_tool_names_what_it_lacks_and_refuses_bad_counts():
+  """tools/sb3_miniworld.py: bad counts are argparse's exit 2 before anything imports; without its extra (the test
+  extras have no SB3, MiniWorld or torch) it says which install it needs, with a non-zero exit and no traceback."""
+  import subprocess
+  import sys
+  from pathlib import Path
+
+  tool = Path(__file__).resolve().parents[1] / "tools" / "sb3_miniworld.py"
+  bad = subprocess.run([sys.executable, str(tool), "--sb3-steps", "0"], capture_output=True, text=True, timeout=120)
+  assert bad.returncode == 2 and "must be positive" in bad.stderr
+  try:
+    import miniworld  # noqa: F401
+    import stable_baselines3  # noqa: F401
+    return  # the extra is installed here: nothing to refuse
+  except Exception:
+    pass
+  run = subprocess.run([sys.executable, str(tool)], capture_output=True, text=True, timeout=120)
+  assert run.returncode == 1 and "pip install -e '.[miniworld]'" in run.stderr and "Traceback" not in run.stderr
