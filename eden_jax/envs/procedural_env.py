@@ -37,7 +37,7 @@ from mujoco import mjx
 
 from eden_jax import gridcode
 from eden_jax.config_checks import ConfigError
-from eden_jax.envs import motion, physics
+from eden_jax.envs import motion, physics, raycast
 from eden_jax.envs.camera import Boxes, Caster
 from eden_jax.envs.nav_env import ObservationLayout
 from eden_jax.envs.sensors import (_NEAR, _OCCLUSION_EPS, POSITION_ENCODINGS, encode_detection, encode_position,
@@ -329,18 +329,8 @@ class ProceduralNavEnv(ObservationLayout, Env):
     """(N,) distance from `origin` (2,) along each angle to the nearest wall box (the slab test in the plane;
     inf where none is hit)."""
     d = jnp.stack([jnp.cos(angles), jnp.sin(angles)], axis=-1)[:, None]  # [N, 1, 2]
-    p = origin - layout.walls[:, :2]  # [W, 2]
-    h = layout.walls[:, 2:]
-    par = jnp.abs(d) < 1e-12
-    inv = 1.0 / jnp.where(par, 1.0, d)
-    t1, t2 = (-h - p) * inv, (h - p) * inv
-    inside_slab = jnp.abs(p) <= h  # a ray parallel to a slab is in it for every t, or never
-    lo = jnp.where(par, jnp.where(inside_slab, -jnp.inf, jnp.inf), jnp.minimum(t1, t2))
-    hi = jnp.where(par, jnp.where(inside_slab, jnp.inf, -jnp.inf), jnp.maximum(t1, t2))
-    t_in, t_out = jnp.max(lo, axis=-1), jnp.min(hi, axis=-1)  # [N, W]
-    hit = layout.wall_mask & (t_in <= t_out) & (t_out >= 0)
-    t = jnp.where(t_in >= 0, t_in, t_out)
-    return jnp.min(jnp.where(hit, t, jnp.inf), axis=-1)
+    t = raycast.slab_distance(origin - layout.walls[:, :2], d, layout.walls[:, 2:], jnp.abs(d) < 1e-12)  # [N, W]
+    return jnp.min(jnp.where(layout.wall_mask, t, jnp.inf), axis=-1)
 
   def lidar(self, pose: jax.Array, layout: procedural.Layout) -> jax.Array:
     """(beams,) distances clipped at `lidar_range` and divided by it, beam 0 straight ahead, counter-clockwise."""

@@ -55,12 +55,18 @@ class BoxCaster:
     else:  # into each box's frame: p = R^T (origin - c), d = R^T direction
       p = jnp.einsum("gji,gj->gi", jnp.asarray(rot), origin[None] - jnp.asarray(c))
       d = jnp.einsum("gji,nj->ngi", jnp.asarray(rot), directions)
-    par = d == 0.0
-    inv = 1.0 / jnp.where(par, 1.0, d)
-    t1, t2 = (-h - p) * inv, (h - p) * inv
-    inside = jnp.abs(p) <= h  # a ray parallel to a slab is in it for all t, or never
-    t_in = jnp.where(par, jnp.where(inside, -jnp.inf, jnp.inf), jnp.minimum(t1, t2)).max(-1)  # [N, G]
-    t_out = jnp.where(par, jnp.where(inside, jnp.inf, -jnp.inf), jnp.maximum(t1, t2)).min(-1)
-    hit = (t_in <= t_out) & (t_out >= 0.0)
-    t = jnp.where(t_in >= 0.0, t_in, t_out)
-    return jnp.min(jnp.where(hit, t, jnp.inf), axis=-1)
+    return jnp.min(slab_distance(p, d, h, d == 0.0), axis=-1)
+
+
+def slab_distance(p: jnp.ndarray, d: jnp.ndarray, h: jnp.ndarray, parallel: jnp.ndarray) -> jnp.ndarray:
+  """The slab test of the ray p + t d (t >= 0) against the box |x_i| <= h_i, in the box's frame, any number of
+  axes (the last one; broadcasting over the others): the distance along `d` to where the ray first meets the box,
+  its exit when it starts inside, inf when it misses. `parallel`: where a component of `d` counts as 0 (the ray
+  parallel to that slab: inside it for every t, or never)."""
+  inv = 1.0 / jnp.where(parallel, 1.0, d)
+  t1, t2 = (-h - p) * inv, (h - p) * inv
+  inside = jnp.abs(p) <= h
+  t_in = jnp.where(parallel, jnp.where(inside, -jnp.inf, jnp.inf), jnp.minimum(t1, t2)).max(-1)
+  t_out = jnp.where(parallel, jnp.where(inside, jnp.inf, -jnp.inf), jnp.maximum(t1, t2)).min(-1)
+  hit = (t_in <= t_out) & (t_out >= 0.0)
+  return jnp.where(hit, jnp.where(t_in >= 0.0, t_in, t_out), jnp.inf)
