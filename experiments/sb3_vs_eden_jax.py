@@ -112,13 +112,13 @@ def first_episode_success(act, scene: str, max_steps: int) -> dict:
           "mean_steps": float(steps.mean())}
 
 
-def train_sb3(scene: str, steps: int, cfg) -> dict:
+def paper_ppo(vec, cfg):
+  """SB3's PPO on the VecEnv `vec` with the paper's settings of `cfg` (a `TrainConfig`, `--preset paper`) and the
+  paper's trunk (`cfg.network.hidden`, GELU) shared by the actor and the critic heads; torch on the CPU."""
   import torch
   from stable_baselines3 import PPO
   from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
-  from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-  torch.set_num_threads(max(1, torch.get_num_threads()))
   hidden = tuple(cfg.network.hidden)
 
   class Trunk(BaseFeaturesExtractor):
@@ -136,14 +136,23 @@ def train_sb3(scene: str, steps: int, cfg) -> dict:
       return self.net(obs)
 
   p = cfg.ppo
+  return PPO("MlpPolicy", vec, n_steps=p.rollout_length, batch_size=p.minibatch_size, n_epochs=p.epochs,
+             learning_rate=p.learning_rate, ent_coef=p.entropy_coef, vf_coef=p.vf_coef, gamma=p.gamma,
+             gae_lambda=p.gae_lambda, clip_range=p.clip_eps, max_grad_norm=p.max_grad_norm, seed=p.seed,
+             policy_kwargs={"features_extractor_class": Trunk, "net_arch": [], "activation_fn": torch.nn.GELU},
+             device="cpu", verbose=0)
+
+
+def train_sb3(scene: str, steps: int, cfg) -> dict:
+  import torch
+  from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+  torch.set_num_threads(max(1, torch.get_num_threads()))
+  p = cfg.ppo
   envs = eden_jax.gym.VectorNavEnv(scene, p.num_envs, max_steps=cfg.env.max_steps)
   vec = VecNormalize(VecMonitor(sb3_vec_env(envs)), norm_obs=True, norm_reward=False, gamma=p.gamma)
   vec.seed(p.seed)
-  model = PPO("MlpPolicy", vec, n_steps=p.rollout_length, batch_size=p.minibatch_size, n_epochs=p.epochs,
-              learning_rate=p.learning_rate, ent_coef=p.entropy_coef, vf_coef=p.vf_coef, gamma=p.gamma,
-              gae_lambda=p.gae_lambda, clip_range=p.clip_eps, max_grad_norm=p.max_grad_norm, seed=p.seed,
-              policy_kwargs={"features_extractor_class": Trunk, "net_arch": [], "activation_fn": torch.nn.GELU},
-              device="cpu", verbose=0)
+  model = paper_ppo(vec, cfg)
   t0 = time.perf_counter()
   model.learn(total_timesteps=steps)
   wall = time.perf_counter() - t0

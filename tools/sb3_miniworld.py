@@ -35,11 +35,13 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "experiments"))  # sb3_vs_eden_jax.paper_ppo
 
 SCENE = "complex_room"
 
 
 def _need_extras():
+  headless_pyglet()
   try:
     import miniworld  # noqa: F401
     import stable_baselines3  # noqa: F401
@@ -49,11 +51,9 @@ def _need_extras():
 
 
 def headless_pyglet():
-  """pyglet on an EGL pbuffer instead of an X display (set before MiniWorld imports pyglet)."""
-  os.environ["PYGLET_HEADLESS"] = "true"  # read by pyglet in SubprocVecEnv's children too
-  import pyglet
-
-  pyglet.options["headless"] = True
+  """pyglet on an EGL pbuffer instead of an X display: pyglet reads PYGLET_HEADLESS when it is first imported
+  (here, and in SubprocVecEnv's children, which inherit the variable)."""
+  os.environ["PYGLET_HEADLESS"] = "true"
 
 
 def make_env_class():
@@ -153,58 +153,34 @@ def make_env_class():
 
 
 def train_sb3(steps: int, vec_env: str, render: bool) -> dict:
-  """SB3's PPO with the paper's settings on `EdenComplexRoom`: env steps/s over `steps` env steps."""
+  """SB3's PPO with the paper's settings (`sb3_vs_eden_jax.paper_ppo`) on `EdenComplexRoom`: env steps/s over
+  `steps` env steps."""
   headless_pyglet()
-  import stable_baselines3
+  from importlib.metadata import version
+
   import torch
-  from stable_baselines3 import PPO
+  from sb3_vs_eden_jax import paper_ppo
   from stable_baselines3.common.env_util import make_vec_env
-  from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
   from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
 
   import eden_jax
 
   cfg = eden_jax.preset("paper", scene=SCENE)
-  p, hidden = cfg.ppo, tuple(cfg.network.hidden)
-
-  class Trunk(BaseFeaturesExtractor):
-    """The paper's trunk, shared by the actor and the critic heads (net_arch=[])."""
-
-    def __init__(self, space):
-      super().__init__(space, hidden[-1])
-      layers, width = [], space.shape[0]
-      for h in hidden:
-        layers += [torch.nn.Linear(width, h), torch.nn.GELU()]
-        width = h
-      self.net = torch.nn.Sequential(*layers)
-
-    def forward(self, obs):
-      return self.net(obs)
-
-  env_class = make_env_class()
+  p = cfg.ppo
   vec_cls = SubprocVecEnv if vec_env == "subproc" else DummyVecEnv
   kwargs = {"start_method": "spawn"} if vec_env == "subproc" else None  # fork would copy JAX's threads: it hangs
-  vec = make_vec_env(env_class, n_envs=p.num_envs, seed=p.seed, env_kwargs={"render": render}, vec_env_cls=vec_cls,
-                     vec_env_kwargs=kwargs)
-  vec = VecNormalize(vec, norm_obs=True, norm_reward=False, gamma=p.gamma)
-  model = PPO("MlpPolicy", vec, n_steps=p.rollout_length, batch_size=p.minibatch_size, n_epochs=p.epochs,
-              learning_rate=p.learning_rate, ent_coef=p.entropy_coef, vf_coef=p.vf_coef, gamma=p.gamma,
-              gae_lambda=p.gae_lambda, clip_range=p.clip_eps, max_grad_norm=p.max_grad_norm, seed=p.seed,
-              policy_kwargs={"features_extractor_class": Trunk, "net_arch": [], "activation_fn": torch.nn.GELU},
-              device="cpu", verbose=0)
+  vec = make_vec_env(make_env_class(), n_envs=p.num_envs, seed=p.seed, env_kwargs={"render": render},
+                     vec_env_cls=vec_cls, vec_env_kwargs=kwargs)
+  model = paper_ppo(VecNormalize(vec, norm_obs=True, norm_reward=False, gamma=p.gamma), cfg)
   t0 = time.perf_counter()
   model.learn(total_timesteps=steps)
   wall = time.perf_counter() - t0
-  succ = [e.get("is_success") for e in model.ep_info_buffer]  # Monitor's per-episode records
   vec.close()
-  import miniworld
-
   return {"env_steps": int(model.num_timesteps), "wall_s": wall, "env_steps_per_s": model.num_timesteps / wall,
           "vec_env": vec_env, "render_every_step": render, "num_envs": p.num_envs,
-          "episodes_finished": len(succ), "ppo": json.loads(cfg.to_json())["ppo"],
-          "versions": {"stable_baselines3": stable_baselines3.__version__, "torch": torch.__version__,
-                       "miniworld": miniworld.__version__ if hasattr(miniworld, "__version__") else "2.1",
-                       "torch_threads": torch.get_num_threads()}}
+          "ppo": json.loads(cfg.to_json())["ppo"],
+          "versions": {"stable_baselines3": version("stable-baselines3"), "torch": torch.__version__,
+                       "miniworld": version("miniworld"), "torch_threads": torch.get_num_threads()}}
 
 
 def eden_jax_fast(iterations: int, repeats: int) -> dict:
@@ -228,7 +204,7 @@ def main(argv=None) -> int:
   args = ap.parse_args(argv)
   if args.sb3_steps <= 0 or args.iterations <= 0 or args.repeats <= 0:
     ap.error("--sb3-steps, --iterations and --repeats must be positive")
-  _need_extras_after_headless()
+  _need_extras()
   rec = {"tool": "sb3_miniworld", "scene": SCENE, "modality": "grid"}
   print(f"SB3 + MiniWorld ({args.vec_env}), {args.sb3_steps:,} env steps ...", flush=True)
   rec["sb3_miniworld"] = train_sb3(args.sb3_steps, args.vec_env, render=True)
@@ -251,14 +227,5 @@ def main(argv=None) -> int:
   return 0
 
 
-def _need_extras_after_headless():
-  try:
-    headless_pyglet()
-  except ImportError:
-    pass
-  _need_extras()
-
-
 if __name__ == "__main__":
-  os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
   sys.exit(main())

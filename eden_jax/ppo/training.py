@@ -466,9 +466,8 @@ class Trainer:
     The program is a `while_loop` of `count` iterations (`count` <= `iterations`, an argument of the program)
     writing each one's metrics into rows of [iterations] buffers (the rows past `count` stay zero; `run` drops
     them), so a run whose last call is shorter (total steps not a multiple of iterations-per-call) uses the same
-    compiled program instead of compiling a second one. (It was a scan of `iterations` steps whose body was a
-    `lax.cond` between the iteration and a skip: on the 2-core CPU that traced the iteration twice, once for the
-    skip's metric shapes, and the conditional cost XLA more to compile than the loop's exit test.)"""
+    compiled program instead of compiling a second one. The iteration is traced once: `step`'s trace gives both
+    the metrics' shapes and the loop's body."""
     key = self._key(ts, iterations)
     if key in self._compiled:
       return 0.0
