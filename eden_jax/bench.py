@@ -25,7 +25,7 @@ import eden_jax
 from eden_jax.machine import cpu_model
 from eden_jax.networks.cnn import KERNEL_GRADS
 from eden_jax.ppo.config import PRESETS, SEED_LOOPS
-from eden_jax.envs import SENSOR_NAMES, make_env
+from eden_jax.envs import SENSOR_NAMES, batch_step, make_env
 
 
 
@@ -103,7 +103,7 @@ def bench_env(scene: str, num_envs: int, steps: int, modality: str, sensors: str
     def body(carry, k):
       s, ret = carry
       a = jax.random.uniform(k, (num_envs, 2), minval=-1.0, maxval=1.0)
-      s = jax.vmap(env.step)(s, a)
+      s = batch_step(env)(s, a)
       return (s, ret + s.reward), None
 
     (state, ret), _ = jax.lax.scan(body, (state, jnp.zeros(num_envs)), jax.random.split(key, steps))

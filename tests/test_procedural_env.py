@@ -104,6 +104,36 @@ def test_the_observation_holds_the_goals_grid_code_and_every_reset_draws_a_layou
     ProceduralNavEnv(ProceduralConfig(modality="landmarks"))
 
 
+def test_a_batch_draws_layouts_only_where_episodes_ended_and_gives_the_states_of_each_env_stepped_alone():
+  """`AutoReset.step_batch` (layouts drawn for the ended envs only, in chunks) against each env's own `step`
+  (which draws one every step): the same states, over steps on which none, fewer than a chunk and several chunks of envs end,
+  for two seeds side by side (vmap)."""
+  auto = make_procedural_env(ProceduralConfig(layout=SMALL, lidar=True, max_steps=5))
+  assert auto.draw_ended_only and auto.deferred().draw_ended_only
+  seeds, envs = 2, 16  # chunks of one env
+  s = jax.vmap(jax.vmap(auto.reset))(jax.random.split(jax.random.PRNGKey(3), (seeds, envs)))
+  offset = jnp.broadcast_to(jnp.arange(envs) % 3, (seeds, envs)).astype(jnp.int32)  # out of phase
+  s = s.replace(info={**s.info, "steps": s.info["steps"] + offset})
+  actions = jax.random.uniform(jax.random.PRNGKey(4), (8, seeds, envs, 2), minval=-1.0, maxval=1.0)
+
+  def rollout(step):
+    def body(state, a):
+      nxt = jax.vmap(step)(state, a)
+      return nxt, nxt
+    return jax.jit(lambda s0: jax.lax.scan(body, s0, actions)[1])(s)
+
+  batched, alone = rollout(auto.step_batch), rollout(jax.vmap(auto.step))
+  ended = np.asarray(alone.done).sum(-1)  # per step and seed
+  assert ended.min() == 0 and ended.max() > 2  # none, and several chunks
+  # The same numbers: integers and layouts exactly, floats to XLA's fusion-order rounding (a float32 ulp).
+  for (path, b), a in zip(jax.tree_util.tree_leaves_with_path(batched), jax.tree.leaves(alone)):
+    if np.issubdtype(np.asarray(a).dtype, np.floating):
+      np.testing.assert_allclose(np.asarray(b), np.asarray(a), rtol=1e-6, atol=1e-6, err_msg=str(path))
+    else:
+      np.testing.assert_array_equal(np.asarray(b), np.asarray(a), err_msg=str(path))
+  assert not np.array_equal(np.asarray(alone.info["layout_id"][0]), np.asarray(alone.info["layout_id"][-1]))
+
+
 def test_a_tiny_run_on_small_layouts_learns_and_a_learning_rate_of_0_does_not():
   # The position modality (the goal's position beside the agent's): one or two rooms of 6-7 m, 60 steps an
   # episode, 64 envs x 32 steps, two members of one program from the same state, learning rates 1e-3 and 0. On

@@ -25,7 +25,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import eden_jax
-from eden_jax.envs import make_env
+from eden_jax.envs import batch_step, make_env
 
 KEYS = ("inputs", "targets", "starts", "poses")
 
@@ -71,7 +71,7 @@ def collect(scene: str, num_windows: int, length: int, key: jax.Array, policy=No
         a = policy(s.obs, k)
       else:
         pc, a = policy(pc, s.obs, start, k)
-      s2 = jax.vmap(env.step)(s, a)
+      s2 = batch_step(env)(s, a)
       return (s2, s2.done, pc), (x, y, start, pose)
 
     pc0 = None if policy_carry is None else policy_carry(batch)

@@ -9,7 +9,7 @@ from eden_jax import _mjx  # noqa: F401 (mjx without its Warp notes, before any 
 from eden_jax.envs.nav_env import MODALITIES, EnvConfig, NavEnv
 from eden_jax.envs.physics import PhysicsNavEnv, RobotConfig
 from eden_jax.envs.sensors import SENSOR_NAMES, SensorConfig
-from eden_jax.envs.wrappers import AutoReset
+from eden_jax.envs.wrappers import AutoReset, batch_step
 from eden_jax.scenes import load_scene, procedural
 
 
@@ -59,5 +59,5 @@ def _make_procedural(modality: str, lidar: bool, auto_reset: bool, physics, layo
   return make_procedural_env(config, auto_reset, physics)
 
 
-__all__ = ["MODALITIES", "SENSOR_NAMES", "AutoReset", "EnvConfig", "NavEnv", "PhysicsNavEnv", "RobotConfig",
+__all__ = ["MODALITIES", "SENSOR_NAMES", "AutoReset", "batch_step", "EnvConfig", "NavEnv", "PhysicsNavEnv", "RobotConfig",
            "SensorConfig", "make_env"]

@@ -16,7 +16,8 @@ of the boxes in the plane (walls are full height). The observation is the modali
   layout's walls (`procedural.WALL_HEIGHT` high), its tags (the fixed scenes' palette, by slot) and the goal cube
   (`boxes`).
 
-`make_procedural_env` wraps it in `AutoReset`, which draws the next episode's layout. With `extra_sensors`
+`make_procedural_env` wraps it in `AutoReset`, which draws the next episode's layout (in a batch, only for the
+envs whose episode ended: `AutoReset.step_batch`). With `extra_sensors`
 ("landmarks", "velocity") info["sensors"] holds the online encoder's inputs: the tag features on the layout
 (`tags`; its tags: `procedural.place_tags`) and the velocity reading; `obs_sensors` and `sensors.size` give the
 reader the observation's layout, as NavEnv's do. `ProceduralPhysicsNavEnv` is the physics tier: the office tier's
@@ -389,4 +390,4 @@ def make_procedural_env(config: ProceduralConfig = ProceduralConfig(), auto_rese
   """The env on procedural layouts, auto-resetting onto a new layout after every episode (unbatched); `physics`
   (a `physics.RobotConfig`): the physics tier."""
   env = ProceduralNavEnv(config) if physics is None else ProceduralPhysicsNavEnv(config, physics)
-  return AutoReset(env) if auto_reset else env
+  return AutoReset(env, draw_ended_only=True) if auto_reset else env

@@ -3,6 +3,12 @@
 brax's `AutoResetWrapper` restores a first state cached at reset time, so every
 episode of an env would start from the same pose. Here a finished episode
 calls `reset` with a new key drawn from the env's own RNG stream.
+
+Under `vmap` both sides of "ended or not" are computed, so a batch of envs draws
+a fresh episode for every env at every step (brax's pattern too). Where that draw
+is costly (a procedural floorplan per episode), `AutoReset.step_batch` with
+``draw_ended_only`` draws it only for the envs whose episode ended
+(`eden_jax.masked_rows`), with the same numbers as the vmapped `step`.
 """
 
 from __future__ import annotations
@@ -10,6 +16,12 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 from brax.envs.base import State, Wrapper
+
+from eden_jax.masked_rows import map_masked_rows
+
+RESTART_CHUNK_DIVISOR = 32
+"""`step_batch` draws fresh episodes in chunks of ceil(envs / 32): a step on which up to 1/32 of the envs end
+(one in ~100 a step once episodes are out of phase) costs one chunk; a step on which more end costs more chunks."""
 
 
 class AutoReset(Wrapper):
@@ -34,15 +46,20 @@ class AutoReset(Wrapper):
   `terminal_observation(info['ended'])` reads it for the envs that need it (the
   trainer: only the truncated ones, `eden_jax.masked_rows`), which saves a second
   camera image per env step in the image modality.
+
+  With ``draw_ended_only``, `step_batch` draws the fresh episodes only for the envs of a batch whose episode
+  ended (for envs whose `start_state` is costly: a floorplan drawn per episode); without it `step_batch` is
+  ``jax.vmap(step)``. Both give the same states.
   """
 
-  def __init__(self, env, terminal_obs: bool = True):
+  def __init__(self, env, terminal_obs: bool = True, draw_ended_only: bool = False):
     super().__init__(env)
     self.terminal_obs = terminal_obs
+    self.draw_ended_only = draw_ended_only
 
   def deferred(self) -> "AutoReset":
     """This wrapper around the same env, with the terminal observation left to `terminal_observation`."""
-    return AutoReset(self.env, terminal_obs=False)
+    return AutoReset(self.env, terminal_obs=False, draw_ended_only=self.draw_ended_only)
 
   def terminal_observation(self, ended: dict) -> jax.Array:
     """The observation that the transition recorded in ``ended`` (a state's ``info['ended']``) reached, before
@@ -56,16 +73,38 @@ class AutoReset(Wrapper):
   def step(self, state: State, action: jax.Array) -> State:
     inner = self.env.unwrapped
     ended = inner.transition(self._strip(state), action)
-    terminal_obs = inner.observation(ended) if self.terminal_obs else None
     rng, key = jax.random.split(ended.info["rng"])
-    fresh = inner.start_state(key)
+    return self._restart(ended, rng, self._fresh_info(inner.start_state(key), ended))
+
+  def step_batch(self, state: State, action: jax.Array) -> State:
+    """`step` of a batch of envs (a leading axis on `state` and `action`); with ``draw_ended_only`` the fresh
+    episodes are drawn only for the envs that ended, in chunks of ceil(envs / `RESTART_CHUNK_DIVISOR`)."""
+    if not self.draw_ended_only:
+      return jax.vmap(self.step)(state, action)
+    inner = self.env.unwrapped
+    ended = jax.vmap(inner.transition)(self._strip(state), action)
+    keys = jax.vmap(jax.random.split)(ended.info["rng"])  # [B, 2, ...]: the same split as `step`'s, per env
+    chunk = -(-action.shape[0] // RESTART_CHUNK_DIVISOR)
+    fresh = map_masked_rows(lambda k: self._fresh_info(jax.vmap(inner.start_state)(k), ended), ended.done > 0,
+                            chunk, keys[:, 1])
+    return jax.vmap(self._restart)(ended, keys[:, 0], fresh)
+
+  @staticmethod
+  def _fresh_info(fresh: State, ended: State) -> dict:
+    """The fresh episode's entries that replace the ended one's (all of info but the sensors)."""
+    return {k: fresh.info[k] for k in ended.info if k != "sensors"}
+
+  def _restart(self, ended: State, rng: jax.Array, fresh_info: dict) -> State:
+    """One env after its transition `ended`: where it ended, the fresh episode's `fresh_info`; then observed."""
+    inner = self.env.unwrapped
+    terminal_obs = inner.observation(ended) if self.terminal_obs else None
     done = ended.done > 0
 
     def pick(new, old):
       return jnp.where(jnp.reshape(done, done.shape + (1,) * (old.ndim - done.ndim)), new, old)
 
     keep = {k: v for k, v in ended.info.items() if k != "sensors"}
-    info = jax.tree.map(pick, {k: fresh.info[k] for k in keep}, keep)
+    info = jax.tree.map(pick, fresh_info, keep)
     info["rng"] = rng
     info["truncation"] = ended.info["truncation"]
     info["sensors"] = {}
@@ -85,3 +124,8 @@ class AutoReset(Wrapper):
       info["ended"] = {k: ended.info[k] for k in self.env.unwrapped.OBSERVATION_INFO}
     info["episode_end"] = {k: ended.info[k] for k in ("steps", "path_length", "start_pose", "pose")}
     return out.replace(info=info)
+
+
+def batch_step(env):
+  """The step of a batch of envs (a leading axis): `AutoReset.step_batch`, else ``jax.vmap(env.step)``."""
+  return env.step_batch if isinstance(env, AutoReset) else jax.vmap(env.step)

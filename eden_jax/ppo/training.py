@@ -32,7 +32,7 @@ import optax
 from brax.training.acme import running_statistics
 
 from eden_jax.encoder.online import EncoderState, GroundTruthCode, OnlineEncoder, step_size
-from eden_jax.envs.wrappers import AutoReset
+from eden_jax.envs.wrappers import AutoReset, batch_step
 from eden_jax.masked_rows import map_masked_rows
 from eden_jax.ppo.config import TrainConfig
 from eden_jax.ppo.hparams import HParams
@@ -197,7 +197,7 @@ class Trainer:
       k, k_explore = code.split_key(k)
       raw = self.dist.sample_no_postprocessing(logits, k)
       action = code.explore(self.dist.postprocess(raw), k_explore)  # the explorer envs act at random
-      nxt = jax.vmap(env.step)(env_state, action)
+      nxt = batch_step(env)(env_state, action)
       ep_ret = ep_ret + nxt.reward
       done = nxt.done
       terminal_obs = code.terminal(nxt.info.get("terminal_obs"), view)  # absent for images (below)
