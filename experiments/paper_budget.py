@@ -4,12 +4,14 @@ Every row is one training program of --seeds seeds (default 5) at ``--preset pap
 rollout 1024, minibatch 128, 10 epochs; in the offices the paper's recurrent policy, 6 envs, rollout 512, on the
 physics tier with LiDAR) for 1 M env steps per seed, then --episodes test episodes per seed (deterministic policy).
 The rows: every scene x modality (grid, position, detector, image) at the project's default readings (position:
-appendix, offices: 0.05 s a step), plus the other readings of the paper's two ambiguous definitions:
+appendix, offices: 0.05 s a step, the reading the project began with), plus the other readings of the paper's two
+ambiguous definitions:
 
 - ``<scene>-position-heading``: the position baseline as its Baselines section defines it ([x, y, sin, cos of
   the heading]);
 - ``<office>-<modality>-1s``: the office scenes at one simulated second per step (the movement-scheme appendix),
-  physics timestep 0.05 s (20 substeps; ``python -m eden_jax.bench control-period`` measures its stability);
+  physics timestep 0.05 s (20 substeps; ``python -m eden_jax.bench control-period`` measures its stability): the
+  paper preset's default since the kinematic rows chose it (the other rows name 0.05 s explicitly);
 - ``<office>-grid-kinematic`` and ``<office>-grid-kinematic-1s``: both periods on the kinematic tier (the
   same recurrent PPO and LiDAR, no physics), the question at a CPU's cost.
 
@@ -48,6 +50,7 @@ from fig_modalities import curves, mean_ci  # noqa: E402
 PAPER_STEPS = 1_000_000
 OFFICES = ("office_open", "office_complex")
 ONE_SECOND = {"control_period": 1.0, "physics_timestep": 0.05}
+FIVE_HUNDREDTHS = {"control_period": 0.05}  # the rows without -1s: the project's first reading, named explicitly
 SUCCESS_THRESHOLD = 0.95
 MIN_EPISODES = 20  # ended episodes a log point needs before its training success counts for SUCCESS_THRESHOLD
 
@@ -62,15 +65,18 @@ def all_rows() -> dict[str, dict]:
   rows = {}
   for scene in SCENARIOS:
     image = OFFICE_IMAGE if scene in OFFICES else {}
+    period = FIVE_HUNDREDTHS if scene in OFFICES else {}
     for modality in MODALITIES:
-      rows[f"{scene}-{modality}"] = {"scene": scene, "modality": modality, **(image if modality == "image" else {})}
-    rows[f"{scene}-position-heading"] = {"scene": scene, "modality": "position", "position_encoding": "heading"}
+      rows[f"{scene}-{modality}"] = {"scene": scene, "modality": modality, **period,
+                                     **(image if modality == "image" else {})}
+    rows[f"{scene}-position-heading"] = {"scene": scene, "modality": "position", "position_encoding": "heading",
+                                         **period}
     if scene in OFFICES:
       for modality in MODALITIES:
         rows[f"{scene}-{modality}-1s"] = {"scene": scene, "modality": modality, **ONE_SECOND,
                                           **(image if modality == "image" else {})}
       # The control period's two readings on the kinematic tier: the same question at a CPU's cost.
-      rows[f"{scene}-grid-kinematic"] = {"scene": scene, "modality": "grid", "physics": False}
+      rows[f"{scene}-grid-kinematic"] = {"scene": scene, "modality": "grid", "physics": False, **FIVE_HUNDREDTHS}
       rows[f"{scene}-grid-kinematic-1s"] = {"scene": scene, "modality": "grid", "physics": False,
                                             "control_period": 1.0}
   return rows

@@ -464,8 +464,9 @@ def _steps(x) -> str:
 def section_paper_budget(results: Path) -> list[str]:
   """experiments/paper_budget.py's records (paper_budget_<card>.json): Fig. 3 at --preset paper and 1 M steps."""
   out = []
-  for path in sorted(results.glob("paper_budget_*.json")):
-    rec = json.loads(path.read_text())
+  paths = sorted(results.glob("paper_budget_*.json"))
+  recs = [json.loads(path.read_text()) for path in paths]
+  for path, rec in zip(paths, recs):
     dev = rec["device"]
     out += [f"From `{path.name}` ({dev}; figures `paper_budget_bars_{dev}.png`, `paper_budget_curves_{dev}.png`). "
             f"Every row: `--preset paper`, {rec['rows'][0]['env_steps_per_seed']:,} env steps a seed, "
@@ -489,9 +490,14 @@ def section_paper_budget(results: Path) -> list[str]:
     out += _defaults_and_differences(rec["rows"], dev)
     if rec.get("missing"):
       out += [f"Rows not run yet on {dev}: {', '.join(rec['missing'])}.", ""]
+  finished = {(rec["device"], r["row"]) for rec in recs for r in rec["rows"]}
   for cut in sorted(results.glob("progress_paper_budget_*.json")):
-    # Rows a GPU session's time cut: how far they got and how fast, the reason they are owed.
+    # Rows a GPU session's time cut: how far they got and how fast, the reason they are owed (not those that
+    # have finished since, on that card).
     c = json.loads(cut.read_text())
+    c["rows"] = {k: v for k, v in c["rows"].items() if (c["device"], k) not in finished}
+    if not c["rows"]:
+      continue
     out += [f"Rows cut by the session's time on {c['device']} (`{cut.name}`; {c['what'].split(': ', 1)[0]}): "
             + "; ".join(f"{k} {v['steps_reached_per_seed'] / 1e6:.2f} M of {v['of'] / 1e6:.2f} M at "
                         f"{v['env_steps_per_s_per_seed']:,.0f} env steps/s a seed"
@@ -513,6 +519,15 @@ _DIFFERENCE_NOTES = {
                          "beyond 8 m); the paper does not say how many seeds its figure has",
     "open_room-position": "the appendix reading learns the open room, more slowly than the other inputs (median "
                           "steps to 95 % training success in the sample-efficiency table)",
+    "office_open-grid-kinematic-1s": "the mean falls short of the verdict's 99 % by rounding (98.5-99.4 % across "
+                                     "seeds); 95 % training success comes after a median 27.6 k env steps",
+    "office_complex-grid-kinematic": "the kinematic tier, 0.05 s a step: the successes are the near starts (79 % "
+                                     "under 2 m of path, 60 % at 2-4 m, none beyond 4 m in its success by "
+                                     "shortest-path band): at 6 envs x 1 M steps the recurrent policy does not find "
+                                     "the way round the walls",
+    "office_complex-grid-kinematic-1s": "the kinematic tier, 1 s a step: 97 % under 2 m of path, 76 % at 2-4 m, "
+                                        "18-20 % beyond 4 m; one seed of five finds the way round the walls (63 %), "
+                                        "four stay near 21 %",
 }
 
 
@@ -528,8 +543,24 @@ def _defaults_and_differences(rows: list[dict], dev: str) -> list[str]:
             f"while the heading reading solves it ({_ci(h['test']['success_rate'])}), so the paper's experiments "
             "match the appendix's definition. Position records written before the setting are the heading "
             "reading, as are the full-budget runs above."]
-  offices = [r for r in rows if r["scene"].startswith("office") and r.get("control_period_s")]
-  if not offices:
+  pairs = [(by[f"{s}-grid-kinematic"], by[f"{s}-grid-kinematic-1s"]) for s in ("office_open", "office_complex")
+           if f"{s}-grid-kinematic" in by and f"{s}-grid-kinematic-1s" in by]
+  if pairs:
+    def said_one(a, b):
+      fast, slow = b["steps_to_95_train_success"]["median"], a["steps_to_95_train_success"]["median"]
+      steps = ("" if fast is None and slow is None else
+               f" (median env steps to 95 % training success {_steps(fast)} against {_steps(slow)})")
+      return f"{a['scene']} {_ci(b['test']['success_rate'])} at 1 s against {_ci(a['test']['success_rate'])} at 0.05 s{steps}"
+
+    said = "; ".join(said_one(a, b) for a, b in pairs)
+    out += ["**The office step.** The paper preset steps the offices one simulated second at a time "
+            "(`--control-period 1`, the physics tier's Twist held over 20 MJX steps of 0.05 s): on the kinematic "
+            f"tier, the paper's recurrent PPO at its budget learns both offices better at 1 s: {said}. The two "
+            "sentences of the paper agree on this reading, the appendix's step of \"approximately one simulated "
+            "second within Gazebo\" and the training section's \"step size of 0.05 sim_seconds\" as Gazebo's "
+            "physics step. The fast and budget presets keep 0.05 s a step, at which their discounts (0.998, 0.995) "
+            "were chosen and the full-budget office results above measured; `--control-period` sets either."]
+  elif not [r for r in rows if r["scene"].startswith("office") and r.get("control_period_s")]:
     out += ["The office control period stays at 0.05 s a step until the office rows (both periods) are run: "
             "no evidence yet chooses between the readings."]
   out.append("")
@@ -555,7 +586,7 @@ def _readings_evidence(rows: list[dict], dev: str) -> list[str]:
       out.append(f"- {scene}, position: heading {_ci(a['test']['success_rate'])}, appendix "
                  f"{_ci(b['test']['success_rate'])}; the paper: {a['paper'] or '-'}.")
   for scene in ("office_open", "office_complex"):
-    for m in MODALITIES:
+    for m in (*MODALITIES, "grid-kinematic"):
       a, b = by.get(f"{scene}-{m}"), by.get(f"{scene}-{m}-1s")
       if a and b:
         out.append(f"- {scene}, {m}: 0.05 s a step {_ci(a['test']['success_rate'])}, 1 s a step "
@@ -680,17 +711,45 @@ def section_sb3_miniworld(results: Path) -> list[str]:
                 "EGL here). Timings on this shared 2-core machine vary by about 30 % from run to run.", ""]
 
 
+def _zero_shot_bands(rows: list[tuple[dict, dict]]) -> list[str]:
+  """Held-out success by the shortest path's length, the episodes of every seed pooled, for the GPU rows."""
+  rows = [(r, rec) for r, rec in rows if rec["device"] != "cpu-2core" and r["per_seed"][0].get("success_by_shortest_path")]
+  if not rows:
+    return []
+  edges = [tuple(b["shortest_path_m"]) for b in rows[0][0]["per_seed"][0]["success_by_shortest_path"]]
+  out = ["Held-out success by the length of the shortest path from the start into the goal disc (episodes of every "
+         "seed pooled):", "",
+         "| floorplans | modality | env steps a seed | " + " | ".join(f"{lo:g}-{hi:g} m" if hi is not None else f"{lo:g} m or more" for lo, hi in edges) + " | machine |",
+         "| --- | --- | --- | " + " | ".join("---" for _ in edges) + " | --- |"]
+  for r, rec in rows:
+    cells = []
+    for i in range(len(edges)):
+      n = sum(x["success_by_shortest_path"][i]["episodes"] for x in r["per_seed"])
+      ok = sum(x["success_by_shortest_path"][i]["episodes"] * (x["success_by_shortest_path"][i]["success_rate"] or 0.0)
+               for x in r["per_seed"])
+      cells.append(f"{_pct(ok / n)} of {n:,}" if n else "-")
+    out.append(f"| {r['floorplans']} | {r['modality']} | {r['env_steps_per_seed'] / 1e6:.0f} M | {' | '.join(cells)} | "
+               f"{_machine(rec['device'], rec.get('cpu_model'))} |")
+  return out + ["", "The grid and position observations hold the agent's and the goal's codes, the heading and the "
+                "velocity, and nothing of the walls: a reactive policy given them heads for the goal; training it longer "
+                "(grid: 20 M, 100 M, 300 M steps) raises its success on paths under 4 m, and beyond 6 m it stays at "
+                "about 0. The camera sees the walls and the doors (and the goal only in view), and it is the input that "
+                "succeeds more often on the longer paths. The next experiments: the grid code with LiDAR (`--lidar`), "
+                "and a recurrent policy (`--policy recurrent`), which can remember the walls it has met."]
+
+
 def section_zero_shot(results: Path) -> list[str]:
   """experiments/zero_shot.py's records: success on held-out procedural layouts (smoke records left out)."""
   out = ["| floorplans (held out) | modality | env steps a seed | seeds | held-out success, mean [Student-t 95 % over "
          "seeds] | SPL, mean [t 95 %] | per seed (1,000 episodes each unless said) | machine |",
          "| --- | --- | --- | --- | --- | --- | --- | --- |"]
-  figures = []
+  figures, bands = [], []
   for path in sorted(results.glob("zero_shot_*.json")):
     rec = json.loads(path.read_text())
     if rec.get("smoke"):
       continue
     for r in rec["rows"]:
+      bands.append((r, rec))
       s, spl = r["success_over_seeds"], r["spl_over_seeds"]
       per = ", ".join(_pct(x["success_rate"]) + (f" of {x['episodes']}" if x["episodes"] != 1000 else "")
                       for x in r["per_seed"])
@@ -703,6 +762,7 @@ def section_zero_shot(results: Path) -> list[str]:
         figures.append(f"![{plan}, {r['modality']}: held-out test episodes](results/{png})")
   if len(out) == 2:
     return ["No record yet: `python experiments/zero_shot.py` (`tools/gpu/zero_shot_gpu.sh` on a GPU).", ""]
+  out += ["", *_zero_shot_bands(bands)]
   return out + ["", "Layouts: trained on `--scene procedural` (the layout options' defaults: arenas of 8-14 m, 2-6 "
                 "rooms, doors of 1-1.6 m; a new layout every episode, even layout ids), tested on held-out layouts "
                 "(odd ids, never trained on), one per episode. Goals: complex_room's floorplan with the start and "

@@ -54,6 +54,24 @@ def test_records_name_the_readings():
   assert readings(preset("fast", scene="office_open", modality="grid", physics=False)) == {"control_period_s": 0.05}
 
 
+def test_the_paper_preset_steps_the_offices_one_second_at_a_time_unless_told_otherwise():
+  """The paper preset's office step: 1 s, the Twist held over 20 physics steps of 0.05 s (kinematic tier: the
+  Jackal's 1 m and pi/4 rad a step at full speed); an explicit period keeps the default 0.01 s timestep; the fast
+  preset and the MiniWorld scenes keep their own steps."""
+  paper = preset("paper", scene="office_open", modality="grid")
+  assert (paper.env.control_period_s, paper.env.physics_timestep, paper.env.physics_substeps) == (1.0, 0.05, 20)
+  kin = preset("paper", scene="office_open", modality="grid", physics=False)
+  assert (kin.env.control_period_s, kin.env.physics_timestep) == (1.0, 0.01)
+  validate(kin)
+  env = kin.env.make()
+  assert env.unwrapped.config.v_max == pytest.approx(1.0) and env.unwrapped.config.w_max == pytest.approx(np.pi / 4)
+  old = preset("paper", scene="office_open", modality="grid", control_period=0.05)
+  assert (old.env.control_period_s, old.env.physics_substeps) == (0.05, 5)
+  assert preset("fast", scene="office_open", modality="grid").env.control_period_s == 0.05
+  assert preset("paper", scene="complex_room", modality="grid").env.control_period == 0.0
+  validate(preset("paper", scene="complex_room", modality="grid"))
+
+
 def test_default_reading_and_runs_written_before_it():
   from eden_jax.ppo.config import TrainConfig
 

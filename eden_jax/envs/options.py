@@ -50,10 +50,11 @@ class EnvOptions:
   paper's failing position baseline in complex_room, heading solves it (experiments/REPORT.md). A run written
   before this setting existed reads heading."""
   control_period: float = 0.0
-  """Simulated seconds per env step in the office (gazebo-tier) scenes, both tiers; 0: the project's 0.05 s.
-  The paper has two readings: its training section "a step size of 0.05 sim_seconds", its movement-scheme
-  appendix a step of "approximately one simulated second within Gazebo" (1.0). The motion scheme's
-  acceleration is applied once per env step; the Jackal's 1 m/s and pi/4 rad/s become per-step speeds of
+  """Simulated seconds per env step in the office (gazebo-tier) scenes, both tiers; 0: 0.05 s. The paper preset
+  sets 1.0 (and a 0.05 s physics timestep) unless this is given. The paper has two readings: its training section
+  "a step size of 0.05 sim_seconds", its movement-scheme appendix a step of "approximately one simulated second
+  within Gazebo" (1.0); at the paper's budget 1.0 learns the offices better (experiments/REPORT.md). The motion
+  scheme's acceleration is applied once per env step; the Jackal's 1 m/s and pi/4 rad/s become per-step speeds of
   control-period times those (kinematic tier) or a Twist held for control-period seconds (physics tier)."""
   physics_timestep: float = 0.01
   """Seconds per MJX physics step (physics tier): an env step is control-period / physics-timestep of them."""

@@ -310,6 +310,15 @@ GAZEBO_TIER = dict(physics=True, lidar=True, lidar_rays_per_beam=8)
 # ... and in the paper preset its recurrent PPO (and, with --encoder online, its encoder architecture).
 GAZEBO_PAPER = dict(policy="recurrent", num_envs=6)  # the paper ran 6 Gazebo envs
 GAZEBO_PAPER_ENCODER = dict(encoder_arch="gazebo")
+# ... and in the paper preset the reading of the office step that reproduces the paper's office results better: one
+# simulated second a step (the movement-scheme appendix: "approximately one simulated second within Gazebo"), the
+# physics tier's Twist held over 20 MJX steps of 0.05 s (the training section's "step size of 0.05 sim_seconds",
+# read as Gazebo's physics step; `bench control-period`: stable there, not at 0.1 s). At the paper's budget (1 M
+# env steps, 5 seeds, the kinematic tier, NVIDIA H200) office_open reached 99.0 % at 1 s against 95.0 % at 0.05 s
+# (95 % training success after a median 27.6 k env steps against 630 k), office_complex 29.7 % against 17.6 %:
+# experiments/results/paper_budget_rows/NVIDIA_H200/office_*-grid-kinematic*.json. The fast and budget presets
+# keep 0.05 s, at which their discounts were chosen and their full-budget results measured.
+GAZEBO_PAPER_PERIOD = dict(control_period=1.0, physics_timestep=0.05)
 # ... and in the fast preset a discount whose horizon spans the offices' paths: they are 100-400 control steps
 # of 0.05 s, beyond gamma 0.99's ~100. At 100 M steps (H100, office_complex, grid, 1 seed, 1,000 episodes)
 # 0.99 reached 35.7 % (0 % from starts 12 m or more away), 0.998 99.8 % (99 % of those):
@@ -337,8 +346,9 @@ def preset(name: str, platform: str = "cpu", **overrides) -> TrainConfig:
   offices' 0.05 s control step a path is 100-300 steps, beyond 0.99's horizon of ~100 steps (0.995: ~200).
 
   In a gazebo-tier scene (office_open, office_complex) the tier's defaults come first (physics, LiDAR of
-  8 rays per beam; in the paper preset the recurrent policy and the gazebo encoder; in the fast preset
-  gamma 0.998); explicit overrides (e.g. --no-physics, --gamma 0.99) still win."""
+  8 rays per beam; in the paper preset the recurrent policy, the gazebo encoder and one simulated second a step
+  (physics timestep 0.05 s) unless --control-period is given; in the fast preset gamma 0.998); explicit overrides
+  (e.g. --no-physics, --gamma 0.99, --control-period 0.05) still win."""
   tier = dict(GAZEBO_TIER) if scene_tier(overrides.get("scene", EnvOptions.scene)) == "gazebo" else {}
   if tier and name == "paper":
     tier.update(GAZEBO_PAPER)
@@ -347,6 +357,10 @@ def preset(name: str, platform: str = "cpu", **overrides) -> TrainConfig:
   elif tier and name == "fast":
     tier.update(GAZEBO_FAST)
   merged = {**tier, **overrides}
+  if tier and name == "paper" and "control_period" not in overrides:
+    merged["control_period"] = GAZEBO_PAPER_PERIOD["control_period"]
+    if merged.get("physics") and "physics_timestep" not in overrides:
+      merged["physics_timestep"] = GAZEBO_PAPER_PERIOD["physics_timestep"]
   if not merged.get("lidar", False) and "lidar_rays_per_beam" not in overrides:
     merged.pop("lidar_rays_per_beam", None)  # --no-lidar leaves no tier LiDAR setting behind
   overrides = merged
