@@ -711,6 +711,11 @@ def section_sb3_miniworld(results: Path) -> list[str]:
                 "EGL here). Timings on this shared 2-core machine vary by about 30 % from run to run.", ""]
 
 
+def _zs_input(r: dict) -> str:
+  """A zero-shot row's input and policy: the modality, + LiDAR, (recurrent)."""
+  return r["modality"] + (" + LiDAR" if r.get("lidar") else "") + (" (recurrent)" if r.get("policy") == "recurrent" else "")
+
+
 def _zero_shot_bands(rows: list[tuple[dict, dict]]) -> list[str]:
   """Held-out success by the shortest path's length, the episodes of every seed pooled, for the GPU rows."""
   rows = [(r, rec) for r, rec in rows if rec["device"] != "cpu-2core" and r["per_seed"][0].get("success_by_shortest_path")]
@@ -728,7 +733,7 @@ def _zero_shot_bands(rows: list[tuple[dict, dict]]) -> list[str]:
       ok = sum(x["success_by_shortest_path"][i]["episodes"] * (x["success_by_shortest_path"][i]["success_rate"] or 0.0)
                for x in r["per_seed"])
       cells.append(f"{_pct(ok / n)} of {n:,}" if n else "-")
-    out.append(f"| {r['floorplans']} | {r['modality']} | {r['env_steps_per_seed'] / 1e6:.0f} M | {' | '.join(cells)} | "
+    out.append(f"| {r['floorplans']} | {_zs_input(r)} | {r['env_steps_per_seed'] / 1e6:.0f} M | {' | '.join(cells)} | "
                f"{_machine(rec['device'], rec.get('cpu_model'))} |")
   return out + ["", "The grid and position observations hold the agent's and the goal's codes, the heading and the "
                 "velocity, and nothing of the walls: a reactive policy given them heads for the goal; training it longer "
@@ -754,12 +759,12 @@ def section_zero_shot(results: Path) -> list[str]:
       per = ", ".join(_pct(x["success_rate"]) + (f" of {x['episodes']}" if x["episodes"] != 1000 else "")
                       for x in r["per_seed"])
       plan = "drawn per episode (layouts)" if r["floorplans"] == "drawn" else f"{r['floorplans']} (goals)"
-      out.append(f"| {plan} | {r['modality']} | {r['env_steps_per_seed']:,} | {s['n']} | {_pct(s['mean'])} "
+      out.append(f"| {plan} | {_zs_input(r)} | {r['env_steps_per_seed']:,} | {s['n']} | {_pct(s['mean'])} "
                  f"[{_pct(s['ci95'][0])}, {_pct(s['ci95'][1])}] | {spl['mean']:.3f} [{spl['ci95'][0]:.3f}, "
                  f"{spl['ci95'][1]:.3f}] | {per} | {_machine(rec['device'], rec.get('cpu_model'))} |")
-      png = f"zero_shot_{r['floorplans']}_{r['modality']}_{rec['device']}_trajectories.png"
+      png = r.get("trajectories_png", f"zero_shot_{r['floorplans']}_{r['modality']}_{rec['device']}_trajectories.png")
       if (results / png).exists() and not any(png in f for f in figures):  # one figure per name (the last run's)
-        figures.append(f"![{plan}, {r['modality']}: held-out test episodes](results/{png})")
+        figures.append(f"![{plan}, {_zs_input(r)}: held-out test episodes](results/{png})")
   if len(out) == 2:
     return ["No record yet: `python experiments/zero_shot.py` (`tools/gpu/zero_shot_gpu.sh` on a GPU).", ""]
   out += ["", *_zero_shot_bands(bands)]

@@ -18,8 +18,9 @@ Every seed is tested on ``--episodes`` episodes. It writes into ``--out``:
   seeds, the layout options, env steps and wall-clock seconds;
 * ``zero_shot_<floorplan>_<modality>_<device>_trajectories.png``: sample test episodes, each drawn on its layout.
 
-Runs live in ``--work`` and resume (``--resume``); other flags go to the training runs. A record already in
-``--out`` keeps its rows of the floorplans and modalities not run this time. ``--smoke`` trains a few
+Runs live in ``--work`` and resume (``--resume``); other flags go to the training runs (e.g. ``--lidar``,
+``--policy recurrent``: the runs' directories and the record's rows name them). A record already in ``--out`` keeps
+its rows of the floorplans, modalities and variants not run this time. ``--smoke`` trains a few
 iterations of one seed per run on the CPU, to check the script end to end.
 """
 
@@ -53,6 +54,8 @@ def row(floorplan: str, modality: str, run_dir: Path, seconds: float) -> dict:
       "floorplans": floorplan,
       "layout": cfg["layout"],
       "modality": modality,
+      "lidar": cfg["env"]["lidar"],
+      "policy": cfg["network"]["policy"],
       "layouts": ev["layouts"],
       "env_steps_per_seed": ev["env_steps_per_seed"],
       "num_envs": cfg["ppo"]["num_envs"],
@@ -89,9 +92,10 @@ def main(argv: list[str] | None = None) -> int:
   args.out.mkdir(parents=True, exist_ok=True)
   tag = device_tag()
   rows = []
+  variant = "".join("-" + a.lstrip("-") for a in train_args)  # the pass-through flags name the runs' variant
   for plan in args.floorplans:
     for m in args.modalities:
-      run_dir = args.work / f"{plan}-{m}"
+      run_dir = args.work / f"{plan}-{m}{variant}"
       resume = prepare_run(run_dir, args.resume)
       scene = {} if plan == "drawn" else {"layout_scene": plan}
       t0 = time.perf_counter()
@@ -99,9 +103,11 @@ def main(argv: list[str] | None = None) -> int:
                      total_steps=int(args.steps), eval_episodes=args.episodes, **scene, **sizes)
       if rc:
         return rc
-      rows.append(row(plan, m, run_dir, time.perf_counter() - t0))
-      shutil.copy(run_dir / "eval_trajectories.png", args.out / f"zero_shot_{plan}_{m}_{tag}_trajectories.png")
-  cfg = json.loads((args.work / f"{args.floorplans[0]}-{args.modalities[0]}" / "config.json").read_text())
+      r = row(plan, m, run_dir, time.perf_counter() - t0)
+      r["trajectories_png"] = f"zero_shot_{plan}_{m}{variant.replace('-', '_')}_{tag}_trajectories.png"
+      rows.append(r)
+      shutil.copy(run_dir / "eval_trajectories.png", args.out / r["trajectories_png"])
+  cfg = json.loads((args.work / f"{args.floorplans[0]}-{args.modalities[0]}{variant}" / "config.json").read_text())
   from eden_jax.machine import cpu_model
 
   record = {"experiment": "zero-shot navigation: held-out procedural layouts, held-out goals", "device": tag,
@@ -112,12 +118,13 @@ def main(argv: list[str] | None = None) -> int:
   if out.exists():  # the rows of other floorplans and modalities stay (runs split over several calls)
     old = json.loads(out.read_text())
     if old.get("smoke") == args.smoke:
-      done = {(r["floorplans"], r["modality"]) for r in rows}
-      record["rows"] = [r for r in old["rows"] if (r["floorplans"], r["modality"]) not in done] + rows
+      key = lambda r: (r["floorplans"], r["modality"], r.get("lidar", False), r.get("policy", "mlp"))
+      done = {key(r) for r in rows}
+      record["rows"] = [r for r in old["rows"] if key(r) not in done] + rows
   out.write_text(json.dumps(record, indent=1) + "\n")
   for r in rows:
     s, spl = r["success_over_seeds"], r["spl_over_seeds"]
-    print(f"{r['floorplans']} / {r['modality']}: held-out success {s['mean']:.1%} "
+    print(f"{r['floorplans']} / {r['modality']}{' + LiDAR' if r['lidar'] else ''} ({r['policy']}): held-out success {s['mean']:.1%} "
           f"[{s['ci95'][0]:.1%}, {s['ci95'][1]:.1%}] over "
           f"{s['n']} seed(s), SPL {spl['mean']:.3f}, {r['env_steps_per_seed']:,} env steps per seed")
   print(f"wrote {out}")
