@@ -335,6 +335,13 @@ def section_speed(results: Path) -> list[str]:
         comp = f" (compile {r['compile_s']:.1f} s{frac})" if "compile_s" in r else ""
         rows.append(("train", f"{r.get('scene')} / {r.get('modality')}{extra}, {c.get('num_envs')} envs x "
                      f"{seeds} seeds{loop}", f"{r['env_steps_per_s']:,.0f} env steps/s{comp}", dev(r), r))
+      elif "before" in r and "after" in r and "compile_s" in r["after"]:  # tools/bench_commits.py: two checkouts
+        b, a = r["before"], r["after"]
+        span = lambda x: f"{min(x['compile_s']):.1f}-{max(x['compile_s']):.1f} s"
+        rows.append(("train on two checkouts, alternated (`tools/bench_commits.py`)", r.get("what") or "-",
+                     f"{b['commit']}: compile {span(b)}, {b['median_env_steps_per_s']:,.0f} env steps/s; "
+                     f"{a['commit']}: compile {span(a)}, {a['median_env_steps_per_s']:,.0f} (medians of "
+                     f"{len(a['compile_s'])})", dev(r), r))
       elif r.get("bench") == "env":
         rows.append(("env", f"{r.get('scene')}, {r.get('tier', 'kinematic')}, sensors: {r.get('sensors')}, "
                      f"{r.get('num_envs')} envs", f"{r['steps_per_s_median']:,.0f} env steps/s", dev(r), r))
