@@ -286,6 +286,17 @@ class OnlineEncoder(EncoderReader):
     """MSE over time-major sequences {inputs, starts, targets} [T, B, ...]; (loss, predictions)."""
     return sequence_loss(self.module, params, seq, self.grid_cells, carry=carry0)
 
+  def policy_input(self, params, carry0, seq):
+    """The joint update's encoder side on time-major sequences {inputs, starts, targets, gt_obs, mix_weight}:
+    (the MSE, the observations the policy reads: the ground truth's with the predicted code mixed in)."""
+    mse, pred = self.sequence_loss(params, carry0, seq)
+    return mse, self.mix(seq["gt_obs"], pred, seq["mix_weight"])
+
+  def apply_gradients(self, grads, opt_state, params):
+    """One optimizer step of the encoder (its clipped Adam): (new params, new optimizer state)."""
+    updates, opt_state = self.tx.update(grads, opt_state, params)
+    return optax.apply_updates(params, updates), opt_state
+
   def update(self, es: EncoderState, carry0, traj, key):
     """The separate MSE update on the rollout's sequences; (params, opt_state, metrics)."""
     cfg = self.cfg
@@ -302,8 +313,7 @@ class OnlineEncoder(EncoderReader):
       sub = jax.tree.map(lambda a: a[:, idx], seq)
       c0 = jax.tree.map(lambda a: a[idx], carry0)
       loss, grads = grad_fn(params, c0, sub)
-      updates, opt_state = self.tx.update(grads, opt_state, params)
-      return (optax.apply_updates(params, updates), opt_state), loss
+      return self.apply_gradients(grads, opt_state, params), loss
 
     def epoch(carry, k):
       if not explore:

@@ -409,8 +409,8 @@ class Trainer:
 
     def total_loss(joint, mb, c0, k):
       policy_params, enc_params = joint
-      mse, pred = online.sequence_loss(enc_params, c0, mb)
-      obs = self.normalize(normalizer, online.mix(mb["gt_obs"], pred, mb["mix_weight"]))
+      mse, obs = online.policy_input(enc_params, c0, mb)
+      obs = self.normalize(normalizer, obs)
       flat = {"obs": obs, **{n: mb[n] for n in ("raw_action", "log_prob", "advantage", "target")}}
       flat = jax.tree.map(lambda x: x.reshape((-1,) + x.shape[2:]), flat)
       loss, metrics = loss_fn(policy_params, batch=flat, key=k)
@@ -423,10 +423,10 @@ class Trainer:
       pp, po, ep, eo = learner
       (g_p, g_e), metrics = grad_fn((pp, ep), mb, c0, k)
       pp_new, po = self._apply(g_p, po, pp, lr)
-      ue, eo = online.tx.update(g_e, eo, ep)
+      ep_new, eo = online.apply_gradients(g_e, eo, ep)
       metrics["loss/grad_norm"] = optax.tree_utils.tree_norm(g_p)
       metrics["encoder/grad_norm"] = optax.tree_utils.tree_norm(g_e)
-      return (pp_new, po, optax.apply_updates(ep, ue), eo), metrics
+      return (pp_new, po, ep_new, eo), metrics
 
     init = (ts.params, ts.opt_state, ts.encoder.params, ts.encoder.opt_state)
     (pp, po, ep, eo), metrics = self._minibatch_epochs(init, seqs, key, step, ts.encoder.carry)
