@@ -58,8 +58,9 @@ def _quiet_abandoned_reads() -> None:
   (Python's default prints it as a traceback on stderr: dozens of "RuntimeError: Event loop is closed"). The
   hook installed drops only those messages (a closed loop, a failed array read), for the rest of the process;
   everything else goes to the hook that was there. A read whose error nobody awaits any more is logged by
-  asyncio's logger ("exception was never retrieved", with its traceback): a filter there drops those of failed
-  array reads (tensorstore's "... in OCDBT database")."""
+  asyncio's logger ("exception was never retrieved", or "unhandled exception during asyncio.run() shutdown" where
+  orbax's loop is shut down with the read's task failed, each with its traceback): a filter there drops those of
+  failed array reads (tensorstore's "... in OCDBT database", orbax's "... while reading array index")."""
   import logging
   import sys
   import warnings
@@ -73,8 +74,9 @@ def _quiet_abandoned_reads() -> None:
   # A read coroutine never started when its siblings failed: Python warns about it as the process exits.
   warnings.filterwarnings("ignore", message="coroutine '_read_array_index_and_device_put' was never awaited",
                           category=RuntimeWarning)
+  unretrieved = ("exception was never retrieved", "unhandled exception during asyncio.run() shutdown")
   logging.getLogger("asyncio").addFilter(
-      lambda record: not ("exception was never retrieved" in record.getMessage() and
+      lambda record: not (any(m in record.getMessage() for m in unretrieved) and
                           (abandoned(record.getMessage()) or abandoned(str(record.exc_info and record.exc_info[1])))))
 
   def hook(unraisable):
