@@ -116,4 +116,7 @@ def use_compile_cache(args: argparse.Namespace) -> str | None:
   import jax
 
   jax.config.update("jax_compilation_cache_dir", path)
+  # Every program, not only those that took jax's default of 1 s to compile: on a fast machine a program near that
+  # line is cached by one process and not by the next, so a warm start would still compile it.
+  jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
   return path
