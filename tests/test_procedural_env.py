@@ -11,6 +11,7 @@ import pytest
 
 from eden_jax import gridcode
 from eden_jax.config_checks import ConfigError
+from eden_jax.envs import AutoReset
 from eden_jax.envs.procedural_env import ProceduralConfig, ProceduralNavEnv, make_procedural_env
 from eden_jax.scenes import procedural as pr
 
@@ -109,7 +110,7 @@ def test_a_batch_draws_layouts_only_where_episodes_ended_and_gives_the_states_of
   (which draws one every step): the same states, over steps on which none, fewer than a chunk and several chunks of envs end,
   for two seeds side by side (vmap)."""
   auto = make_procedural_env(ProceduralConfig(layout=SMALL, lidar=True, max_steps=5))
-  assert auto.draw_ended_only and auto.deferred().draw_ended_only
+  assert auto.draw_ended_only and auto.deferred().draw_ended_only and AutoReset(auto.unwrapped).draw_ended_only
   seeds, envs = 2, 16  # chunks of one env
   s = jax.vmap(jax.vmap(auto.reset))(jax.random.split(jax.random.PRNGKey(3), (seeds, envs)))
   offset = jnp.broadcast_to(jnp.arange(envs) % 3, (seeds, envs)).astype(jnp.int32)  # out of phase

@@ -17,7 +17,7 @@ of the boxes in the plane (walls are full height). The observation is the modali
   (`boxes`).
 
 `make_procedural_env` wraps it in `AutoReset`, which draws the next episode's layout (in a batch, only for the
-envs whose episode ended: `AutoReset.step_batch`). With `extra_sensors`
+envs whose episode ended: `COSTLY_START`, `AutoReset.step_batch`). With `extra_sensors`
 ("landmarks", "velocity") info["sensors"] holds the online encoder's inputs: the tag features on the layout
 (`tags`; its tags: `procedural.place_tags`) and the velocity reading; `obs_sensors` and `sensors.size` give the
 reader the observation's layout, as NavEnv's do. `ProceduralPhysicsNavEnv` is the physics tier: the office tier's
@@ -132,6 +132,9 @@ class ProceduralNavEnv(ObservationLayout, Env):
 
   OBSERVATION_INFO = ("rng", "pose", "measured_velocity", "layout")
   """The info entries the observation is read from (`AutoReset`'s deferred terminal observation)."""
+
+  COSTLY_START = True
+  """`start_state` draws a floorplan: `AutoReset.step_batch` draws it only for the envs whose episode ended."""
 
   def __init__(self, config: ProceduralConfig = ProceduralConfig()):
     config.validate()
@@ -390,4 +393,4 @@ def make_procedural_env(config: ProceduralConfig = ProceduralConfig(), auto_rese
   """The env on procedural layouts, auto-resetting onto a new layout after every episode (unbatched); `physics`
   (a `physics.RobotConfig`): the physics tier."""
   env = ProceduralNavEnv(config) if physics is None else ProceduralPhysicsNavEnv(config, physics)
-  return AutoReset(env, draw_ended_only=True) if auto_reset else env
+  return AutoReset(env) if auto_reset else env

@@ -5,9 +5,9 @@ episode of an env would start from the same pose. Here a finished episode
 calls `reset` with a new key drawn from the env's own RNG stream.
 
 Under `vmap` both sides of "ended or not" are computed, so a batch of envs draws
-a fresh episode for every env at every step (brax's pattern too). Where that draw
-is costly (a procedural floorplan per episode), `AutoReset.step_batch` with
-``draw_ended_only`` draws it only for the envs whose episode ended
+a fresh episode for every env at every step (brax's pattern too). Where the env
+says that draw is costly (``COSTLY_START``: a procedural floorplan per episode),
+`AutoReset.step_batch` draws it only for the envs whose episode ended
 (`eden_jax.masked_rows`), with the same numbers as the vmapped `step`.
 """
 
@@ -21,7 +21,7 @@ from eden_jax.masked_rows import map_masked_rows
 
 RESTART_CHUNK_DIVISOR = 32
 """`step_batch` draws fresh episodes in chunks of ceil(envs / 32): a step on which up to 1/32 of the envs end
-(one in ~100 a step once episodes are out of phase) costs one chunk; a step on which more end costs more chunks."""
+costs one chunk; a step on which more end costs more chunks."""
 
 
 class AutoReset(Wrapper):
@@ -47,19 +47,23 @@ class AutoReset(Wrapper):
   trainer: only the truncated ones, `eden_jax.masked_rows`), which saves a second
   camera image per env step in the image modality.
 
-  With ``draw_ended_only``, `step_batch` draws the fresh episodes only for the envs of a batch whose episode
-  ended (for envs whose `start_state` is costly: a floorplan drawn per episode); without it `step_batch` is
+  Where the env's ``COSTLY_START`` is true (its `start_state` draws a floorplan), `step_batch` draws the fresh
+  episodes only for the envs of a batch whose episode ended (`draw_ended_only`); otherwise `step_batch` is
   ``jax.vmap(step)``. Both give the same states.
   """
 
-  def __init__(self, env, terminal_obs: bool = True, draw_ended_only: bool = False):
+  def __init__(self, env, terminal_obs: bool = True):
     super().__init__(env)
     self.terminal_obs = terminal_obs
-    self.draw_ended_only = draw_ended_only
+
+  @property
+  def draw_ended_only(self) -> bool:
+    """Whether `step_batch` draws fresh episodes only where one ended: the env's ``COSTLY_START``."""
+    return bool(getattr(self.env.unwrapped, "COSTLY_START", False))
 
   def deferred(self) -> "AutoReset":
     """This wrapper around the same env, with the terminal observation left to `terminal_observation`."""
-    return AutoReset(self.env, terminal_obs=False, draw_ended_only=self.draw_ended_only)
+    return AutoReset(self.env, terminal_obs=False)
 
   def terminal_observation(self, ended: dict) -> jax.Array:
     """The observation that the transition recorded in ``ended`` (a state's ``info['ended']``) reached, before
