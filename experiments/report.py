@@ -124,10 +124,13 @@ def section_figures(results: Path) -> list[str]:
   return out
 
 
+def _span(lo: float, hi: float | None) -> str:
+  """A shortest-path band's name: 2-4 m, or 12+ m for the open last one."""
+  return f"{lo:g}-{hi:g} m" if hi is not None else f"{lo:g}+ m"
+
+
 def _band(b: dict) -> str:
-  lo, hi = b["shortest_path_m"]
-  return f"{lo:g}-{hi:g} m: {_pct(b['success_rate'])} of {b['episodes']}" if hi is not None else \
-      f"{lo:g}+ m: {_pct(b['success_rate'])} of {b['episodes']}"
+  return f"{_span(*b['shortest_path_m'])}: {_pct(b['success_rate'])} of {b['episodes']}"
 
 
 def section_ppo(results: Path) -> list[str]:
@@ -526,15 +529,12 @@ _DIFFERENCE_NOTES = {
                          "beyond 8 m); the paper does not say how many seeds its figure has",
     "open_room-position": "the appendix reading learns the open room, more slowly than the other inputs (median "
                           "steps to 95 % training success in the sample-efficiency table)",
-    "office_open-grid-kinematic-1s": "the mean falls short of the verdict's 99 % by rounding (98.5-99.4 % across "
-                                     "seeds); 95 % training success comes after a median 27.6 k env steps",
-    "office_complex-grid-kinematic": "the kinematic tier, 0.05 s a step: the successes are the near starts (79 % "
-                                     "under 2 m of path, 60 % at 2-4 m, none beyond 4 m in its success by "
-                                     "shortest-path band): at 6 envs x 1 M steps the recurrent policy does not find "
-                                     "the way round the walls",
-    "office_complex-grid-kinematic-1s": "the kinematic tier, 1 s a step: 97 % under 2 m of path, 76 % at 2-4 m, "
-                                        "18-20 % beyond 4 m; one seed of five finds the way round the walls (63 %), "
-                                        "four stay near 21 %",
+    "office_open-grid-kinematic-1s": "the mean is a rounding below the verdict's 99 %, and 95 % training success "
+                                     "comes within the first few percent of the budget",
+    "office_complex-grid-kinematic": "the kinematic tier, 0.05 s a step: the successes are the near starts; at 6 "
+                                     "envs x 1 M steps the recurrent policy does not find the way round the walls",
+    "office_complex-grid-kinematic-1s": "the kinematic tier, 1 s a step: the near starts and some of the far ones; "
+                                        "one seed of five finds the way round the walls, the others do not",
 }
 
 
@@ -560,9 +560,11 @@ def _defaults_and_differences(rows: list[dict], dev: str) -> list[str]:
       return f"{a['scene']} {_ci(b['test']['success_rate'])} at 1 s against {_ci(a['test']['success_rate'])} at 0.05 s{steps}"
 
     said = "; ".join(said_one(a, b) for a, b in pairs)
+    better = all(b["test"]["success_rate"]["mean"] > a["test"]["success_rate"]["mean"] for a, b in pairs)
+    verdict = "learns every office it was run in better at 1 s" if better else "does not learn every office better at 1 s"
     out += ["**The office step.** The paper preset steps the offices one simulated second at a time "
             "(`--control-period 1`, the physics tier's Twist held over 20 MJX steps of 0.05 s): on the kinematic "
-            f"tier, the paper's recurrent PPO at its budget learns both offices better at 1 s: {said}. The two "
+            f"tier, the paper's recurrent PPO at its budget {verdict}: {said}. The two "
             "sentences of the paper agree on this reading, the appendix's step of \"approximately one simulated "
             "second within Gazebo\" and the training section's \"step size of 0.05 sim_seconds\" as Gazebo's "
             "physics step. The fast and budget presets keep 0.05 s a step, at which their discounts (0.998, 0.995) "
@@ -577,8 +579,10 @@ def _defaults_and_differences(rows: list[dict], dev: str) -> list[str]:
     for r in diff:
       per = ", ".join(_pct(x) for x in r["test"]["per_seed_success"])
       note = _DIFFERENCE_NOTES.get(r["row"])
+      bands = ", ".join(_band(b) for b in r["test"].get("success_by_shortest_path") or [] if b["episodes"])
       out.append(f"- {r['row']} ({r['verdict']}): {_ci(r['test']['success_rate'])} (per seed {per}); the paper: "
-                 f"{r['paper'] or '-'}" + (f". {note[0].upper() + note[1:]}." if note else "."))
+                 f"{r['paper'] or '-'}" + (f". {note[0].upper() + note[1:]}." if note else ".")
+                 + (f" By shortest path: {bands}." if bands else ""))
     out.append("")
   return out
 
@@ -715,7 +719,8 @@ def section_sb3_miniworld(results: Path) -> list[str]:
                 f"{', '.join(ratios)} (the aim: 100x). The MiniWorld env is complex_room rebuilt from "
                 "MiniWorld's rooms and portals, with the paper's motion scheme, rewards and 400-step episodes and the "
                 "ground-truth grid observation; MiniWorld renders its 80x60 camera frame every step (llvmpipe on "
-                "EGL here). Timings on this shared 2-core machine vary by about 30 % from run to run.", ""]
+                "EGL here). Timings on this shared 2-core machine vary by about 30 % from run to run, and the CPU behind "
+                "it changed between the two runs (the later one about twice as fast for both stacks).", ""]
 
 
 def _zs_input(r: dict) -> str:
@@ -725,13 +730,13 @@ def _zs_input(r: dict) -> str:
 
 def _zero_shot_bands(rows: list[tuple[dict, dict]]) -> list[str]:
   """Held-out success by the shortest path's length, the episodes of every seed pooled, for the GPU rows."""
-  rows = [(r, rec) for r, rec in rows if rec["device"] != "cpu-2core" and r["per_seed"][0].get("success_by_shortest_path")]
+  rows = [(r, rec) for r, rec in rows if not rec["device"].startswith("cpu") and r["per_seed"][0].get("success_by_shortest_path")]
   if not rows:
     return []
   edges = [tuple(b["shortest_path_m"]) for b in rows[0][0]["per_seed"][0]["success_by_shortest_path"]]
   out = ["Held-out success by the length of the shortest path from the start into the goal disc (episodes of every "
          "seed pooled):", "",
-         "| floorplans | modality | env steps a seed | " + " | ".join(f"{lo:g}-{hi:g} m" if hi is not None else f"{lo:g} m or more" for lo, hi in edges) + " | machine |",
+         "| floorplans | modality | env steps a seed | " + " | ".join(_span(lo, hi) for lo, hi in edges) + " | machine |",
          "| --- | --- | --- | " + " | ".join("---" for _ in edges) + " | --- |"]
   for r, rec in rows:
     cells = []

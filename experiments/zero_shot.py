@@ -104,6 +104,7 @@ def main(argv: list[str] | None = None) -> int:
       if rc:
         return rc
       r = row(plan, m, run_dir, time.perf_counter() - t0)
+      r["variant"] = variant.lstrip("-")  # the pass-through flags, as in the run directory's name
       r["trajectories_png"] = f"zero_shot_{plan}_{m}{variant.replace('-', '_')}_{tag}_trajectories.png"
       rows.append(r)
       shutil.copy(run_dir / "eval_trajectories.png", args.out / r["trajectories_png"])
@@ -118,7 +119,7 @@ def main(argv: list[str] | None = None) -> int:
   if out.exists():  # the rows of other floorplans and modalities stay (runs split over several calls)
     old = json.loads(out.read_text())
     if old.get("smoke") == args.smoke:
-      key = lambda r: (r["floorplans"], r["modality"], r.get("lidar", False), r.get("policy", "mlp"))
+      key = lambda r: (r["floorplans"], r["modality"], r.get("variant", ""))
       done = {key(r) for r in rows}
       record["rows"] = [r for r in old["rows"] if key(r) not in done] + rows
   out.write_text(json.dumps(record, indent=1) + "\n")
