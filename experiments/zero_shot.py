@@ -56,6 +56,7 @@ def row(floorplan: str, modality: str, run_dir: Path, seconds: float) -> dict:
       "modality": modality,
       "lidar": cfg["env"]["lidar"],
       "policy": cfg["network"]["policy"],
+      "progress_reward": cfg["env"].get("progress_reward", 0.0),
       "layouts": ev["layouts"],
       "env_steps_per_seed": ev["env_steps_per_seed"],
       "num_envs": cfg["ppo"]["num_envs"],

@@ -85,6 +85,37 @@ def test_a_move_into_a_wall_is_rejected_and_the_goal_ends_the_episode(env):
   assert float(nxt.reward) == pytest.approx(-0.01 + 1.0 - 0.2 * 1 / 50)
 
 
+def test_the_progress_reward_pays_the_straight_line_progress_to_the_goal_and_nothing_against_a_wall():
+  c = 0.5
+  env = ProceduralNavEnv(ProceduralConfig(layout=SMALL, max_steps=50, progress_reward=c))
+  state = env.start_state(jax.random.PRNGKey(0))
+  info = {**state.info, "layout": _room(), "pose": jnp.array([1.0, 1.0, 0.0]), "velocity": jnp.array([1.0, 0.0])}
+  state = env.observe(state.replace(info=info))
+  step = jax.jit(env.step)
+  nxt = step(state, jnp.array([1.0, 0.0]))  # 0.5 m east, from (1, 1) to (1.5, 1); the goal at (5, 3)
+  np.testing.assert_allclose(np.asarray(nxt.info["pose"]), [1.5, 1.0, 0.0], atol=1e-6)
+  progress = c * (math.hypot(4.0, 2.0) - math.hypot(3.5, 2.0))
+  assert float(nxt.metrics["reward/progress"]) == pytest.approx(progress, abs=1e-6)
+  assert float(nxt.reward) == pytest.approx(-0.01 + progress, abs=1e-6)
+  info = {**state.info, "pose": jnp.array([5.6, 2.0, 0.0])}  # into the east wall: it stays, no progress
+  nxt = step(env.observe(state.replace(info=info)), jnp.array([1.0, 0.0]))
+  assert float(nxt.metrics["reward/progress"]) == 0.0 and float(nxt.reward) == pytest.approx(-0.11)
+  # Over an episode the terms add up to c times (start distance - end distance): potential-based shaping.
+  env = make_procedural_env(ProceduralConfig(layout=SMALL, max_steps=50, progress_reward=c))
+  s = env.reset(jax.random.PRNGKey(3))
+  start, goal, total = np.asarray(s.info["pose"][:2]), np.asarray(s.info["layout"].goal), 0.0
+  step = jax.jit(env.step)
+  for a in jax.random.uniform(jax.random.PRNGKey(4), (20, 2), minval=-1.0, maxval=1.0):
+    s = step(s, a)
+    assert not float(s.done)  # one episode throughout (its layout's goal is far from these 20 random steps)
+    total += float(s.metrics["reward/progress"])
+  end = np.asarray(s.info["pose"][:2])
+  assert total == pytest.approx(c * (np.linalg.norm(start - goal) - np.linalg.norm(end - goal)), abs=1e-4)
+  assert np.linalg.norm(end - start) > 0.1  # it moved
+  with pytest.raises(ConfigError, match="progress-reward"):
+    ProceduralConfig(layout=SMALL, progress_reward=-0.1).validate()
+
+
 def test_the_observation_holds_the_goals_grid_code_and_every_reset_draws_a_layout(env):
   auto = make_procedural_env(ProceduralConfig(layout=SMALL, max_steps=5))
   reset, step = jax.jit(auto.reset), jax.jit(auto.step)

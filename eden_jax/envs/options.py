@@ -7,6 +7,7 @@ was trained in.
 from __future__ import annotations
 
 import dataclasses
+import math
 
 from eden_jax.config_checks import ConfigError, at_least_zero, one_of, positive
 from eden_jax.envs.physics import DEFAULT_CONTROL_PERIOD
@@ -60,6 +61,10 @@ class EnvOptions:
   """Seconds per MJX physics step (physics tier): an env step is control-period / physics-timestep of them."""
   max_steps: int = 0
   """Episode length before truncation; 0: the scene's (400 in MiniWorld, 1,000 in the office scenes)."""
+  progress_reward: float = 0.0
+  """Scene procedural: reward per metre the agent comes nearer the goal in a straight line, a potential-based
+  shaping term (Ng et al. 1999: it leaves the best policy unchanged; the observation is unchanged). 0: the paper's
+  rewards alone."""
 
   @property
   def control_period_s(self) -> float:
@@ -106,6 +111,8 @@ class EnvOptions:
     if self.procedural:
       self._validate_procedural()
       return
+    if self.progress_reward:
+      raise ConfigError("progress-reward applies to scene procedural only (its goal moves with every episode)")
     try:
       scene = load_scene(self.scene)
     except SceneError as e:
@@ -127,6 +134,8 @@ class EnvOptions:
     if self.modality not in PROCEDURAL_MODALITIES:
       raise ConfigError(f"scene procedural has the {', '.join(PROCEDURAL_MODALITIES)} modalities, not "
                         f"{self.modality!r}")
+    if not (math.isfinite(self.progress_reward) and self.progress_reward >= 0):
+      raise ConfigError(f"progress-reward must be a finite number >= 0, got {self.progress_reward}")
     for name, why in (("detector_miss_rate", "detector misses"), ("detector_noise", "detector noise"),
                       ("control_period", "a control period without --physics (a MiniWorld-tier step)"),
                       ("lidar_rays_per_beam", "sector-averaged LiDAR beams"), ("lidar_noise", "LiDAR noise")):
@@ -167,6 +176,7 @@ class EnvOptions:
       return make_env(self.scene, modality=self.modality, lidar=self.lidar, auto_reset=auto_reset, layout=layout,
                       max_steps=self.max_steps or None, position_encoding=self.position_encoding,
                       image_size=self.image_size, extra_sensors=tuple(extra_sensors),
+                      progress_reward=self.progress_reward,
                       physics=self.make_options()["physics"])
 
     return make_env(self.scene, modality=self.modality, lidar=self.lidar, max_steps=self.max_steps or None,

@@ -68,6 +68,12 @@ class ProceduralConfig:
   reward_goal: float = 1.0
   goal_time_penalty: float = 0.2
   success_radius: float = 0.6
+  progress_reward: float = 0.0
+  """Reward per metre the agent comes nearer the goal in a straight line (0: none, the paper's rewards alone): the
+  potential-based shaping term c (d(s) - d(s')) of Ng, Harada and Russell (1999), d the straight-line distance to
+  the goal, which telescopes over an episode to c (d(start) - d(end)) and so leaves the best policy of the
+  undiscounted task unchanged (under PPO's discount, nearly). The observation is unchanged: the policy still reads
+  only the grid codes (or positions). The success rate, SPL and bands are measured as without it."""
   position_encoding: str = "appendix"
   lidar_beams: int = 36
   lidar_range: float = 5.0
@@ -94,6 +100,8 @@ class ProceduralConfig:
     if unknown:
       raise ConfigError(f"scene procedural has no {', '.join(unknown)} sensor; its extra sensors are "
                         f"{', '.join(EXTRA_SENSORS)}")
+    if not (math.isfinite(self.progress_reward) and self.progress_reward >= 0):
+      raise ConfigError(f"progress-reward must be a finite number >= 0, got {self.progress_reward}")
     positive(self, "max_steps", "v_max", "w_max", "success_radius", "lidar_beams", "lidar_range", "fov_deg",
              "image_size")
     if not 0.0 < self.camera_height < procedural.WALL_HEIGHT:
@@ -182,7 +190,7 @@ class ProceduralNavEnv(ObservationLayout, Env):
             "steps": jnp.zeros((), jnp.int32), "path_length": zero, "start_pose": layout.start,
             "truncation": zero, "rng": rng, "layout": layout, "layout_id": layout_id, "sensors": {}}
     metrics = {"collision": zero, "success": zero, "reward/step": zero, "reward/collision": zero,
-               "reward/goal": zero, "nonfinite_action": zero}
+               "reward/goal": zero, "reward/progress": zero, "nonfinite_action": zero}
     return State(None, self._zero_obs(), zero, zero, metrics, info)
 
   def observe(self, state: State) -> State:
@@ -225,11 +233,15 @@ class ProceduralNavEnv(ObservationLayout, Env):
     r_step = jnp.full((), cfg.reward_step)
     r_col = cfg.reward_collision * f(collided)
     r_goal = f(success) * (cfg.reward_goal - cfg.goal_time_penalty * steps / cfg.max_steps)
+    r_progress = cfg.progress_reward * (jnp.linalg.norm(pose[:2] - layout.goal) -
+                                        jnp.linalg.norm(new_pose[:2] - layout.goal))
     info = {**info, **moved, "pose": new_pose, "velocity": vel, "steps": steps, "path_length": info["path_length"] + jnp.linalg.norm(new_pose[:2] - pose[:2]),
             "truncation": f(truncation), "rng": jax.random.split(info["rng"])[0]}
     metrics = {**state.metrics, "collision": f(collided), "success": f(success), "reward/step": r_step,
-               "reward/collision": r_col, "reward/goal": r_goal, "nonfinite_action": f(~jnp.all(finite)), **extra}
-    return state.replace(reward=r_step + r_col + r_goal, done=f(success | truncation), metrics=metrics, info=info)
+               "reward/collision": r_col, "reward/goal": r_goal, "reward/progress": r_progress,
+               "nonfinite_action": f(~jnp.all(finite)), **extra}
+    return state.replace(reward=r_step + r_col + r_goal + r_progress, done=f(success | truncation), metrics=metrics,
+                         info=info)
 
   def move(self, info: dict, action: jax.Array):
     """The kinematic tier's step: (new pose, new velocity, collided, finite, info updates, metric updates), as
