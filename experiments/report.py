@@ -724,8 +724,10 @@ def section_sb3_miniworld(results: Path) -> list[str]:
 
 
 def _zs_input(r: dict) -> str:
-  """A zero-shot row's input and policy: the modality, + LiDAR, (recurrent)."""
-  return r["modality"] + (" + LiDAR" if r.get("lidar") else "") + (" (recurrent)" if r.get("policy") == "recurrent" else "")
+  """A zero-shot row's input, policy and reward: the modality, + LiDAR, (recurrent), + progress reward."""
+  return (r["modality"] + (" + LiDAR" if r.get("lidar") else "") +
+          (" (recurrent)" if r.get("policy") == "recurrent" else "") +
+          (f", progress reward {r['progress_reward']:g}/m" if r.get("progress_reward") else ""))
 
 
 def _zero_shot_bands(rows: list[tuple[dict, dict]]) -> list[str]:
@@ -752,7 +754,9 @@ def _zero_shot_bands(rows: list[tuple[dict, dict]]) -> list[str]:
                 "(grid: 20 M, 100 M, 300 M steps) raises its success on paths under 4 m, and beyond 6 m it stays at "
                 "about 0. The camera sees the walls and the doors (and the goal only in view), and it is the input that "
                 "succeeds more often on the longer paths. The next experiments: the grid code with LiDAR (`--lidar`), "
-                "and a recurrent policy (`--policy recurrent`), which can remember the walls it has met."]
+                "a recurrent policy (`--policy recurrent`), which can remember the walls it has met, and a "
+                "potential-based progress reward (`--progress-reward`, the observation unchanged), which pays each "
+                "step's straight-line progress to the goal."]
 
 
 def section_zero_shot(results: Path) -> list[str]:
