@@ -1,0 +1,60 @@
+#!/usr/bin/env bash
+# The GPU figures the open issues still owe, in one command, from the repository root (after the wheels' prelude):
+#
+#   tools/gpu/owed_gpu.sh SECONDS OUT
+#
+# Stages, in order, each within the time left (STAGES="a b" runs only those):
+#   profile      tools/profile_procedural.py at 65,536 envs (issue 68: where the procedural env's 2.1x goes)
+#   zs_progress  zero-shot, grid with --progress-reward 0.1 on drawn layouts, 100 M steps (issue 68; grid alone: 22.9 %)
+#   zs_lidar     zero-shot, grid + LiDAR on both floorplans, 20 M steps (issue 68: the record; drawn's log read 21.4 %)
+#   zs_recurrent zero-shot, grid with the recurrent policy on drawn layouts, 20 M steps (issue 68)
+#   physics      bench recurrent, office_complex, physics tier, paper preset, 5 seeds, alone on the card (issue 64:
+#                plans the physics office rows)
+# A stage that finished is marked in runs/owed/ and skipped by the next call on the same warm machine; a zero-shot
+# stage cut by the time limit resumes there (zero_shot_gpu.sh). What comes back stays within the machine's 8 files:
+# OUT/owed.log (every stage's output), the two bench records and one all.tgz per zero-shot stage (OUT/<stage>/);
+# copy the records into experiments/results/ with the card's name.
+set -uo pipefail
+secs=$1
+out=$2
+mkdir -p "$out" runs/owed
+export PYTHONUNBUFFERED=1 XLA_PYTHON_CLIENT_PREALLOCATE=false
+export JAX_COMPILATION_CACHE_DIR=$PWD/runs/xla_cache
+nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
+stages=${STAGES:-profile zs_progress zs_lidar zs_recurrent physics}
+
+left() { echo $((secs - SECONDS - 15)); }
+stage() {  # stage NAME CAP COMMAND...: COMMAND within min(CAP, the time left), marked done on exit 0
+  local name=$1 cap=$2
+  shift 2
+  [[ " $stages " == *" $name "* && ! -f runs/owed/$name.done ]] || return 0
+  local t
+  t=$(left)
+  ((t > cap)) && t=$cap
+  ((t < 60)) && { echo "$name: skipped, ${t}s left"; return 0; }
+  echo "== $name: up to ${t}s at ${SECONDS}s" | tee -a "$out/owed.log"
+  OWED_SECS=$t "$@" 2>&1 | grep -v "Constant folding\|slow_operation" >> "$out/owed.log"
+  local rc=${PIPESTATUS[0]}
+  echo "== $name: exit $rc at ${SECONDS}s" | tee -a "$out/owed.log"
+  [[ $rc == 0 ]] && touch "runs/owed/$name.done"
+}
+zs() {  # zs FLOORPLANS FLAGS STEPS: zero_shot_gpu.sh's grid rows with those flags
+  ZS_SKIP_BENCH=1 ZS_MODALITIES=grid ZS_FLOORPLANS=$1 ZS_FLAGS=$2 ZS_STEPS=$3 \
+    tools/gpu/zero_shot_gpu.sh "$OWED_SECS" "$out/$OWED_STAGE"
+  grep -q "^zero_shot: exit 0" <(tar xzf "$out/$OWED_STAGE/all.tgz" -O zero_shot.log 2>/dev/null)
+}
+profile() {
+  timeout "$OWED_SECS" python tools/profile_procedural.py --num-envs 65536 --steps 200 --repeats 3 \
+    --out "$out/profile_procedural_65536.json"
+}
+physics() {
+  timeout "$OWED_SECS" python -m eden_jax.bench recurrent --scene office_complex --physics --unrolls 16 \
+    --num-seeds 5 --iterations 1 --repeats 1 --out "$out/bench_recurrent_office_complex_physics.json"
+}
+
+stage profile 120 profile
+OWED_STAGE=zs_progress stage zs_progress 420 zs drawn "--progress-reward 0.1" 100e6
+OWED_STAGE=zs_lidar stage zs_lidar 560 zs "drawn complex_room" "--lidar" 20e6
+OWED_STAGE=zs_recurrent stage zs_recurrent 560 zs drawn "--policy recurrent" 20e6
+stage physics 300 physics
+tail -30 "$out/owed.log"
