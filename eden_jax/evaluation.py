@@ -85,7 +85,8 @@ def make_episode_runner(trainer, episodes: int, num_trajectories: int = 8, deter
     per_layout = {}
     if hasattr(env, "references"):  # shortest paths on each episode's own layout, 64 layouts at a time
       per_layout = jax.lax.map(env.references, s, batch_size=64)
-      per_layout.update(layout_id=s.info["layout_id"], layouts=jax.tree.map(lambda x: x[:n], s.info["layout"]))
+      # The figures' layouts whole, tags included (the states carry them only where a sensor reads them).
+      per_layout.update(layout_id=s.info["layout_id"], layouts=jax.vmap(env.drawn_layout)(s.info["layout_id"][:n]))
     zeros = jnp.zeros(episodes)
     carry = None if reader is None else reader.fresh_carry(s.obs)
     pcarry = trainer.initial_policy_carry(episodes)

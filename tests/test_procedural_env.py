@@ -400,6 +400,39 @@ def test_the_physics_tier_stops_the_base_at_each_envs_own_walls():
   first = np.argmax(np.asarray(hits) > 0, axis=1)
   assert np.asarray(hits).any(axis=1).all() and first[0] < first[1]  # the nearer wall is met first
   assert float(xs[1, first[0]]) < 3.0  # while the other env's base is still short of x = 3 (its lane is free)
+  held_out = env.with_layout_stream("held_out")  # the zero-shot test runs on the same tier, the same robot
+  assert type(held_out) is ProceduralPhysicsNavEnv and held_out.robot == env.robot
+  assert held_out.config.layout_stream == "held_out"
+
+
+def test_a_state_carries_the_tags_only_where_a_sensor_reads_them_and_steps_the_same_without():
+  grid = make_procedural_env(ProceduralConfig(layout=SMALL, max_steps=30))
+  carried = make_procedural_env(ProceduralConfig(layout=SMALL, max_steps=30))
+  carried.unwrapped.reads_tags = True  # the same env, its tags carried as the camera's or the encoder's would be
+  assert not grid.unwrapped.reads_tags
+  assert make_procedural_env(ProceduralConfig(layout=SMALL, extra_sensors=("landmarks",))).unwrapped.reads_tags
+  assert make_procedural_env(ProceduralConfig(layout=SMALL, modality="image")).unwrapped.reads_tags
+  keys = jax.random.split(jax.random.PRNGKey(5), 4)
+  actions = jax.random.uniform(jax.random.PRNGKey(6), (40, 4, 2), minval=-1.0, maxval=1.0)
+
+  def run(env):
+    def body(s, a):
+      s = env.step_batch(s, a)
+      return s, (s.obs, s.info["pose"], s.done)
+    s0 = jax.vmap(env.reset)(keys)
+    return s0, jax.lax.scan(body, s0, actions)[1]
+
+  (s_grid, out_grid), (s_tags, out_tags) = jax.jit(lambda: run(grid))(), jax.jit(lambda: run(carried))()
+  assert s_grid.info["layout"].tag_mask.shape == (4, 0)
+  assert s_tags.info["layout"].tag_mask.shape == (4, SMALL.max_tags) and bool(s_tags.info["layout"].tag_mask.any())
+  assert float(out_grid[2].sum()) >= 1  # an episode ended within the 40 steps: the resets are compared too
+  np.testing.assert_array_equal(np.asarray(out_grid[2]), np.asarray(out_tags[2]))  # the same episodes end
+  for a, b in zip(out_grid[:2], out_tags[:2]):  # floats within 1e-6: two programs, XLA's fusion order (1 ulp)
+    np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=0, atol=1e-6)
+  # The whole layout comes back from its id, tags included: the one the tags-carrying state holds.
+  whole = jax.vmap(grid.unwrapped.drawn_layout)(s_grid.info["layout_id"])
+  for a, b in zip(whole, s_tags.info["layout"]):
+    np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=0, atol=1e-6)  # masks exactly, floats to 1 ulp
 
 
 def test_the_top_view_draws_the_walls_the_goal_and_the_agent_where_they_are():

@@ -162,6 +162,10 @@ class ProceduralNavEnv(ObservationLayout, Env):
     self.sensors = SensorSizes(self)
     self.caster = Caster(config.image_size, config.image_size, math.radians(config.fov_deg), config.camera_height)
     self._tag_rgb = jnp.asarray(procedural.tag_palette(config.layout.max_tags), jnp.float32)
+    self.reads_tags = config.modality == "image" or "landmarks" in config.extra_sensors
+    """Whether a sensor reads the layout's tags (the camera, the encoder's tag features): otherwise the state's
+    layout carries none (`Layout.without_tags`; on the 2-core CPU a grid step at 4,096 envs took 15.2-17.3 ms with
+    them carried, 11.5 ms without), and `drawn_layout` gives them back."""
 
   # -- brax Env interface --------------------------------------------------------------
 
@@ -184,7 +188,9 @@ class ProceduralNavEnv(ObservationLayout, Env):
   def start_state(self, rng: jax.Array) -> State:
     rng, k_layout = jax.random.split(rng)
     layout_id = procedural.draw_layout_id(k_layout, self.config.layout_stream)
-    layout = procedural.layout_for_id(layout_id, self.config.layout)
+    layout = self.drawn_layout(layout_id)
+    if not self.reads_tags:
+      layout = layout.without_tags()
     zero = jnp.zeros(())
     info = {"pose": layout.start, "velocity": jnp.zeros(2), "measured_velocity": jnp.zeros(2),
             "steps": jnp.zeros((), jnp.int32), "path_length": zero, "start_pose": layout.start,
@@ -255,6 +261,10 @@ class ProceduralNavEnv(ObservationLayout, Env):
     return new_pose, vel, collided, jnp.ones((), bool), {"measured_velocity": jnp.where(collided, 0.0, vel)}, {}
 
   # -- what the evaluation measures against ----------------------------------------------------------------
+
+  def drawn_layout(self, layout_id: jax.Array) -> procedural.Layout:
+    """The whole layout of `layout_id`, tags included (the state's may carry none: `reads_tags`)."""
+    return procedural.layout_for_id(layout_id, self.config.layout)
 
   def with_layout_stream(self, stream: str) -> "ProceduralNavEnv":
     """This env drawing its layouts from `stream` (train | held_out)."""
@@ -388,6 +398,10 @@ class ProceduralPhysicsNavEnv(ProceduralNavEnv):
     self._chassis = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, physics.CHASSIS)
     self._wall_ids = np.asarray([mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, physics.WALL_GEOM.format(i))
                                  for i in range(config.layout.max_walls)])
+
+  def with_layout_stream(self, stream: str) -> "ProceduralPhysicsNavEnv":
+    """This env (the same robot, the physics tier) drawing its layouts from `stream` (train | held_out)."""
+    return ProceduralPhysicsNavEnv(dataclasses.replace(self.config, layout_stream=stream), self.robot)
 
   def start_state(self, rng: jax.Array) -> State:
     state = super().start_state(rng)

@@ -78,7 +78,7 @@ class AutoReset(Wrapper):
     inner = self.env.unwrapped
     ended = inner.transition(self._strip(state), action)
     rng, key = jax.random.split(ended.info["rng"])
-    return self._restart(ended, rng, self._fresh_info(inner.start_state(key), ended))
+    return self._restart(ended, rng, self._pick(ended, self._fresh_info(inner.start_state(key), ended)))
 
   def step_batch(self, state: State, action: jax.Array) -> State:
     """`step` of a batch of envs (a leading axis on `state` and `action`); with ``draw_ended_only`` the fresh
@@ -89,26 +89,36 @@ class AutoReset(Wrapper):
     ended = jax.vmap(inner.transition)(self._strip(state), action)
     keys = jax.vmap(jax.random.split)(ended.info["rng"])  # [B, 2, ...]: the same split as `step`'s, per env
     chunk = -(-action.shape[0] // RESTART_CHUNK_DIVISOR)
-    fresh = map_masked_rows(lambda k: self._fresh_info(jax.vmap(inner.start_state)(k), ended), ended.done > 0,
-                            chunk, keys[:, 1])
-    return jax.vmap(self._restart)(ended, keys[:, 0], fresh)
+    # The ended envs' fresh episodes scattered into the others' continuing ones: `_pick` for the whole batch.
+    info = map_masked_rows(lambda k: self._fresh_info(jax.vmap(inner.start_state)(k), ended), ended.done > 0,
+                           chunk, keys[:, 1], base=self._kept(ended))
+    return jax.vmap(self._restart)(ended, keys[:, 0], info)
 
   @staticmethod
   def _fresh_info(fresh: State, ended: State) -> dict:
     """The fresh episode's entries that replace the ended one's (all of info but the sensors)."""
     return {k: fresh.info[k] for k in ended.info if k != "sensors"}
 
-  def _restart(self, ended: State, rng: jax.Array, fresh_info: dict) -> State:
-    """One env after its transition `ended`: where it ended, the fresh episode's `fresh_info`; then observed."""
-    inner = self.env.unwrapped
-    terminal_obs = inner.observation(ended) if self.terminal_obs else None
+  @staticmethod
+  def _kept(ended: State) -> dict:
+    """The ended transition's entries that go on where the episode did not end (all of info but the sensors)."""
+    return {k: v for k, v in ended.info.items() if k != "sensors"}
+
+  def _pick(self, ended: State, fresh_info: dict) -> dict:
+    """One env's entries after its transition `ended`: the fresh episode's `fresh_info` where it ended, else its
+    own."""
     done = ended.done > 0
 
     def pick(new, old):
       return jnp.where(jnp.reshape(done, done.shape + (1,) * (old.ndim - done.ndim)), new, old)
 
-    keep = {k: v for k, v in ended.info.items() if k != "sensors"}
-    info = jax.tree.map(pick, fresh_info, keep)
+    return jax.tree.map(pick, fresh_info, self._kept(ended))
+
+  def _restart(self, ended: State, rng: jax.Array, info: dict) -> State:
+    """One env after its transition `ended`, its entries `info` picked (`_pick`): observed."""
+    inner = self.env.unwrapped
+    terminal_obs = inner.observation(ended) if self.terminal_obs else None
+    info = dict(info)
     info["rng"] = rng
     info["truncation"] = ended.info["truncation"]
     info["sensors"] = {}
