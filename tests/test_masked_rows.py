@@ -27,6 +27,20 @@ def test_selected_rows_equal_the_dense_result_and_the_rest_are_zero(selected):
     np.testing.assert_array_equal(np.asarray(got[k]), ref)
 
 
+@pytest.mark.parametrize("selected", [0, 5, 16])
+def test_with_a_base_the_unselected_rows_are_the_bases(selected):
+  rng = np.random.default_rng(10 + selected)
+  b, chunk = 16, 4
+  rows = {"x": jnp.asarray(rng.normal(size=(b, 5)), jnp.float32), "k": jnp.arange(b, dtype=jnp.float32)}
+  base = {"sum": jnp.asarray(rng.normal(size=b), jnp.float32), "id": jnp.full((b,), -7, jnp.int32)}
+  mask = np.zeros(b, bool)
+  mask[rng.choice(b, selected, replace=False)] = True
+  got = jax.jit(lambda m, base: map_masked_rows(_fn, m, chunk, rows, base=base))(jnp.asarray(mask), base)
+  dense = _fn(rows)
+  for k in dense:
+    np.testing.assert_array_equal(np.asarray(got[k]), np.where(mask, np.asarray(dense[k]), np.asarray(base[k])))
+
+
 def test_under_vmap_each_batch_element_keeps_its_own_rows():
   b, chunk = 8, 3
   x = jnp.asarray(np.random.default_rng(0).normal(size=(2, b, 4)), jnp.float32)
