@@ -4,7 +4,9 @@
 #   tools/gpu/owed_gpu.sh SECONDS OUT
 #
 # Stages, in order, each within the time left (STAGES="a b" runs only those):
-#   profile      tools/profile_procedural.py at 65,536 envs (issue 68: where the procedural env's 2.1x goes)
+#   bench_env    bench env on procedural layouts and on complex_room, 65,536 envs, one after the other (issue 68's
+#                target, within 2x; 2.10x on the H200 before the states stopped carrying unread tags)
+#   profile      tools/profile_procedural.py at 65,536 envs (issue 68: where the rest of the gap goes)
 #   zs_progress  zero-shot, grid with --progress-reward 0.1 on drawn layouts, 100 M steps (issue 68; grid alone: 22.9 %)
 #   zs_lidar     zero-shot, grid + LiDAR on both floorplans, 20 M steps (issue 68: the record; drawn's log read 21.4 %)
 #   zs_recurrent zero-shot, grid with the recurrent policy on drawn layouts, 20 M steps (issue 68)
@@ -12,7 +14,7 @@
 #                plans the physics office rows)
 # A stage that finished is marked in runs/owed/ and skipped by the next call on the same warm machine; a zero-shot
 # stage cut by the time limit resumes there (zero_shot_gpu.sh). What comes back stays within the machine's 8 files:
-# OUT/owed.log (every stage's output), the two bench records and one all.tgz per zero-shot stage (OUT/<stage>/);
+# OUT/owed.log (every stage's output), four bench records and one all.tgz per zero-shot stage (OUT/<stage>/);
 # copy the records into experiments/results/ with the card's name.
 set -uo pipefail
 secs=$1
@@ -21,7 +23,7 @@ mkdir -p "$out" runs/owed
 export PYTHONUNBUFFERED=1 XLA_PYTHON_CLIENT_PREALLOCATE=false
 export JAX_COMPILATION_CACHE_DIR=$PWD/runs/xla_cache
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
-stages=${STAGES:-profile zs_progress zs_lidar zs_recurrent physics}
+stages=${STAGES:-bench_env profile zs_progress zs_lidar zs_recurrent physics}
 
 left() { echo $((secs - SECONDS - 15)); }
 stage() {  # stage NAME CAP COMMAND...: COMMAND within min(CAP, the time left), marked done on exit 0
@@ -43,6 +45,12 @@ zs() {  # zs FLOORPLANS FLAGS STEPS: zero_shot_gpu.sh's grid rows with those fla
     tools/gpu/zero_shot_gpu.sh "$OWED_SECS" "$out/$OWED_STAGE"
   grep -q "^zero_shot: exit 0" <(tar xzf "$out/$OWED_STAGE/all.tgz" -O zero_shot.log 2>/dev/null)
 }
+bench_env() {
+  for s in procedural complex_room; do
+    timeout $((OWED_SECS / 2)) python -m eden_jax.bench env --scene "$s" --num-envs 65536 --steps 200 --repeats 3 \
+      --out "$out/bench_env_${s}_65536.json" || return 1
+  done
+}
 profile() {
   timeout "$OWED_SECS" python tools/profile_procedural.py --num-envs 65536 --steps 200 --repeats 3 \
     --out "$out/profile_procedural_65536.json"
@@ -52,6 +60,7 @@ physics() {
     --num-seeds 5 --iterations 1 --repeats 1 --out "$out/bench_recurrent_office_complex_physics.json"
 }
 
+stage bench_env 200 bench_env
 stage profile 120 profile
 OWED_STAGE=zs_progress stage zs_progress 420 zs drawn "--progress-reward 0.1" 100e6
 OWED_STAGE=zs_lidar stage zs_lidar 560 zs "drawn complex_room" "--lidar" 20e6
