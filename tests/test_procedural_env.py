@@ -423,7 +423,7 @@ def test_a_state_carries_the_tags_only_where_a_sensor_reads_them_and_steps_the_s
     return s0, jax.lax.scan(body, s0, actions)[1]
 
   (s_grid, out_grid), (s_tags, out_tags) = jax.jit(lambda: run(grid))(), jax.jit(lambda: run(carried))()
-  assert s_grid.info["layout"].tag_mask.shape == (4, 0)
+  assert s_grid.info["layout"].tag_mask.shape == (4, 1) and not bool(s_grid.info["layout"].tag_mask.any())
   assert s_tags.info["layout"].tag_mask.shape == (4, SMALL.max_tags) and bool(s_tags.info["layout"].tag_mask.any())
   assert float(out_grid[2].sum()) >= 1  # an episode ended within the 40 steps: the resets are compared too
   np.testing.assert_array_equal(np.asarray(out_grid[2]), np.asarray(out_tags[2]))  # the same episodes end

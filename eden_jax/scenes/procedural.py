@@ -186,13 +186,13 @@ class Layout(NamedTuple):
   tag_mask: jax.Array
 
   def without_tags(self) -> "Layout":
-    """This layout with no tag slots (zero-length tag arrays): what an env state carries where no sensor reads the
-    tags, since every env step moves the state's layout and the tags are most of it (`layout_for_id` gives them
-    back)."""
+    """This layout with one empty tag slot instead of its tags: what an env state carries where no sensor reads
+    the tags, since every env step moves the state's layout and the tags are most of it (`layout_for_id` gives
+    them back). One slot, not none: orbax cannot checkpoint arrays of zero size."""
     lead = self.tag_mask.shape[:-1]
-    return self._replace(tag_corners=jnp.zeros(lead + (0, 4, 3), self.tag_corners.dtype),
-                         tag_normals=jnp.zeros(lead + (0, 3), self.tag_normals.dtype),
-                         tag_mask=jnp.zeros(lead + (0,), bool))
+    return self._replace(tag_corners=jnp.zeros(lead + (1, 4, 3), self.tag_corners.dtype),
+                         tag_normals=jnp.zeros(lead + (1, 3), self.tag_normals.dtype),
+                         tag_mask=jnp.zeros(lead + (1,), bool))
 
 
 # The tags: squares of TAG_SIZE m, their centre TAG_HEIGHT m up, TAG_OFFSET m in front of their wall's face (the
