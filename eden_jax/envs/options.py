@@ -7,7 +7,6 @@ was trained in.
 from __future__ import annotations
 
 import dataclasses
-import math
 
 from eden_jax.config_checks import ConfigError, at_least_zero, one_of, positive
 from eden_jax.envs.physics import DEFAULT_CONTROL_PERIOD
@@ -134,8 +133,6 @@ class EnvOptions:
     if self.modality not in PROCEDURAL_MODALITIES:
       raise ConfigError(f"scene procedural has the {', '.join(PROCEDURAL_MODALITIES)} modalities, not "
                         f"{self.modality!r}")
-    if not (math.isfinite(self.progress_reward) and self.progress_reward >= 0):
-      raise ConfigError(f"progress-reward must be a finite number >= 0, got {self.progress_reward}")
     for name, why in (("detector_miss_rate", "detector misses"), ("detector_noise", "detector noise"),
                       ("control_period", "a control period without --physics (a MiniWorld-tier step)"),
                       ("lidar_rays_per_beam", "sector-averaged LiDAR beams"), ("lidar_noise", "LiDAR noise")):

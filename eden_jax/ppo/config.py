@@ -455,7 +455,7 @@ def _validate_layout(cfg: TrainConfig) -> None:
     return
   from eden_jax.envs.procedural_env import ProceduralConfig, check_robot_fits
 
-  ProceduralConfig(layout=cfg.layout, modality=cfg.env.modality).validate()
+  ProceduralConfig(layout=cfg.layout, modality=cfg.env.modality, progress_reward=cfg.env.progress_reward).validate()
   if cfg.env.physics:
     from eden_jax.envs.physics import RobotConfig
 
