@@ -697,7 +697,7 @@ def section_sb3_miniworld(results: Path) -> list[str]:
   """tools/sb3_miniworld.py's records: the original stack (SB3 training in MiniWorld) and eden_jax's fast preset,
   one after the other in one run."""
   out = ["| stack | setting | env steps/s (training) | machine |", "| --- | --- | --- | --- |"]
-  ratios = []
+  ratios, sb3_rates = [], []
   for path in sorted(results.glob("sb3_miniworld_*.json")):
     rec = json.loads(path.read_text())
     e = rec["eden_jax"]
@@ -712,15 +712,25 @@ def section_sb3_miniworld(results: Path) -> list[str]:
                  f"{rec['sb3_miniworld_no_render']['env_steps_per_s']:,.0f} | {machine} |")
     out.append(f"| eden_jax | complex_room / grid, fast preset, {e['num_envs']} envs, one seed | "
                f"{e['env_steps_per_s']:,.0f} (compile {e['compile_s']:.1f} s apart) | {machine} |")
-    ratios.append(f"{rec['ratio']:.0f}x on the {machine}")
+    pairs = rec.get("pairs", [rec])
+    sb3_rates += [p["sb3_miniworld"]["env_steps_per_s"] for p in pairs]
+    if len(pairs) > 1:
+      each = ", ".join(f"{p['ratio']:.0f}x ({p['eden_jax']['env_steps_per_s'] / 1e3:.1f} k / "
+                       f"{p['sb3_miniworld']['env_steps_per_s']:.0f})" for p in pairs)
+      ratios.append(f"{rec['ratio']:.0f}x on the {machine}, the median of {len(pairs)} pairs measured in turn (the "
+                    f"rows above are its median pair; each pair, eden_jax k env steps/s / SB3's: {each})")
+    else:
+      ratios.append(f"{rec['ratio']:.0f}x on the {machine}")
   if len(out) == 2:
     return ["No record yet: `python tools/sb3_miniworld.py` (needs `pip install -e '.[miniworld]'`).", ""]
   return out + ["", f"eden_jax's fast preset over SB3 + MiniWorld, measured one after the other in one run: "
-                f"{', '.join(ratios)} (the aim: 100x). The MiniWorld env is complex_room rebuilt from "
+                f"{'; '.join(ratios)} (the aim: 100x). The MiniWorld env is complex_room rebuilt from "
                 "MiniWorld's rooms and portals, with the paper's motion scheme, rewards and 400-step episodes and the "
                 "ground-truth grid observation; MiniWorld renders its 80x60 camera frame every step (llvmpipe on "
-                "EGL here). Timings on this shared 2-core machine vary by about 30 % from run to run, and the CPU behind "
-                "it changed between the two runs (the later one about twice as fast for both stacks).", ""]
+                "EGL here). Timings on this shared 2-core machine drift by tens of percent from minute to minute, and "
+                "the machine behind it changes between sessions: SB3 + MiniWorld measured "
+                f"{min(sb3_rates):,.0f}-{max(sb3_rates):,.0f} env steps/s over these records, a spread that moves the "
+                "ratio more than eden_jax's own.", ""]
 
 
 def _zs_input(r: dict) -> str:

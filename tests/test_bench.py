@@ -124,8 +124,9 @@ def test_the_sb3_miniworld_tool_names_what_it_lacks_and_refuses_bad_counts():
   from pathlib import Path
 
   tool = Path(__file__).resolve().parents[1] / "tools" / "sb3_miniworld.py"
-  bad = subprocess.run([sys.executable, str(tool), "--sb3-steps", "0"], capture_output=True, text=True, timeout=120)
-  assert bad.returncode == 2 and "must be positive" in bad.stderr
+  for flag in ("--sb3-steps", "--pairs"):
+    bad = subprocess.run([sys.executable, str(tool), flag, "0"], capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and "must be positive" in bad.stderr, flag
   try:
     import miniworld  # noqa: F401
     import stable_baselines3  # noqa: F401
@@ -134,3 +135,29 @@ def test_the_sb3_miniworld_tool_names_what_it_lacks_and_refuses_bad_counts():
     pass
   run = subprocess.run([sys.executable, str(tool)], capture_output=True, text=True, timeout=120)
   assert run.returncode == 1 and "pip install -e '.[miniworld]'" in run.stderr and "Traceback" not in run.stderr
+
+
+def test_the_report_gives_the_median_of_the_sb3_miniworld_pairs_and_each_pair(tmp_path):
+  """A record of tools/sb3_miniworld.py --pairs 3 (numbers made up here): the report names the median ratio of the
+  pairs (hand-computed: ratios 100, 120, 90 -> 100) and every pair's own figures."""
+  import importlib.util
+  from pathlib import Path
+
+  spec = importlib.util.spec_from_file_location("report", Path(__file__).resolve().parents[1] / "experiments" / "report.py")
+  report = importlib.util.module_from_spec(spec)
+  spec.loader.exec_module(report)
+
+  def pair(eden, sb3):
+    return {"sb3_miniworld": {"env_steps_per_s": sb3, "num_envs": 10, "vec_env": "subproc",
+                              "versions": {"stable_baselines3": "2.9.2", "miniworld": "2.1.0", "torch": "2.13.0"}},
+            "eden_jax": {"env_steps_per_s": eden, "num_envs": 64, "compile_s": 5.0, "platform": "cpu",
+                         "cpu_count": 2, "cpu_model": "AMD EPYC"},
+            "ratio": eden / sb3}
+
+  pairs = [pair(50_000, 500), pair(60_000, 500), pair(45_000, 500)]
+  rec = {**pairs[0], "ratio": 100.0, "pairs": pairs}
+  (tmp_path / "sb3_miniworld_cpu-2core.json").write_text(json.dumps(rec))
+  text = "\n".join(report.section_sb3_miniworld(tmp_path))
+  assert "100x on the 2-core CPU, AMD EPYC, the median of 3 pairs" in text
+  assert "100x (50.0 k / 500), 120x (60.0 k / 500), 90x (45.0 k / 500)" in text
+  assert "| 50,000 (compile 5.0 s apart) |" in text and "measured 500-500 env steps/s" in text

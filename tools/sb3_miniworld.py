@@ -19,6 +19,8 @@ renderer costs; the ratio is always taken against the rendering env, MiniWorld's
 **The eden_jax side** is `eden_jax.bench.bench_train` of the fast preset (complex_room, grid, one seed),
 compiled first, timed after a warm-up.
 
+`--pairs N` measures the two one after the other N times: each pair's ratio is taken within the pair (this
+machine's speed drifts by tens of percent between minutes), and the record's ratio is the median of them.
 Writes sb3_miniworld_<device>.json into `--out`.
 """
 
@@ -200,21 +202,34 @@ def main(argv=None) -> int:
   ap.add_argument("--no-render", action="store_true", help="skip MiniWorld's per-step camera frame (also measured)")
   ap.add_argument("--iterations", type=int, default=10, help="eden_jax: training iterations per timed call")
   ap.add_argument("--repeats", type=int, default=3)
+  ap.add_argument("--pairs", type=int, default=1,
+                  help="measure SB3 + MiniWorld, then eden_jax, this many times in turn (the machine's speed drifts: "
+                       "each pair's ratio is taken within the pair, and the record's ratio is their median)")
   ap.add_argument("--out", type=Path, default=Path("experiments/results"))
   args = ap.parse_args(argv)
-  if args.sb3_steps <= 0 or args.iterations <= 0 or args.repeats <= 0:
-    ap.error("--sb3-steps, --iterations and --repeats must be positive")
+  if min(args.sb3_steps, args.iterations, args.repeats, args.pairs) <= 0:
+    ap.error("--sb3-steps, --iterations, --repeats and --pairs must be positive")
   _need_extras()
   rec = {"tool": "sb3_miniworld", "scene": SCENE, "modality": "grid"}
-  print(f"SB3 + MiniWorld ({args.vec_env}), {args.sb3_steps:,} env steps ...", flush=True)
-  rec["sb3_miniworld"] = train_sb3(args.sb3_steps, args.vec_env, render=True)
-  print(f"  {rec['sb3_miniworld']['env_steps_per_s']:,.0f} env steps/s", flush=True)
-  if args.no_render:
-    rec["sb3_miniworld_no_render"] = train_sb3(args.sb3_steps, args.vec_env, render=False)
-    print(f"  without the camera frame: {rec['sb3_miniworld_no_render']['env_steps_per_s']:,.0f} env steps/s")
-  print("eden_jax, fast preset ...", flush=True)
-  rec["eden_jax"] = eden_jax_fast(args.iterations, args.repeats)
-  rec["ratio"] = rec["eden_jax"]["env_steps_per_s"] / rec["sb3_miniworld"]["env_steps_per_s"]
+  pairs = []
+  for i in range(args.pairs):
+    print(f"pair {i + 1} of {args.pairs}: SB3 + MiniWorld ({args.vec_env}), {args.sb3_steps:,} env steps ...", flush=True)
+    pair = {"sb3_miniworld": train_sb3(args.sb3_steps, args.vec_env, render=True)}
+    print(f"  {pair['sb3_miniworld']['env_steps_per_s']:,.0f} env steps/s", flush=True)
+    if args.no_render:
+      pair["sb3_miniworld_no_render"] = train_sb3(args.sb3_steps, args.vec_env, render=False)
+      print(f"  without the camera frame: {pair['sb3_miniworld_no_render']['env_steps_per_s']:,.0f} env steps/s")
+    print("  eden_jax, fast preset ...", flush=True)
+    pair["eden_jax"] = eden_jax_fast(args.iterations, args.repeats)
+    pair["ratio"] = pair["eden_jax"]["env_steps_per_s"] / pair["sb3_miniworld"]["env_steps_per_s"]
+    print(f"  eden_jax {pair['eden_jax']['env_steps_per_s']:,.0f} env steps/s: {pair['ratio']:.0f}x", flush=True)
+    pairs.append(pair)
+  # The record's own keys are the pair of the median ratio (the lower middle one for an even count).
+  ranked = sorted(range(len(pairs)), key=lambda i: pairs[i]["ratio"])
+  rec.update(pairs[ranked[(len(pairs) - 1) // 2]])
+  rec["ratio"] = float(np.median([p["ratio"] for p in pairs]))
+  if len(pairs) > 1:
+    rec["pairs"] = pairs
   dev = rec["eden_jax"]
   tag = f"cpu-{dev['cpu_count']}core" if dev["platform"] == "cpu" else dev["device"].replace(" ", "_")
   args.out.mkdir(parents=True, exist_ok=True)
@@ -222,8 +237,9 @@ def main(argv=None) -> int:
   tmp = path.with_name(path.name + ".tmp")
   tmp.write_text(json.dumps(rec, indent=1) + "\n")
   tmp.replace(path)
-  print(f"wrote {path}: eden_jax {dev['env_steps_per_s']:,.0f} env steps/s, SB3 + MiniWorld "
-        f"{rec['sb3_miniworld']['env_steps_per_s']:,.0f}: {rec['ratio']:.0f}x")
+  print(f"wrote {path}: " + (f"median of {len(pairs)} pairs {rec['ratio']:.0f}x" if len(pairs) > 1 else
+                              f"eden_jax {dev['env_steps_per_s']:,.0f} env steps/s, SB3 + MiniWorld "
+                              f"{rec['sb3_miniworld']['env_steps_per_s']:,.0f}: {rec['ratio']:.0f}x"))
   return 0
 
 
