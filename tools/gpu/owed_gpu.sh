@@ -70,7 +70,7 @@ sweeps() {  # both sweeps side by side (each is latency-bound: 48 members of 6 e
   for p in "${pids[@]}"; do wait "$p" || rc=1; done
   mkdir -p runs/sweeps
   cp runs/sweeps_*.log runs/sweeps/ 2>/dev/null
-  tail -5 runs/sweeps_*.log
+  tail -n 5 runs/sweeps_*.log
   tar czf "$out/sweeps.tgz" --exclude '*/checkpoints' -C runs sweeps
   return $rc
 }
