@@ -60,9 +60,10 @@ profile() {
     --out "$out/profile_procedural_65536.json"
 }
 sweeps() {  # both sweeps side by side (each is latency-bound: 48 members of 6 envs), each resumed where it stopped
-  local rc=0 pids=() n
+  local rc=0 pids=() n lim=$((OWED_SECS - 60))  # SIGTERM then, SIGKILL 45 s later: the tar below still runs
+  ((lim >= 30)) || { echo "sweeps: ${OWED_SECS}s is too short"; return 1; }  # (timeout 0 would mean no limit)
   for n in 005s 1s; do
-    timeout -s TERM -k 45 $((OWED_SECS - 60)) python -m eden_jax.sweep \
+    timeout -s TERM -k 45 "$lim" python -m eden_jax.sweep \
       "experiments/sweeps/office_complex_kinematic_$n.json" --out "runs/sweeps/kinematic_$n" \
       > "runs/sweeps_$n.log" 2>&1 &
     pids+=($!)
