@@ -95,16 +95,17 @@ class AutoReset(Wrapper):
     return jax.vmap(self._restart)(ended, keys[:, 0], info)
 
   @staticmethod
-  def _fresh_info(fresh: State, ended: State) -> dict:
-    """The fresh episode's entries that replace the ended one's (all of info but the sensors)."""
-    return {k: fresh.info[k] for k in ended.info if k != "sensors"}
-
-  @staticmethod
   def _kept(ended: State) -> dict:
     """The ended transition's entries that go on where the episode did not end (all of info but the sensors)."""
     return {k: v for k, v in ended.info.items() if k != "sensors"}
 
-  def _pick(self, ended: State, fresh_info: dict) -> dict:
+  @classmethod
+  def _fresh_info(cls, fresh: State, ended: State) -> dict:
+    """The fresh episode's entries that replace the ended one's: the same keys as `_kept`."""
+    return {k: fresh.info[k] for k in cls._kept(ended)}
+
+  @classmethod
+  def _pick(cls, ended: State, fresh_info: dict) -> dict:
     """One env's entries after its transition `ended`: the fresh episode's `fresh_info` where it ended, else its
     own."""
     done = ended.done > 0
@@ -112,7 +113,7 @@ class AutoReset(Wrapper):
     def pick(new, old):
       return jnp.where(jnp.reshape(done, done.shape + (1,) * (old.ndim - done.ndim)), new, old)
 
-    return jax.tree.map(pick, fresh_info, self._kept(ended))
+    return jax.tree.map(pick, fresh_info, cls._kept(ended))
 
   def _restart(self, ended: State, rng: jax.Array, info: dict) -> State:
     """One env after its transition `ended`, its entries `info` picked (`_pick`): observed."""
