@@ -266,6 +266,16 @@ def _mean(xs):
   return float(np.mean(xs)) if xs else None
 
 
+def _add_call(out_dir: Path, seconds: float) -> list[float]:
+  """Appends this call's wall time to `out_dir/calls.json` and returns every call's: a sweep resumed over several
+  calls reports the wall time of all of them, not of its last."""
+  path = out_dir / "calls.json"
+  calls = json.loads(path.read_text()) if path.exists() else []
+  calls.append(round(seconds, 3))
+  path.write_text(json.dumps(calls) + "\n")
+  return calls
+
+
 def run_sweep(spec: dict, out_dir: Path, log=print) -> dict:
   """Trains and evaluates every setting of `spec` (a sweep file's contents) into `out_dir`; returns the record
   (also written as `out_dir/sweep.json`). Raises SweepError for a bad spec or one that differs from the sweep
@@ -322,10 +332,11 @@ def run_sweep(spec: dict, out_dir: Path, log=print) -> dict:
             "group_train_seconds": train_s,
         }
   done = all(r is not None for r in rows)
+  calls = _add_call(out_dir, time.perf_counter() - t_start)
   record = {
       "spec": spec, "complete": done, "device": jax.devices()[0].device_kind, "platform": jax.default_backend(),
       "base_config": settings[0].cfg.flat(),  # flat names, as the flags
-      "groups": len(groups), "wall_seconds": time.perf_counter() - t_start,
+      "groups": len(groups), "wall_seconds": sum(calls), "calls_wall_seconds": calls,
       "selection": f"deterministic policy, {spec.get('selection_episodes', 500)} starts a seed from "
                    f"PRNGKey(seed + {SELECTION_SEED_OFFSET}); picks by mean selection success, then return",
       "test": f"deterministic policy, {spec.get('test_episodes', 1000)} starts a seed from eden_jax.evaluation's "

@@ -534,7 +534,8 @@ _DIFFERENCE_NOTES = {
     "office_complex-grid-kinematic": "the kinematic tier, 0.05 s a step: the successes are the near starts; at 6 "
                                      "envs x 1 M steps the recurrent policy does not find the way round the walls",
     "office_complex-grid-kinematic-1s": "the kinematic tier, 1 s a step: the near starts and some of the far ones; "
-                                        "one seed of five finds the way round the walls, the others do not",
+                                        "one seed of five finds the way round the walls, the others do not; the PPO sweeps "
+                                        "below try 16 learning-rate x discount settings at both periods",
 }
 
 
@@ -605,6 +606,11 @@ def _readings_evidence(rows: list[dict], dev: str) -> list[str]:
   return ([f"The two readings of each ambiguous definition ({dev}):", "", *out, ""] if out else [])
 
 
+def _calls(rec: dict) -> str:
+  calls = rec.get("calls_wall_seconds") or []
+  return f" over {len(calls)} calls" if len(calls) > 1 else ""
+
+
 def section_sweeps(results: Path) -> list[str]:
   """The sweeps' records (sweep_<name>_<card>.json, python -m eden_jax.sweep)."""
   out = []
@@ -616,8 +622,9 @@ def section_sweeps(results: Path) -> list[str]:
     above = [r for r in rows if (r["test"]["success_rate_mean"] or 0) > 0.94]
     out += [f"`{path.name}` ({rec['device']}): {rec['spec'].get('name', '')}: {n} settings x {seeds} seeds, "
             f"{rec['base_config']['total_steps']:,} env steps a seed, in {rec['groups']} program(s), "
-            f"{rec['wall_seconds']:.0f} s. Varied: {', '.join(rec['spec'].get('grid', {}))}."
-            + ("" if rec["complete"] else " **Incomplete** (cut by a time limit)."), ""]
+            f"{rec['wall_seconds']:.0f} s{_calls(rec)}. Varied: {', '.join(rec['spec'].get('grid', {}))}."
+            + ("" if rec["complete"] else " **Incomplete** (cut by a time limit).")
+            + (f" {rec['notes']}" if rec.get("notes") else ""), ""]
     if rec.get("best"):
       b = rec["best"]
       out += [f"Best by the held-out selection starts: setting {b['index']} {json.dumps(b['overrides'])}: selection "
@@ -632,7 +639,43 @@ def section_sweeps(results: Path) -> list[str]:
     out.append("")
   if not out:
     out = ["No sweep record yet (`python -m eden_jax.sweep experiments/sweeps/<file>.json`).", ""]
-  return out
+  return out + _sweep_answer(results)
+
+
+def _preset(rec: dict):
+  """The TrainConfig a sweep record's base stands for (its preset with the base's own fields)."""
+  from eden_jax.ppo.config import preset
+
+  base = dict(rec["spec"]["base"])
+  return preset(base.pop("preset", "fast"), rec["platform"] if rec["platform"] == "cpu" else "gpu", **base)
+
+
+def _sweep_answer(results: Path) -> list[str]:
+  """The sweeps' answer to the question they were run for: does any PPO setting pass the paper's > 94 % within the
+  base's budget, per control period; with the base's own setting (the paper preset's numbers) beside it."""
+  lines = []
+  for path in sorted(results.glob("sweep_*.json")):
+    rec = json.loads(path.read_text())
+    if not rec["complete"]:
+      continue
+    base, rows = rec["base_config"], rec["settings"]
+    passing = sorted((r for r in rows if (r["test"]["success_rate_mean"] or 0) > 0.94),
+                     key=lambda r: -r["test"]["success_rate_mean"])
+    ppo = _preset(rec).ppo  # the base's own numbers (the record's base_config is its first setting's)
+    own = [r for r in rows if all(getattr(ppo, k) == v for k, v in r["hparams"].items())]
+    what = (f"{base['scene']}, {base['modality']}, {'physics' if base['physics'] else 'kinematic'} tier, "
+            f"{base['control_period'] or 0.05:g} s a step, {base['total_steps']:,} env steps a seed")
+    answer = (f"**yes**, {len(passing)} of {len(rows)} settings: " + "; ".join(
+        f"{json.dumps(r['overrides'])} {_pct(r['test']['success_rate_mean'])} (per seed "
+        f"{', '.join(_pct(x['success_rate']) for x in r['test']['per_seed'])})" for r in passing)
+              if passing else f"**no**; the best test success is "
+              f"{_pct(max(r['test']['success_rate_mean'] or 0 for r in rows))}")
+    mine = (f" The preset's own setting (learning rate {own[0]['hparams']['learning_rate']:g}, gamma "
+            f"{own[0]['hparams']['gamma']:g}): {_pct(own[0]['test']['success_rate_mean'])}." if own else "")
+    lines.append(f"- {what}: {answer}.{mine}")
+  if not lines:
+    return []
+  return ["**Does any PPO setting reach the paper's > 94 % (mean test success over seeds)?**", "", *lines, ""]
 
 
 def section_sample_efficiency(results: Path) -> list[str]:
@@ -763,10 +806,11 @@ def _zero_shot_bands(rows: list[tuple[dict, dict]]) -> list[str]:
                 "velocity, and nothing of the walls: a reactive policy given them heads for the goal; training it longer "
                 "(grid: 20 M, 100 M, 300 M steps) raises its success on paths under 4 m, and beyond 6 m it stays at "
                 "about 0. The camera sees the walls and the doors (and the goal only in view), and it is the input that "
-                "succeeds more often on the longer paths. The next experiments: the grid code with LiDAR (`--lidar`), "
-                "a recurrent policy (`--policy recurrent`), which can remember the walls it has met, and a "
-                "potential-based progress reward (`--progress-reward`, the observation unchanged), which pays each "
-                "step's straight-line progress to the goal."]
+                "succeeds more often on the longer paths. A potential-based progress reward (`--progress-reward`, the "
+                "observation unchanged), which pays each step's straight-line progress to the goal, raises the grid "
+                "code's success at the same budget in the bands under 12 m (the rows above), most on the paths of 2-6 "
+                "m, and beyond 6 m, where the way to the goal leads away from it, success stays low. Not run yet at a GPU's budget: the grid code with LiDAR (`--lidar`) and a "
+                "recurrent policy (`--policy recurrent`), which can remember the walls it has met."]
 
 
 def section_zero_shot(results: Path) -> list[str]:

@@ -98,3 +98,41 @@ def test_verdicts_follow_the_paper_claim(pb):
   assert pb.verdict(row("complex_room", "grid", 0.82, 0.5, 1.0)) == "partly"  # > 94 % only inside the interval
   assert pb.verdict(row("complex_room", "grid", 0.4, 0.3, 0.5)) == "does not"
   assert pb.verdict(row("open_room", "grid", 0.3, 0.2, 0.4)) == "does not"
+
+
+def _sweep_record(period, tests):
+  """A hand-made sweep record: settings (learning rate, gamma) with the given mean test success each."""
+  settings = []
+  for i, ((lr, gamma), success) in enumerate(tests.items()):
+    per = [{"success_rate": success - 0.01}, {"success_rate": success + 0.01}]
+    settings.append({"index": i, "overrides": {"learning_rate": lr, "gamma": gamma},
+                     "hparams": {"learning_rate": lr, "entropy_coef": 0.01, "vf_coef": 0.5, "gamma": gamma,
+                                 "gae_lambda": 0.95, "clip_eps": 0.2},
+                     "seeds": [0, 1], "selection": {"success_rate_mean": success},
+                     "test": {"per_seed": per, "success_rate_mean": success}, "final_train_success_mean": success})
+  base = {"preset": "paper", "scene": "office_complex", "modality": "grid", "physics": False,
+          "total_steps": 1000000, "control_period": period}
+  return {"spec": {"name": f"{period} s", "base": base, "grid": {"learning_rate": [], "gamma": []}},
+          "complete": True, "device": "NVIDIA H100 80GB HBM3", "platform": "gpu",
+          "base_config": {**base, "learning_rate": settings[0]["hparams"]["learning_rate"]}, "groups": 1,
+          "wall_seconds": 30.0, "calls_wall_seconds": [10.0, 20.0], "settings": settings,
+          "best": {"index": 0, "overrides": settings[0]["overrides"], "selection_success_mean": 0.5,
+                   "test_success_mean": 0.5}}
+
+
+def test_report_answers_the_sweep_question_with_the_presets_own_setting(tmp_path):
+  report = _script("report")
+  # The paper preset's own numbers in the offices: learning rate 3e-4, gamma 0.99 (not the first setting's).
+  (tmp_path / "sweep_a_X.json").write_text(json.dumps(_sweep_record(0.05, {(1e-4, 0.99): 0.5, (3e-4, 0.99): 0.2})))
+  (tmp_path / "sweep_b_X.json").write_text(json.dumps(
+      _sweep_record(1.0, {(1e-4, 0.999): 0.96, (3e-4, 0.99): 0.3, (1e-3, 0.995): 0.95, (1e-3, 0.9): 0.94})))
+  text = "\n".join(report.section_sweeps(tmp_path))
+  lines = [line for line in text.splitlines() if line.startswith("- office_complex")]
+  assert len(lines) == 2
+  assert "0.05 s a step" in lines[0] and "**no**; the best test success is 50.0 %" in lines[0]
+  assert "(learning rate 0.0003, gamma 0.99): 20.0 %" in lines[0]
+  # 94 % exactly does not pass "> 94 %"; the two that do, best first, each with its seeds.
+  assert "1 s a step" in lines[1] and "**yes**, 2 of 4 settings" in lines[1]
+  assert lines[1].index("96.0 % (per seed 95.0 %, 97.0 %)") < lines[1].index("95.0 % (per seed 94.0 %, 96.0 %)")
+  assert "(learning rate 0.0003, gamma 0.99): 30.0 %" in lines[1]
+  assert "30 s over 2 calls" in text

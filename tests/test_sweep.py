@@ -82,6 +82,10 @@ def test_a_sweep_resumes_and_refuses_another_spec(swept, tmp_path):
   out, record = swept
   again = sweep.run_sweep(SPEC, out, log=lambda *_: None)  # everything is checkpointed at its end: no training
   assert again["best"] == record["best"]
+  # The wall time is every call's, the first call's kept.
+  assert again["calls_wall_seconds"][:1] == record["calls_wall_seconds"] and len(again["calls_wall_seconds"]) == 2
+  assert again["wall_seconds"] == pytest.approx(sum(again["calls_wall_seconds"]))
+  assert again["wall_seconds"] > record["wall_seconds"]
   assert [r["test"]["success_rate_mean"] for r in again["settings"]] == \
       [r["test"]["success_rate_mean"] for r in record["settings"]]
   other = {**SPEC, "seeds": 3}
