@@ -3,23 +3,24 @@
 #
 #   tools/gpu/owed_gpu.sh SECONDS OUT
 #
-# Stages, in order, each within the time left (STAGES="a b" runs only those):
-#   bench_env    bench env on procedural layouts and on complex_room, 65,536 envs, one after the other (issue 68's
-#                target, within 2x; 2.10x on the H200 before the states stopped carrying unread tags)
-#   sweeps       both office_complex sweeps of experiments/sweeps/ (kinematic tier, 16 PPO settings x 3 seeds, 1 M env
-#                steps each, 0.05 s and 1 s a step) side by side, stopped by SIGTERM before the time left and
-#                resumed by the next call (issue 64: does any setting reach the paper's > 94 % within 1 M steps?)
-#   profile      tools/profile_procedural.py at 65,536 envs (issue 68: where the rest of the gap goes)
-#   zs_progress  zero-shot, grid with --progress-reward 0.1 on drawn layouts, 100 M steps (issue 68; grid alone: 22.9 %)
-#   zs_lidar     zero-shot, grid + LiDAR on both floorplans, 20 M steps (issue 68: the record; drawn's log read 21.4 %)
-#   zs_recurrent zero-shot, grid with the recurrent policy on drawn layouts, 20 M steps (issue 68)
+# Stages, in order, each within the time left (STAGES="a b" runs only those; every stage below is still owed unless
+# the list says done):
+#   speed        issue 70's GPU figures again on today's code: bench solve (cold: an empty compile cache, a new
+#                process), bench train one seed (fast, complex_room, grid) and the image modality
 #   physics      bench recurrent, office_complex, physics tier, paper preset, 5 seeds, alone on the card (issue 64:
-#                plans the physics office rows)
+#                plans the physics office rows; ~14 env steps/s a seed when 9-17 processes shared the card)
+#   pb_images    experiments/paper_budget.py's open_room-image and complex_room-image rows (issue 64), side by side,
+#                stopped by SIGTERM before the time left and resumed by the next call (paper_budget_gpu.sh)
+#   zs_lidar     zero-shot, grid + LiDAR on both floorplans, 20 M steps (issue 68: drawn's log read 21.4 %)
+#   zs_recurrent zero-shot, grid with the recurrent policy on drawn layouts, 20 M steps (issue 68)
+# Done on an H100 (experiments/results/*_NVIDIA_H100_80GB_HBM3.json), kept for a re-run by STAGES=...:
+#   bench_env (procedural 1.38x slower than complex_room at 65,536 envs), sweeps (both office_complex sweeps),
+#   profile (tools/profile_procedural.py), zs_progress (grid with --progress-reward 0.1 at 100 M: 32.4 %).
 # A stage that finished is marked in runs/owed/ and skipped by the next call on the same warm machine; a zero-shot
-# stage cut by the time limit resumes there (zero_shot_gpu.sh). What comes back stays within the machine's 8 files:
-# OUT/owed.log (every stage's output), four bench records, OUT/sweeps.tgz (each sweep's folder: sweep.json once
-# done, curves and logs so far) and one all.tgz per zero-shot stage (OUT/<stage>/);
-# copy the records into experiments/results/ with the card's name.
+# stage cut by the time limit resumes there (zero_shot_gpu.sh), as do pb_images and sweeps. What comes back stays
+# within the machine's 8 files: OUT/owed.log (every stage's output), OUT/speed.tgz, the physics bench record,
+# OUT/pb_images.tgz and one all.tgz per zero-shot stage (OUT/<stage>/); copy the records into experiments/results/
+# with the card's name.
 set -uo pipefail
 secs=$1
 out=$2
@@ -27,7 +28,7 @@ mkdir -p "$out" runs/owed
 export PYTHONUNBUFFERED=1 XLA_PYTHON_CLIENT_PREALLOCATE=false
 export JAX_COMPILATION_CACHE_DIR=$PWD/runs/xla_cache
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
-stages=${STAGES:-bench_env sweeps profile zs_progress zs_lidar zs_recurrent physics}
+stages=${STAGES:-speed physics pb_images zs_lidar zs_recurrent}
 
 left() { echo $((secs - SECONDS - 15)); }
 stage() {  # stage NAME CAP COMMAND...: COMMAND within min(CAP, the time left), marked done on exit 0
@@ -75,16 +76,36 @@ sweeps() {  # both sweeps side by side (each is latency-bound: 48 members of 6 e
   tar czf "$out/sweeps.tgz" --exclude '*/checkpoints' -C runs sweeps
   return $rc
 }
+speed() {  # issue 70: each bench in a new process (bench solve turns the persistent compilation cache off itself)
+  mkdir -p runs/speed
+  timeout $((OWED_SECS / 2)) python -m eden_jax.bench solve --scene complex_room --modality grid --out runs/speed/bench_solve.json || return 1
+  timeout $((OWED_SECS / 4)) python -m eden_jax.bench train --preset fast --scene complex_room --modality grid \
+    --repeats 3 --out runs/speed/bench_train_fast_grid.json || return 1
+  timeout $((OWED_SECS / 4)) python -m eden_jax.bench train --preset fast --scene complex_room --modality image \
+    --repeats 3 --out runs/speed/bench_train_fast_image.json
+  local rc=$?
+  tar czf "$out/speed.tgz" -C runs speed
+  return $rc
+}
+pb_images() {  # both MiniWorld image rows of the paper's budget, resumed by the next call where they stopped
+  ROWS="open_room-image complex_room-image" tools/gpu/paper_budget_gpu.sh $((OWED_SECS - 60)) runs/pb_images_out
+  cp runs/pb_images_out/all.tgz "$out/pb_images.tgz"  # the script tars its own OUT (no outer tar: NOTES.md)
+  local rows
+  rows=$(tar tzf "$out/pb_images.tgz" | grep -c "paper_budget_rows/.*/\(open\|complex\)_room-image.json")
+  ((rows == 2))  # done once both rows have their record
+}
 physics() {
   timeout "$OWED_SECS" python -m eden_jax.bench recurrent --scene office_complex --physics --unrolls 16 \
     --num-seeds 5 --iterations 1 --repeats 1 --out "$out/bench_recurrent_office_complex_physics.json"
 }
 
+stage speed 240 speed
+stage physics 300 physics
+stage pb_images 100000 pb_images
+OWED_STAGE=zs_lidar stage zs_lidar 560 zs "drawn complex_room" "--lidar" 20e6
+OWED_STAGE=zs_recurrent stage zs_recurrent 560 zs drawn "--policy recurrent" 20e6
 stage bench_env 200 bench_env
 stage sweeps 100000 sweeps
 stage profile 120 profile
 OWED_STAGE=zs_progress stage zs_progress 420 zs drawn "--progress-reward 0.1" 100e6
-OWED_STAGE=zs_lidar stage zs_lidar 560 zs "drawn complex_room" "--lidar" 20e6
-OWED_STAGE=zs_recurrent stage zs_recurrent 560 zs drawn "--policy recurrent" 20e6
-stage physics 300 physics
 tail -30 "$out/owed.log"
