@@ -13,7 +13,9 @@ ambiguous definitions:
   physics timestep 0.05 s (20 substeps; ``python -m eden_jax.bench control-period`` measures its stability): the
   paper preset's default since the kinematic rows chose it (the other rows name 0.05 s explicitly);
 - ``<office>-grid-kinematic`` and ``<office>-grid-kinematic-1s``: both periods on the kinematic tier (the
-  same recurrent PPO and LiDAR, no physics), the question at a CPU's cost.
+  same recurrent PPO and LiDAR, no physics), the question at a CPU's cost;
+- ``<office>-{position,detector,image,position-heading}-kinematic-1s``: the other inputs on the kinematic tier at
+  1 s a step, the offices' modality comparison at a GPU session's cost (the physics rows are hours each).
 
 Each finished row writes ``--out/paper_budget_rows/<card>/<row>.json`` (test success per seed, the mean over seeds
 with a Student-t interval across seeds, normalized steps, SPL, success by shortest-path band pooled over seeds,
@@ -79,6 +81,15 @@ def all_rows() -> dict[str, dict]:
       rows[f"{scene}-grid-kinematic"] = {"scene": scene, "modality": "grid", "physics": False, **FIVE_HUNDREDTHS}
       rows[f"{scene}-grid-kinematic-1s"] = {"scene": scene, "modality": "grid", "physics": False,
                                             "control_period": 1.0}
+      # The other inputs on the kinematic tier at the paper preset's 1 s a step: the offices' comparison at a cost
+      # a GPU session affords (a physics row at the paper's 6 envs a seed is hours of sequential MJX steps).
+      for modality in ("position", "detector", "image"):
+        rows[f"{scene}-{modality}-kinematic-1s"] = {"scene": scene, "modality": modality, "physics": False,
+                                                    "control_period": 1.0,
+                                                    **(OFFICE_IMAGE if modality == "image" else {})}
+      rows[f"{scene}-position-heading-kinematic-1s"] = {"scene": scene, "modality": "position",
+                                                        "position_encoding": "heading", "physics": False,
+                                                        "control_period": 1.0}
   return rows
 
 

@@ -136,3 +136,22 @@ def test_report_answers_the_sweep_question_with_the_presets_own_setting(tmp_path
   assert lines[1].index("96.0 % (per seed 95.0 %, 97.0 %)") < lines[1].index("95.0 % (per seed 94.0 %, 96.0 %)")
   assert "(learning rate 0.0003, gamma 0.99): 30.0 %" in lines[1]
   assert "30 s over 2 calls" in text
+
+
+def test_every_row_is_a_valid_config_and_the_kinematic_rows_keep_the_tier_and_period_they_name(pb, tmp_path):
+  from eden_jax.ppo.config import validate
+
+  rows = pb.all_rows()
+  for name, row in rows.items():
+    cfg = pb.row_config(row, 5, pb.PAPER_STEPS, 1000, tmp_path / name, False)
+    validate(cfg)
+    assert cfg.preset == "paper" and cfg.ppo.num_seeds == 5 and cfg.env.scene == name.split("-")[0]
+    if "kinematic" in name:
+      assert not cfg.env.physics and cfg.env.control_period == (1.0 if name.endswith("-1s") else 0.05)
+      # The paper's office PPO: 6 envs x 512 steps, recurrent for the vector inputs, the CNN for pixels.
+      assert (cfg.ppo.num_envs, cfg.ppo.rollout_length) == (6, 512)
+      assert cfg.network.policy == ("mlp" if cfg.env.modality == "image" else "recurrent")
+      assert cfg.env.position_encoding == ("heading" if "position-heading" in name else "appendix")
+  kinematic = {n for n in rows if n.endswith("-kinematic-1s")}
+  assert kinematic == {f"{o}-{m}-kinematic-1s" for o in ("office_open", "office_complex")
+                       for m in ("grid", "position", "detector", "image", "position-heading")}

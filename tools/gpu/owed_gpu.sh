@@ -11,6 +11,8 @@
 #                plans the physics office rows; ~14 env steps/s a seed when 9-17 processes shared the card)
 #   pb_images    experiments/paper_budget.py's open_room-image and complex_room-image rows (issue 64), side by side,
 #                stopped by SIGTERM before the time left and resumed by the next call (paper_budget_gpu.sh)
+#   pb_kinematic the offices' other inputs (position, detector, image, position-heading) on the kinematic tier at
+#                1 s a step (issue 64: the physics rows are hours each), 8 rows side by side, resumed likewise
 #   zs_lidar     zero-shot, grid + LiDAR on both floorplans, 20 M steps (issue 68: drawn's log read 21.4 %)
 #   zs_recurrent zero-shot, grid with the recurrent policy on drawn layouts, 20 M steps (issue 68)
 # Done on an H100 (experiments/results/*_NVIDIA_H100_80GB_HBM3.json), kept for a re-run by STAGES=...:
@@ -19,7 +21,7 @@
 # A stage that finished is marked in runs/owed/ and skipped by the next call on the same warm machine; a zero-shot
 # stage cut by the time limit resumes there (zero_shot_gpu.sh), as do pb_images and sweeps. What comes back stays
 # within the machine's 8 files: OUT/owed.log (every stage's output), OUT/speed.tgz, the physics bench record,
-# OUT/pb_images.tgz and one all.tgz per zero-shot stage (OUT/<stage>/); copy the records into experiments/results/
+# OUT/pb_images.tgz, OUT/pb_kinematic.tgz and one all.tgz per zero-shot stage (OUT/<stage>/); copy the records into experiments/results/
 # with the card's name.
 set -uo pipefail
 secs=$1
@@ -28,7 +30,7 @@ mkdir -p "$out" runs/owed
 export PYTHONUNBUFFERED=1 XLA_PYTHON_CLIENT_PREALLOCATE=false
 export JAX_COMPILATION_CACHE_DIR=$PWD/runs/xla_cache
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
-stages=${STAGES:-speed physics pb_images zs_lidar zs_recurrent}
+stages=${STAGES:-speed physics pb_images pb_kinematic zs_lidar zs_recurrent}
 
 left() { echo $((secs - SECONDS - 15)); }
 stage() {  # stage NAME CAP COMMAND...: COMMAND within min(CAP, the time left), marked done on exit 0
@@ -87,12 +89,12 @@ speed() {  # issue 70: each bench in a new process (bench solve turns the persis
   tar czf "$out/speed.tgz" -C runs speed
   return $rc
 }
-pb_images() {  # both MiniWorld image rows of the paper's budget, resumed by the next call where they stopped
-  ROWS="open_room-image complex_room-image" tools/gpu/paper_budget_gpu.sh $((OWED_SECS - 60)) runs/pb_images_out
-  cp runs/pb_images_out/all.tgz "$out/pb_images.tgz"  # the script tars its own OUT (no outer tar: NOTES.md)
-  local rows
-  rows=$(tar tzf "$out/pb_images.tgz" | grep -c "paper_budget_rows/.*/\(open\|complex\)_room-image.json")
-  ((rows == 2))  # done once both rows have their record
+pb_rows() {  # pb_rows NAME "ROW ...": paper_budget.py's rows side by side, resumed by the next call where they stopped
+  local name=$1 want=$2 r rows=0
+  ROWS="$want" tools/gpu/paper_budget_gpu.sh $((OWED_SECS - 60)) "runs/${name}_out"
+  cp "runs/${name}_out/all.tgz" "$out/$name.tgz"  # the script tars its own OUT (no outer tar: NOTES.md)
+  for r in $want; do tar tzf "$out/$name.tgz" | grep -q "paper_budget_rows/.*/$r.json" && rows=$((rows + 1)); done
+  ((rows == $(wc -w <<< "$want")))  # done once every row has its record
 }
 physics() {
   timeout "$OWED_SECS" python -m eden_jax.bench recurrent --scene office_complex --physics --unrolls 16 \
@@ -101,7 +103,9 @@ physics() {
 
 stage speed 240 speed
 stage physics 300 physics
-stage pb_images 100000 pb_images
+stage pb_images 100000 pb_rows pb_images "open_room-image complex_room-image"
+stage pb_kinematic 100000 pb_rows pb_kinematic "$(for o in office_open office_complex; do
+  for m in position detector image position-heading; do echo "$o-$m-kinematic-1s"; done; done)"
 OWED_STAGE=zs_lidar stage zs_lidar 560 zs "drawn complex_room" "--lidar" 20e6
 OWED_STAGE=zs_recurrent stage zs_recurrent 560 zs drawn "--policy recurrent" 20e6
 stage bench_env 200 bench_env
