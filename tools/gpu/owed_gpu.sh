@@ -80,10 +80,10 @@ sweeps() {  # both sweeps side by side (each is latency-bound: 48 members of 6 e
 }
 speed() {  # issue 70: each bench in a new process (bench solve turns the persistent compilation cache off itself)
   mkdir -p runs/speed
-  timeout $((OWED_SECS / 2)) python -m eden_jax.bench solve --scene complex_room --modality grid --out runs/speed/bench_solve.json || return 1
+  timeout $((OWED_SECS / 3)) python -m eden_jax.bench solve --scene complex_room --modality grid --out runs/speed/bench_solve.json || return 1
   timeout $((OWED_SECS / 4)) python -m eden_jax.bench train --preset fast --scene complex_room --modality grid \
     --repeats 3 --out runs/speed/bench_train_fast_grid.json || return 1
-  timeout $((OWED_SECS / 4)) python -m eden_jax.bench train --preset fast --scene complex_room --modality image \
+  timeout $((OWED_SECS / 3)) python -m eden_jax.bench train --preset fast --scene complex_room --modality image \
     --repeats 3 --out runs/speed/bench_train_fast_image.json
   local rc=$?
   tar czf "$out/speed.tgz" -C runs speed
@@ -101,7 +101,7 @@ physics() {
     --num-seeds 5 --iterations 1 --repeats 1 --out "$out/bench_recurrent_office_complex_physics.json"
 }
 
-stage speed 240 speed
+stage speed 300 speed  # H100 before: solve 27.5 s, train 13 s + 1 s, image 23 s + 13 s, each + imports
 stage physics 300 physics
 stage pb_images 100000 pb_rows pb_images "open_room-image complex_room-image"
 stage pb_kinematic 100000 pb_rows pb_kinematic "$(for o in office_open office_complex; do
