@@ -13,6 +13,8 @@
 #                stopped by SIGTERM before the time left and resumed by the next call (paper_budget_gpu.sh)
 #   pb_kinematic the offices' other inputs (position, detector, image, position-heading) on the kinematic tier at
 #                1 s a step (issue 64: the physics rows are hours each), 8 rows side by side, resumed likewise
+#   pb_owed      pb_images' and pb_kinematic's ten rows in one stage, side by side (STAGES=pb_owed: the cheap
+#                rows finish in the first call, the image rows then have the card to themselves)
 #   zs_lidar     zero-shot, grid + LiDAR on both floorplans, 20 M steps (issue 68: drawn's log read 21.4 %)
 #   zs_recurrent zero-shot, grid with the recurrent policy on drawn layouts, 20 M steps (issue 68)
 # Done on an H100 (experiments/results/*_NVIDIA_H100_80GB_HBM3.json), kept for a re-run by STAGES=...:
@@ -30,7 +32,7 @@ mkdir -p "$out" runs/owed
 export PYTHONUNBUFFERED=1 XLA_PYTHON_CLIENT_PREALLOCATE=false
 export JAX_COMPILATION_CACHE_DIR=$PWD/runs/xla_cache
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
-stages=${STAGES:-speed physics pb_images pb_kinematic zs_lidar zs_recurrent}
+stages=${STAGES:-speed physics pb_images pb_kinematic zs_lidar zs_recurrent}  # pb_owed: by name only
 
 left() { echo $((secs - SECONDS - 15)); }
 stage() {  # stage NAME CAP COMMAND...: COMMAND within min(CAP, the time left), marked done on exit 0
@@ -103,9 +105,11 @@ physics() {
 
 stage speed 300 speed  # H100 before: solve 27.5 s, train 13 s + 1 s, image 23 s + 13 s, each + imports
 stage physics 300 physics
+kinematic_rows=$(for o in office_open office_complex; do
+  for m in position detector image position-heading; do echo "$o-$m-kinematic-1s"; done; done)
 stage pb_images 100000 pb_rows pb_images "open_room-image complex_room-image"
-stage pb_kinematic 100000 pb_rows pb_kinematic "$(for o in office_open office_complex; do
-  for m in position detector image position-heading; do echo "$o-$m-kinematic-1s"; done; done)"
+stage pb_kinematic 100000 pb_rows pb_kinematic "$kinematic_rows"
+stage pb_owed 100000 pb_rows pb_owed "open_room-image complex_room-image $kinematic_rows"
 OWED_STAGE=zs_lidar stage zs_lidar 560 zs "drawn complex_room" "--lidar" 20e6
 OWED_STAGE=zs_recurrent stage zs_recurrent 560 zs drawn "--policy recurrent" 20e6
 stage bench_env 200 bench_env
