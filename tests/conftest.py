@@ -26,6 +26,13 @@ from eden_jax.envs import make_env
 ALL_EXTRA = ("grid", "head_direction", "position", "detector", "landmarks", "lidar")
 
 
+# XLA's quickest compile (LLVM -O0) for one program, for a test that compiles a large program and runs it briefly:
+# there LLVM's optimizer costs more than the slower code saves (tests/test_procedural_env.py at -O0 throughout:
+# ~180 -> ~125 s on a 2-core EPYC), while a training-bound test runs 2-3x slower at -O0. The same computation; only
+# the rounding may differ from the library's -O3 programs, within a float32 ulp or two.
+quick_jit = functools.partial(jax.jit, compiler_options={"xla_backend_optimization_level": 0})
+
+
 @functools.lru_cache(maxsize=None)
 def env_fns(scene: str, modality: str = "grid", lidar: bool = False, extra: tuple = ALL_EXTRA, auto_reset=True):
   """(env, jitted reset, jitted step) for one configuration, compiled once per test session."""
