@@ -24,8 +24,8 @@ picks. The record, `sweep.json` in the output folder, holds each setting's train
 evaluations and the choice; `sweep.png` draws selection against test success and the best settings' curves.
 
 Each group checkpoints into its own folder (orbax, as a run does); running the same command again resumes
-what is there (the record's wall time sums every call's), and a changed sweep file is refused. Exit codes: 0 done, 2 a bad sweep file (nothing was
-compiled), 130 interrupted (checkpointed; run it again to go on).
+what is there (the record's wall time sums every call's), and a changed sweep file is refused. Exit codes: 0 done,
+2 a bad sweep file (nothing was compiled), 130 interrupted (checkpointed; run it again to go on).
 """
 
 from __future__ import annotations

@@ -614,12 +614,12 @@ def _calls(rec: dict) -> str:
 def section_sweeps(results: Path) -> list[str]:
   """The sweeps' records (sweep_<name>_<card>.json, python -m eden_jax.sweep)."""
   out = []
-  for path in sorted(results.glob("sweep_*.json")):
-    rec = json.loads(path.read_text())
+  records = [(path, json.loads(path.read_text())) for path in sorted(results.glob("sweep_*.json"))]
+  for path, rec in records:
     rows = rec["settings"]
     n = len(rows)
     seeds = len(rows[0]["seeds"]) if rows else 0
-    above = [r for r in rows if (r["test"]["success_rate_mean"] or 0) > 0.94]
+    above = _passing(rows)
     out += [f"`{path.name}` ({rec['device']}): {rec['spec'].get('name', '')}: {n} settings x {seeds} seeds, "
             f"{rec['base_config']['total_steps']:,} env steps a seed, in {rec['groups']} program(s), "
             f"{rec['wall_seconds']:.0f} s{_calls(rec)}. Varied: {', '.join(rec['spec'].get('grid', {}))}."
@@ -639,7 +639,7 @@ def section_sweeps(results: Path) -> list[str]:
     out.append("")
   if not out:
     out = ["No sweep record yet (`python -m eden_jax.sweep experiments/sweeps/<file>.json`).", ""]
-  return out + _sweep_answer(results)
+  return out + _sweep_answer([rec for _, rec in records])
 
 
 def _preset(rec: dict):
@@ -650,17 +650,21 @@ def _preset(rec: dict):
   return preset(base.pop("preset", "fast"), rec["platform"] if rec["platform"] == "cpu" else "gpu", **base)
 
 
-def _sweep_answer(results: Path) -> list[str]:
+def _passing(rows: list[dict]) -> list[dict]:
+  """A sweep's settings whose mean test success passes the paper's > 94 %, best first."""
+  return sorted((r for r in rows if (r["test"]["success_rate_mean"] or 0) > 0.94),
+                key=lambda r: -r["test"]["success_rate_mean"])
+
+
+def _sweep_answer(records: list[dict]) -> list[str]:
   """The sweeps' answer to the question they were run for: does any PPO setting pass the paper's > 94 % within the
   base's budget, per control period; with the base's own setting (the paper preset's numbers) beside it."""
   lines = []
-  for path in sorted(results.glob("sweep_*.json")):
-    rec = json.loads(path.read_text())
+  for rec in records:
     if not rec["complete"]:
       continue
     base, rows = rec["base_config"], rec["settings"]
-    passing = sorted((r for r in rows if (r["test"]["success_rate_mean"] or 0) > 0.94),
-                     key=lambda r: -r["test"]["success_rate_mean"])
+    passing = _passing(rows)
     ppo = _preset(rec).ppo  # the base's own numbers (the record's base_config is its first setting's)
     own = [r for r in rows if all(getattr(ppo, k) == v for k, v in r["hparams"].items())]
     what = (f"{base['scene']}, {base['modality']}, {'physics' if base['physics'] else 'kinematic'} tier, "
@@ -809,8 +813,9 @@ def _zero_shot_bands(rows: list[tuple[dict, dict]]) -> list[str]:
                 "succeeds more often on the longer paths. A potential-based progress reward (`--progress-reward`, the "
                 "observation unchanged), which pays each step's straight-line progress to the goal, raises the grid "
                 "code's success at the same budget in the bands under 12 m (the rows above), most on the paths of 2-6 "
-                "m, and beyond 6 m, where the way to the goal leads away from it, success stays low. Not run yet at a GPU's budget: the grid code with LiDAR (`--lidar`) and a "
-                "recurrent policy (`--policy recurrent`), which can remember the walls it has met."]
+                "m, and beyond 6 m, where the way to the goal leads away from it, success stays low. Not run yet at a "
+                "GPU's budget: the grid code with LiDAR (`--lidar`) and a recurrent policy (`--policy recurrent`), "
+                "which can remember the walls it has met."]
 
 
 def section_zero_shot(results: Path) -> list[str]:

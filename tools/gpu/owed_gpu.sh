@@ -9,21 +9,20 @@
 #                process), bench train one seed (fast, complex_room, grid) and the image modality
 #   physics      bench recurrent, office_complex, physics tier, paper preset, 5 seeds, alone on the card (issue 64:
 #                plans the physics office rows; ~14 env steps/s a seed when 9-17 processes shared the card)
-#   pb_images    experiments/paper_budget.py's open_room-image and complex_room-image rows (issue 64), side by side,
-#                stopped by SIGTERM before the time left and resumed by the next call (paper_budget_gpu.sh)
-#   pb_kinematic the offices' other inputs (position, detector, image, position-heading) on the kinematic tier at
-#                1 s a step (issue 64: the physics rows are hours each), 8 rows side by side, resumed likewise
-#   pb_owed      pb_images' and pb_kinematic's ten rows in one stage, side by side (STAGES=pb_owed: the cheap
-#                rows finish in the first call, the image rows then have the card to themselves)
+#   pb_owed      experiments/paper_budget.py's ten owed rows (issue 64) side by side: open_room-image and
+#                complex_room-image, and the offices' other inputs (position, detector, image, position-heading) on the
+#                kinematic tier at 1 s a step (the physics rows are hours each); stopped by SIGTERM before the time left
+#                and resumed by the next call (paper_budget_gpu.sh): the cheap rows finish in the first call, the image
+#                rows then have the card to themselves
 #   zs_lidar     zero-shot, grid + LiDAR on both floorplans, 20 M steps (issue 68: drawn's log read 21.4 %)
 #   zs_recurrent zero-shot, grid with the recurrent policy on drawn layouts, 20 M steps (issue 68)
 # Done on an H100 (experiments/results/*_NVIDIA_H100_80GB_HBM3.json), kept for a re-run by STAGES=...:
 #   bench_env (procedural 1.38x slower than complex_room at 65,536 envs), sweeps (both office_complex sweeps),
 #   profile (tools/profile_procedural.py), zs_progress (grid with --progress-reward 0.1 at 100 M: 32.4 %).
 # A stage that finished is marked in runs/owed/ and skipped by the next call on the same warm machine; a zero-shot
-# stage cut by the time limit resumes there (zero_shot_gpu.sh), as do pb_images and sweeps. What comes back stays
+# stage cut by the time limit resumes there (zero_shot_gpu.sh), as do pb_owed and sweeps. What comes back stays
 # within the machine's 8 files: OUT/owed.log (every stage's output), OUT/speed.tgz, the physics bench record,
-# OUT/pb_images.tgz, OUT/pb_kinematic.tgz and one all.tgz per zero-shot stage (OUT/<stage>/); copy the records into experiments/results/
+# OUT/pb_owed.tgz and one all.tgz per zero-shot stage (OUT/<stage>/); copy the records into experiments/results/
 # with the card's name.
 set -uo pipefail
 secs=$1
@@ -32,7 +31,7 @@ mkdir -p "$out" runs/owed
 export PYTHONUNBUFFERED=1 XLA_PYTHON_CLIENT_PREALLOCATE=false
 export JAX_COMPILATION_CACHE_DIR=$PWD/runs/xla_cache
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
-stages=${STAGES:-speed physics pb_images pb_kinematic zs_lidar zs_recurrent}  # pb_owed: by name only
+stages=${STAGES:-speed physics pb_owed zs_lidar zs_recurrent}
 
 left() { echo $((secs - SECONDS - 15)); }
 stage() {  # stage NAME CAP COMMAND...: COMMAND within min(CAP, the time left), marked done on exit 0
@@ -107,8 +106,6 @@ stage speed 300 speed  # H100 before: solve 27.5 s, train 13 s + 1 s, image 23 s
 stage physics 300 physics
 kinematic_rows=$(for o in office_open office_complex; do
   for m in position detector image position-heading; do echo "$o-$m-kinematic-1s"; done; done)
-stage pb_images 100000 pb_rows pb_images "open_room-image complex_room-image"
-stage pb_kinematic 100000 pb_rows pb_kinematic "$kinematic_rows"
 stage pb_owed 100000 pb_rows pb_owed "open_room-image complex_room-image $kinematic_rows"
 OWED_STAGE=zs_lidar stage zs_lidar 560 zs "drawn complex_room" "--lidar" 20e6
 OWED_STAGE=zs_recurrent stage zs_recurrent 560 zs drawn "--policy recurrent" 20e6
