@@ -176,7 +176,8 @@ def progress_record(folder: Path, note: str, seeds: int = 5, steps: int = PAPER_
   """The record of rows a GPU session's time cut, from the copies of their metrics.jsonl and devices.jsonl in
   `folder`/<row>/ (paper_budget_gpu.sh's progress/): env steps reached against the row's whole budget, the median
   training rate of the last 10 log points, and the training success (mean over seeds) every `every` log points.
-  `note`: how they ran ("4 processes sharing the card"). Every number is read from the logs."""
+  `note`: how they ran ("4 processes sharing the card"), kept in each row's "ran". Every number is read from the
+  logs."""
   rows, cards = {}, set()
   for d in sorted(p for p in folder.iterdir() if (p / "metrics.jsonl").is_file()):
     if d.name not in all_rows():
@@ -191,13 +192,23 @@ def progress_record(folder: Path, note: str, seeds: int = 5, steps: int = PAPER_
     rows[d.name] = {
         "steps_reached_per_seed": logs[-1]["step"], "of": cfg.ppo.total_iterations * cfg.ppo.batch_size,
         "env_steps_per_s_per_seed": float(np.median([r["perf/sps_per_seed"] for r in logs[-10:]])),
-        "train_success_rate_at_last_point": success[-1],
+        "train_success_rate_at_last_point": success[-1], "ran": note,
         "train_success_curve": [{"step": c["step"][i], "success_rate": success[i]} for i in idx]}
   if len(cards) != 1:
     raise SystemExit(f"--progress: the rows in {folder} ran on {sorted(cards) or 'no recorded card'}, not one card")
-  return {"what": f"rows of experiments/paper_budget.py cut by the GPU session's 30 minutes: env steps reached and "
-                  f"the median training rate of the last 10 log points, from their metrics.jsonl; {note}",
+  return {"what": "rows of experiments/paper_budget.py cut by the GPU session's 30 minutes: env steps reached and "
+                  "the median training rate of the last 10 log points, from their metrics.jsonl",
           "device": cards.pop(), "rows": rows}
+
+
+def merge_progress(old: dict, new: dict) -> dict:
+  """`new`'s rows over `old`'s, for one card: a later session's figures replace a row's earlier ones, rows it did
+  not run keep theirs. An older record without per-row notes gives its rows the note of its "what" (after "; ")."""
+  if old["device"] != new["device"]:
+    raise SystemExit(f"--progress: the record holds {old['device']}, these rows ran on {new['device']}")
+  legacy = old["what"].split("; ", 1)[1] if "; " in old["what"] else "how they ran is not recorded"
+  rows = {k: {"ran": legacy, **v} for k, v in old["rows"].items()}
+  return {**new, "rows": {**rows, **new["rows"]}}
 
 
 def _mean_or_none(xs) -> float | None:
@@ -343,7 +354,8 @@ def main(argv=None) -> int:
   p.add_argument("--smoke", action="store_true", help="two tiny rows (open_room position, both encodings)")
   p.add_argument("--progress", type=Path, default=None, metavar="DIR",
                  help="train nothing: write --out/progress_paper_budget_<card>.json for the rows a time limit cut, "
-                      "from DIR/<row>/metrics.jsonl and devices.jsonl (paper_budget_gpu.sh's progress/)")
+                      "from DIR/<row>/metrics.jsonl and devices.jsonl (paper_budget_gpu.sh's progress/); rows "
+                      "already in that record and not in DIR keep their figures")
   p.add_argument("--progress-note", default="", help="with --progress: how the rows ran (processes sharing the card)")
   args = p.parse_args(argv)
   rows = all_rows()
@@ -354,6 +366,8 @@ def main(argv=None) -> int:
   if args.progress is not None:
     rec = progress_record(args.progress, args.progress_note or "how they ran is not recorded", args.seeds, args.steps)
     path = args.out / f"progress_paper_budget_{rec['device'].replace(' ', '_')}.json"
+    if path.is_file():
+      rec = merge_progress(json.loads(path.read_text()), rec)
     path.write_text(json.dumps(rec, indent=1) + "\n")
     print(f"wrote {path}")
     return 0

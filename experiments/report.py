@@ -508,12 +508,17 @@ def section_paper_budget(results: Path) -> list[str]:
     c["rows"] = {k: v for k, v in c["rows"].items() if (c["device"], k) not in finished}
     if not c["rows"]:
       continue
-    out += [f"Rows cut by the session's time on {c['device']} (`{cut.name}`; {c['what'].split(': ', 1)[0]}): "
-            + "; ".join(f"{k} {v['steps_reached_per_seed'] / 1e6:.2f} M of {v['of'] / 1e6:.2f} M at "
-                        f"{v['env_steps_per_s_per_seed']:,.0f} env steps/s a seed"
-                        + (f", training success (mean over seeds) {v['train_success_rate_at_last_point']:.0%} at "
-                           "the last log point" if v.get("train_success_rate_at_last_point") is not None else "")
-                        for k, v in c["rows"].items()) + ". " + c["what"].split("; ", 1)[1] + ".", ""]
+    legacy = c["what"].split("; ", 1)[1] if "; " in c["what"] else "how they ran is not recorded"
+    by_note: dict[str, list] = {}  # rows grouped by how they ran (one session's processes sharing the card)
+    for k, v in c["rows"].items():
+      by_note.setdefault(v.get("ran", legacy), []).append((k, v))
+    for note, rows in by_note.items():
+      out += [f"Rows cut by the session's time on {c['device']} (`{cut.name}`; {c['what'].split(': ', 1)[0]}): "
+              + "; ".join(f"{k} {v['steps_reached_per_seed'] / 1e6:.2f} M of {v['of'] / 1e6:.2f} M at "
+                          f"{v['env_steps_per_s_per_seed']:,.0f} env steps/s a seed"
+                          + (f", training success (mean over seeds) {v['train_success_rate_at_last_point']:.0%} at "
+                             "the last log point" if v.get("train_success_rate_at_last_point") is not None else "")
+                          for k, v in rows) + f". {note}.", ""]
   out += section_control_period(results)
   if not out:
     out = ["Not run yet (`experiments/paper_budget.py`).", ""]

@@ -155,3 +155,16 @@ def test_every_row_is_a_valid_config_and_the_kinematic_rows_keep_the_tier_and_pe
   kinematic = {n for n in rows if n.endswith("-kinematic-1s")}
   assert kinematic == {f"{o}-{m}-kinematic-1s" for o in ("office_open", "office_complex")
                        for m in ("grid", "position", "detector", "image", "position-heading")}
+
+
+def test_a_later_sessions_progress_replaces_its_rows_and_keeps_the_others(pb):
+  row = lambda steps, note=None: {"steps_reached_per_seed": steps, "of": 1_000_000, "env_steps_per_s_per_seed": 1.0,
+                                  **({"ran": note} if note else {})}
+  old = {"what": "rows cut: figures; 12 processes sharing the card", "device": "NVIDIA H200",
+         "rows": {"a": row(100), "b": row(200)}}
+  new = {"what": "rows cut: figures", "device": "NVIDIA H200", "rows": {"b": row(700, "10 processes")}}
+  merged = pb.merge_progress(old, new)
+  assert merged["rows"]["a"] == {**row(100), "ran": "12 processes sharing the card"}  # the old note, per row
+  assert merged["rows"]["b"] == row(700, "10 processes")
+  with pytest.raises(SystemExit, match="NVIDIA H100"):
+    pb.merge_progress(old, {**new, "device": "NVIDIA H100"})

@@ -9,11 +9,12 @@
 #                process), bench train one seed (fast, complex_room, grid) and the image modality
 #   physics      bench recurrent, office_complex, physics tier, paper preset, 5 seeds, alone on the card (issue 64:
 #                plans the physics office rows; ~14 env steps/s a seed when 9-17 processes shared the card)
-#   pb_owed      experiments/paper_budget.py's ten owed rows (issue 64) side by side: open_room-image and
-#                complex_room-image, and the offices' other inputs (position, detector, image, position-heading) on the
-#                kinematic tier at 1 s a step (the physics rows are hours each); stopped by SIGTERM before the time left
-#                and resumed by the next call (paper_budget_gpu.sh): the cheap rows finish in the first call, the image
-#                rows then have the card to themselves
+#   pb_owed      experiments/paper_budget.py's ten owed rows (issue 64) in turn in one process: the offices' other
+#                inputs on the kinematic tier at 1 s a step (position, detector, position-heading: ~4,900 env steps/s
+#                a seed alone on an H100, ~4 min a row with its compile and test), then the four image rows (the
+#                offices' kinematic ones, complex_room, open_room); stopped by SIGTERM before the time left and
+#                resumed by the next call (paper_budget_gpu.sh, IN_TURN=1). Side by side, ten rows on an H200 reached
+#                0.27-0.74 M of 1 M steps in three calls and none finished (progress_paper_budget_NVIDIA_H200.json)
 #   zs_lidar     zero-shot, grid + LiDAR on both floorplans, 20 M steps (issue 68: drawn's log read 21.4 %)
 #   zs_recurrent zero-shot, grid with the recurrent policy on drawn layouts, 20 M steps (issue 68)
 # Done on an H100 (experiments/results/*_NVIDIA_H100_80GB_HBM3.json), kept for a re-run by STAGES=...:
@@ -90,9 +91,9 @@ speed() {  # issue 70: each bench in a new process (bench solve turns the persis
   tar czf "$out/speed.tgz" -C runs speed
   return $rc
 }
-pb_rows() {  # pb_rows NAME "ROW ...": paper_budget.py's rows side by side, resumed by the next call where they stopped
+pb_rows() {  # pb_rows NAME "ROW ...": paper_budget.py's rows in turn, resumed by the next call where they stopped
   local name=$1 want=$2 r rows=0
-  ROWS="$want" tools/gpu/paper_budget_gpu.sh $((OWED_SECS - 60)) "runs/${name}_out"
+  IN_TURN=1 ROWS="$want" tools/gpu/paper_budget_gpu.sh $((OWED_SECS - 60)) "runs/${name}_out"
   cp "runs/${name}_out/all.tgz" "$out/$name.tgz"  # the script tars its own OUT (no outer tar: NOTES.md)
   for r in $want; do tar tzf "$out/$name.tgz" | grep -q "paper_budget_rows/.*/$r.json" && rows=$((rows + 1)); done
   ((rows == $(wc -w <<< "$want")))  # done once every row has its record
@@ -104,9 +105,10 @@ physics() {
 
 stage speed 300 speed  # H100 before: solve 27.5 s, train 13 s + 1 s, image 23 s + 13 s, each + imports
 stage physics 300 physics
-kinematic_rows=$(for o in office_open office_complex; do
-  for m in position detector image position-heading; do echo "$o-$m-kinematic-1s"; done; done)
-stage pb_owed 100000 pb_rows pb_owed "open_room-image complex_room-image $kinematic_rows"
+vector_rows=$(for m in position detector position-heading; do
+  for o in office_complex office_open; do echo "$o-$m-kinematic-1s"; done; done)
+stage pb_owed 100000 pb_rows pb_owed "$vector_rows office_complex-image-kinematic-1s office_open-image-kinematic-1s
+  complex_room-image open_room-image"
 OWED_STAGE=zs_lidar stage zs_lidar 560 zs "drawn complex_room" "--lidar" 20e6
 OWED_STAGE=zs_recurrent stage zs_recurrent 560 zs drawn "--policy recurrent" 20e6
 stage bench_env 200 bench_env

@@ -9,7 +9,10 @@
 # the same warm machine goes on where it stopped (runs/ is kept there): rows with --resume, sweeps by themselves.
 # Copies each finished row's record, the sweep records and every log into OUT; `paper_budget.py --collect` builds
 # the record and figures from the rows once they are brought back into experiments/results/. JOBS="names" runs only
-# those jobs; ROWS="row ids" runs only those rows, one process each.
+# those jobs; ROWS="row ids" runs only those rows, one process each, or with IN_TURN=1 one process that trains them
+# one after the other (the faster way for the paper preset: a process alone trains an office kinematic row at
+# 4,887 env steps/s a seed on an H100, bench_recurrent_office_complex_*, four side by side at ~515 each,
+# progress_paper_budget_NVIDIA_H100_80GB_HBM3.json: the card's time slices go to processes that mostly wait).
 set -uo pipefail
 secs=$1
 out=$2
@@ -27,7 +30,9 @@ job() {  # job NAME COMMAND...: COMMAND under the time limit, its output in OUT/
 }
 
 pb="python experiments/paper_budget.py --resume --out runs/pb_results --rows"
-if [[ -n ${ROWS:-} ]]; then  # ROWS="a b": only those rows, one process each (no sweeps, no bench)
+if [[ -n ${ROWS:-} && -n ${IN_TURN:-} ]]; then  # one process, the rows in turn, resumed where the last call stopped
+  job rows $pb $ROWS
+elif [[ -n ${ROWS:-} ]]; then  # ROWS="a b": only those rows, one process each (no sweeps, no bench)
   for r in $ROWS; do job "$r" $pb "$r" & done
 else
 job mw_open $pb open_room-grid open_room-position open_room-position-heading open_room-detector &
