@@ -14,7 +14,8 @@
 #                a seed alone on an H100, ~4 min a row with its compile and test), then the four image rows (the
 #                offices' kinematic ones, complex_room, open_room); stopped by SIGTERM before the time left and
 #                resumed by the next call (paper_budget_gpu.sh, IN_TURN=1). Side by side, ten rows on an H200 reached
-#                0.27-0.74 M of 1 M steps in three calls and none finished (progress_paper_budget_NVIDIA_H200.json)
+#                0.27-0.74 M of 1 M steps in three calls and none finished (progress_paper_budget_NVIDIA_H200.json);
+#                rows committed under experiments/results/paper_budget_rows/ (any card) are skipped
 #   zs_lidar     zero-shot, grid + LiDAR on both floorplans, 20 M steps (issue 68: drawn's log read 21.4 %)
 #   zs_recurrent zero-shot, grid with the recurrent policy on drawn layouts, 20 M steps (issue 68)
 # Done on an H100 (experiments/results/*_NVIDIA_H100_80GB_HBM3.json), kept for a re-run by STAGES=...:
@@ -92,8 +93,13 @@ speed() {  # issue 70: each bench in a new process (bench solve turns the persis
   return $rc
 }
 pb_rows() {  # pb_rows NAME "ROW ...": paper_budget.py's rows in turn, resumed by the next call where they stopped
-  local name=$1 want=$2 r rows=0
-  IN_TURN=1 ROWS="$want" tools/gpu/paper_budget_gpu.sh $((OWED_SECS - 60)) "runs/${name}_out"
+  local name=$1 want="" r rows=0
+  for r in $2; do  # a row committed already (experiments/results/paper_budget_rows/<any card>/) is not trained again
+    compgen -G "experiments/results/paper_budget_rows/*/$r.json" > /dev/null && echo "$r: committed already" || want+="$r "
+  done
+  [[ -n $want ]] || return 0
+  # SIGTERM 40 s before the stage's time: a call in flight (one iteration) and its checkpoint take seconds
+  IN_TURN=1 ROWS="$want" tools/gpu/paper_budget_gpu.sh $((OWED_SECS - 40)) "runs/${name}_out"
   cp "runs/${name}_out/all.tgz" "$out/$name.tgz"  # the script tars its own OUT (no outer tar: NOTES.md)
   for r in $want; do tar tzf "$out/$name.tgz" | grep -q "paper_budget_rows/.*/$r.json" && rows=$((rows + 1)); done
   ((rows == $(wc -w <<< "$want")))  # done once every row has its record
