@@ -500,12 +500,13 @@ def section_paper_budget(results: Path) -> list[str]:
     out += _defaults_and_differences(rec["rows"], dev)
     if rec.get("missing"):
       out += [f"Rows not run yet on {dev}: {', '.join(rec['missing'])}.", ""]
-  finished = {(rec["device"], r["row"]) for rec in recs for r in rec["rows"]}
+  tag = lambda device: device.replace(" ", "_")  # a record names its card by its tag, a progress record by its name
+  finished = {(tag(rec["device"]), r["row"]) for rec in recs for r in rec["rows"]}
   for cut in sorted(results.glob("progress_paper_budget_*.json")):
     # Rows a GPU session's time cut: how far they got and how fast, the reason they are owed (not those that
     # have finished since, on that card).
     c = json.loads(cut.read_text())
-    c["rows"] = {k: v for k, v in c["rows"].items() if (c["device"], k) not in finished}
+    c["rows"] = {k: v for k, v in c["rows"].items() if (tag(c["device"]), k) not in finished}
     if not c["rows"]:
       continue
     legacy = c["what"].split("; ", 1)[1] if "; " in c["what"] else "how they ran is not recorded"

@@ -168,3 +168,17 @@ def test_a_later_sessions_progress_replaces_its_rows_and_keeps_the_others(pb):
   assert merged["rows"]["b"] == row(700, "10 processes")
   with pytest.raises(SystemExit, match="NVIDIA H100"):
     pb.merge_progress(old, {**new, "device": "NVIDIA H100"})
+
+
+def test_the_report_leaves_out_cut_rows_that_finished_since_on_that_card(smoke, tmp_path):
+  # A record names its card by its tag (NVIDIA_X_1), a progress record by the card's name (NVIDIA X 1).
+  rec = json.loads(next(smoke.glob("paper_budget_*.json")).read_text())
+  (tmp_path / "paper_budget_NVIDIA_X_1.json").write_text(json.dumps({**rec, "device": "NVIDIA_X_1"}))
+  cut = lambda steps: {"steps_reached_per_seed": steps, "of": 1_001_472, "env_steps_per_s_per_seed": 600.0,
+                       "ran": "2 processes"}
+  (tmp_path / "progress_paper_budget_NVIDIA_X_1.json").write_text(json.dumps({
+      "what": "rows cut: figures", "device": "NVIDIA X 1",
+      "rows": {"open_room-position": cut(300_000), "open_room-grid": cut(700_000)}}))
+  (line,) = [l for l in _script("report").section_paper_budget(tmp_path) if l.startswith("Rows cut")]
+  assert "open_room-grid 0.70 M of 1.00 M at 600 env steps/s a seed" in line and line.endswith("2 processes.")
+  assert "open_room-position " not in line  # finished on that card since
