@@ -185,7 +185,7 @@ def progress_record(folder: Path, note: str, seeds: int = 5, steps: int = PAPER_
     cfg = row_config(all_rows()[d.name], seeds, steps, 1, d, False)
     logs = [json.loads(l) for l in (d / "metrics.jsonl").read_text().splitlines() if l.strip()]
     logs = [r for r in logs if "iteration" in r]
-    cards |= {json.loads(l)["device"] for l in (d / "devices.jsonl").read_text().splitlines() if l.strip()}
+    cards |= {device_tag(json.loads(l)) for l in (d / "devices.jsonl").read_text().splitlines() if l.strip()}
     c = curves(d, cfg.ppo.num_seeds)
     success = [_mean_or_none(s) for s in c["success"]]
     idx = sorted(set(range(0, len(success), every)) | {len(success) - 1})
@@ -202,8 +202,9 @@ def progress_record(folder: Path, note: str, seeds: int = 5, steps: int = PAPER_
 
 
 def merge_progress(old: dict, new: dict) -> dict:
-  """`new`'s rows over `old`'s, for one card: a later session's figures replace a row's earlier ones, rows it did
-  not run keep theirs. An older record without per-row notes gives its rows the note of its "what" (after "; ")."""
+  """`new`'s rows over `old`'s, for one card (its tag, as the rows' records name it): a later session's figures
+  replace a row's earlier ones, rows it did not run keep theirs. An older record without per-row notes gives its
+  rows the note of its "what" (after "; ")."""
   if old["device"] != new["device"]:
     raise SystemExit(f"--progress: the record holds {old['device']}, these rows ran on {new['device']}")
   legacy = old["what"].split("; ", 1)[1] if "; " in old["what"] else "how they ran is not recorded"
@@ -365,7 +366,7 @@ def main(argv=None) -> int:
   dev = device_tag()
   if args.progress is not None:
     rec = progress_record(args.progress, args.progress_note or "how they ran is not recorded", args.seeds, args.steps)
-    path = args.out / f"progress_paper_budget_{rec['device'].replace(' ', '_')}.json"
+    path = args.out / f"progress_paper_budget_{rec['device']}.json"
     if path.is_file():
       rec = merge_progress(json.loads(path.read_text()), rec)
     path.write_text(json.dumps(rec, indent=1) + "\n")

@@ -500,19 +500,17 @@ def section_paper_budget(results: Path) -> list[str]:
     out += _defaults_and_differences(rec["rows"], dev)
     if rec.get("missing"):
       out += [f"Rows not run yet on {dev}: {', '.join(rec['missing'])}.", ""]
-  tag = lambda device: device.replace(" ", "_")  # a record names its card by its tag, a progress record by its name
-  finished = {(tag(rec["device"]), r["row"]) for rec in recs for r in rec["rows"]}
+  finished = {(rec["device"], r["row"]) for rec in recs for r in rec["rows"]}  # both name the card by its tag
   for cut in sorted(results.glob("progress_paper_budget_*.json")):
     # Rows a GPU session's time cut: how far they got and how fast, the reason they are owed (not those that
     # have finished since, on that card).
     c = json.loads(cut.read_text())
-    c["rows"] = {k: v for k, v in c["rows"].items() if (tag(c["device"]), k) not in finished}
+    c["rows"] = {k: v for k, v in c["rows"].items() if (c["device"], k) not in finished}
     if not c["rows"]:
       continue
-    legacy = c["what"].split("; ", 1)[1] if "; " in c["what"] else "how they ran is not recorded"
     by_note: dict[str, list] = {}  # rows grouped by how they ran (one session's processes sharing the card)
     for k, v in c["rows"].items():
-      by_note.setdefault(v.get("ran", legacy), []).append((k, v))
+      by_note.setdefault(v["ran"], []).append((k, v))
     for note, rows in by_note.items():
       out += [f"Rows cut by the session's time on {c['device']} (`{cut.name}`; {c['what'].split(': ', 1)[0]}): "
               + "; ".join(f"{k} {v['steps_reached_per_seed'] / 1e6:.2f} M of {v['of'] / 1e6:.2f} M at "

@@ -171,13 +171,13 @@ def test_a_later_sessions_progress_replaces_its_rows_and_keeps_the_others(pb):
 
 
 def test_the_report_leaves_out_cut_rows_that_finished_since_on_that_card(smoke, tmp_path):
-  # A record names its card by its tag (NVIDIA_X_1), a progress record by the card's name (NVIDIA X 1).
+  # Both records name the card by its tag (NVIDIA_X_1), as device_tag writes it from a run's devices.jsonl.
   rec = json.loads(next(smoke.glob("paper_budget_*.json")).read_text())
   (tmp_path / "paper_budget_NVIDIA_X_1.json").write_text(json.dumps({**rec, "device": "NVIDIA_X_1"}))
   cut = lambda steps: {"steps_reached_per_seed": steps, "of": 1_001_472, "env_steps_per_s_per_seed": 600.0,
                        "ran": "2 processes"}
   (tmp_path / "progress_paper_budget_NVIDIA_X_1.json").write_text(json.dumps({
-      "what": "rows cut: figures", "device": "NVIDIA X 1",
+      "what": "rows cut: figures", "device": "NVIDIA_X_1",
       "rows": {"open_room-position": cut(300_000), "open_room-grid": cut(700_000)}}))
   (line,) = [l for l in _script("report").section_paper_budget(tmp_path) if l.startswith("Rows cut")]
   assert "open_room-grid 0.70 M of 1.00 M at 600 env steps/s a seed" in line and line.endswith("2 processes.")
