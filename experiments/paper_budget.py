@@ -244,7 +244,7 @@ def collect(out: Path, dev: str) -> Path:
     r["verdict"] = verdict(r)
   record = {"device": dev, "what": "the paper's Fig. 3 at --preset paper, 1 M env steps per seed",
             "interval": "95 % Student t across seeds (clipped to [0, 1])", "rows": rows,
-            "missing": [k for k in order if k not in {r["row"] for r in rows}]}
+            "missing": [k for k in order if k not in {r["row"] for r in rows}], "order": order}
   path = out / f"paper_budget_{dev}.json"
   path.write_text(json.dumps(record, indent=1) + "\n")
   plot(record, out, dev)

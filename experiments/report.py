@@ -476,6 +476,7 @@ def section_paper_budget(results: Path) -> list[str]:
   out = []
   paths = sorted(results.glob("paper_budget_*.json"))
   recs = [json.loads(path.read_text()) for path in paths]
+  out += _office_inputs(recs)
   for path, rec in zip(paths, recs):
     dev = rec["device"]
     out += [f"From `{path.name}` ({dev}; figures `paper_budget_bars_{dev}.png`, `paper_budget_curves_{dev}.png`). "
@@ -498,14 +499,17 @@ def section_paper_budget(results: Path) -> list[str]:
     out.append("")
     out += _readings_evidence(rec["rows"], dev)
     out += _defaults_and_differences(rec["rows"], dev)
-    if rec.get("missing"):
-      out += [f"Rows not run yet on {dev}: {', '.join(rec['missing'])}.", ""]
-  finished = {(rec["device"], r["row"]) for rec in recs for r in rec["rows"]}  # both name the card by its tag
+  finished = {r["row"] for rec in recs for r in rec["rows"]}
+  # A row is owed until it finishes on some card (rows went to whichever card a session got).
+  order = recs[0].get("order") or [*recs[0]["missing"], *(r["row"] for r in recs[0]["rows"])] if recs else []
+  missing = [k for k in order if k not in finished]
+  if missing:
+    out += [f"Rows not run yet on any card: {', '.join(missing)}.", ""]
   for cut in sorted(results.glob("progress_paper_budget_*.json")):
     # Rows a GPU session's time cut: how far they got and how fast, the reason they are owed (not those that
-    # have finished since, on that card).
+    # have finished since, on any card: the finished record supersedes the partial one).
     c = json.loads(cut.read_text())
-    c["rows"] = {k: v for k, v in c["rows"].items() if (c["device"], k) not in finished}
+    c["rows"] = {k: v for k, v in c["rows"].items() if k not in finished}
     if not c["rows"]:
       continue
     by_note: dict[str, list] = {}  # rows grouped by how they ran (one session's processes sharing the card)
@@ -524,6 +528,27 @@ def section_paper_budget(results: Path) -> list[str]:
   return out
 
 
+def _office_inputs(recs: list[dict]) -> list[str]:
+  """The offices' modality comparison at the paper's budget, gathered over the cards its rows ran on: every input on
+  the kinematic tier at 1 s a step (the paper's recurrent PPO with LiDAR), the paper's claim per cell."""
+  by = {r["row"]: (r, rec["device"]) for rec in recs for r in rec["rows"]}
+  inputs = ("grid", "position", "position-heading", "detector", "image")
+  offices = ("office_open", "office_complex")
+  if not any(f"{o}-{m}-kinematic-1s" in by for o in offices for m in inputs):
+    return []
+  out = ["**The offices' inputs side by side** (the kinematic tier at 1 s a step, `--preset paper`, 1 M env steps "
+         "and 5 seeds a row; test success, mean over seeds [95 % Student t across seeds]; the card each row ran on):",
+         "", "| input | " + " | ".join(offices) + " |", "| --- | " + " | ".join("---" for _ in offices) + " |"]
+  for m in inputs:
+    cells = []
+    for o in offices:
+      hit = by.get(f"{o}-{m}-kinematic-1s")
+      cells.append("owed" if hit is None else
+                   f"{_ci(hit[0]['test']['success_rate'])} ({hit[1]}); the paper: {hit[0]['paper'] or '-'}")
+    out.append(f"| {m} | " + " | ".join(cells) + " |")
+  return out + [""]
+
+
 # What is known of a row's difference from the paper beyond its numbers (only shown where the row exists).
 _DIFFERENCE_NOTES = {
     "complex_room-detector": "our detector is ideal (it reports the goal box whenever it is in view, no YOLO "
@@ -540,6 +565,20 @@ _DIFFERENCE_NOTES = {
     "office_complex-grid-kinematic-1s": "the kinematic tier, 1 s a step: the near starts and some of the far ones; "
                                         "one seed of five finds the way round the walls, the others do not; the PPO sweeps "
                                         "below try 16 learning-rate x discount settings at both periods",
+    "office_open-position-kinematic-1s": "the mean is 0.1 points below the verdict's 99 %, and every seed passes "
+                                         "95 % training success within the first 3 % of the budget",
+    "office_complex-position-kinematic-1s": "four seeds of five fail as the paper's position baseline does (19-47 "
+                                            "%, their successes the near starts), one finds the way round the walls "
+                                            "(92 %): the verdict's 20 % line for a failing input is crossed by that seed",
+    "office_complex-position-heading-kinematic-1s": "the heading reading: three seeds of five pass 94 %. As in "
+                                                    "complex_room, [x, y, sin, cos of the heading] learns what the "
+                                                    "paper says its position baseline does not, and the appendix "
+                                                    "reading (the default) fails as the paper says",
+    "office_complex-detector-kinematic-1s": "all five seeds agree (19-23 %): as in complex_room, the ideal "
+                                            "detector's successes are the near starts (98 % within 2 m, none "
+                                            "beyond 6 m by shortest-path band), LiDAR and the recurrent policy "
+                                            "notwithstanding; the paper's YOLO agent converged in Gazebo, on the "
+                                            "physics tier, whose rows are owed",
 }
 
 
@@ -602,6 +641,10 @@ def _readings_evidence(rows: list[dict], dev: str) -> list[str]:
       out.append(f"- {scene}, position: heading {_ci(a['test']['success_rate'])}, appendix "
                  f"{_ci(b['test']['success_rate'])}; the paper: {a['paper'] or '-'}.")
   for scene in ("office_open", "office_complex"):
+    a, b = by.get(f"{scene}-position-heading-kinematic-1s"), by.get(f"{scene}-position-kinematic-1s")
+    if a and b:
+      out.append(f"- {scene}, position (kinematic, 1 s a step): heading {_ci(a['test']['success_rate'])}, appendix "
+                 f"{_ci(b['test']['success_rate'])}; the paper: {b['paper'] or '-'}.")
     for m in (*MODALITIES, "grid-kinematic"):
       a, b = by.get(f"{scene}-{m}"), by.get(f"{scene}-{m}-1s")
       if a and b:

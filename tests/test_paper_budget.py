@@ -170,15 +170,25 @@ def test_a_later_sessions_progress_replaces_its_rows_and_keeps_the_others(pb):
     pb.merge_progress(old, {**new, "device": "NVIDIA H100"})
 
 
-def test_the_report_leaves_out_cut_rows_that_finished_since_on_that_card(smoke, tmp_path):
-  # Both records name the card by its tag (NVIDIA_X_1), as device_tag writes it from a run's devices.jsonl.
+def test_the_report_leaves_out_cut_rows_that_finished_since_on_any_card(smoke, tmp_path):
+  # The records name the card by its tag (NVIDIA_X_1), as device_tag writes it from a run's devices.jsonl. Card
+  # X_1 finished the smoke's rows (open_room-position, open_room-position-heading); card Y_2 only the latter.
   rec = json.loads(next(smoke.glob("paper_budget_*.json")).read_text())
   (tmp_path / "paper_budget_NVIDIA_X_1.json").write_text(json.dumps({**rec, "device": "NVIDIA_X_1"}))
+  heading = [r for r in rec["rows"] if r["row"] == "open_room-position-heading"]
+  (tmp_path / "paper_budget_NVIDIA_Y_2.json").write_text(json.dumps({
+      **rec, "device": "NVIDIA_Y_2", "rows": heading, "missing": [k for k in rec["order"] if k != heading[0]["row"]]}))
   cut = lambda steps: {"steps_reached_per_seed": steps, "of": 1_001_472, "env_steps_per_s_per_seed": 600.0,
                        "ran": "2 processes"}
-  (tmp_path / "progress_paper_budget_NVIDIA_X_1.json").write_text(json.dumps({
-      "what": "rows cut: figures", "device": "NVIDIA_X_1",
+  (tmp_path / "progress_paper_budget_NVIDIA_Y_2.json").write_text(json.dumps({
+      "what": "rows cut: figures", "device": "NVIDIA_Y_2",
       "rows": {"open_room-position": cut(300_000), "open_room-grid": cut(700_000)}}))
-  (line,) = [l for l in _script("report").section_paper_budget(tmp_path) if l.startswith("Rows cut")]
+  lines = _script("report").section_paper_budget(tmp_path)
+  (line,) = [l for l in lines if l.startswith("Rows cut")]
   assert "open_room-grid 0.70 M of 1.00 M at 600 env steps/s a seed" in line and line.endswith("2 processes.")
-  assert "open_room-position " not in line  # finished on that card since
+  assert "open_room-position " not in line  # finished on the other card since
+  # What is owed is what no card has finished, listed once.
+  (owed,) = [l for l in lines if l.startswith("Rows not run yet")]
+  assert owed.startswith("Rows not run yet on any card: open_room-grid, open_room-detector, open_room-image, ")
+  assert "open_room-position," not in owed and "open_room-position-heading" not in owed
+  assert sum(l.startswith("Rows not run yet") for l in lines) == 1

@@ -10,8 +10,9 @@
 #   physics      bench recurrent, office_complex, physics tier, paper preset, 5 seeds, alone on the card (issue 64:
 #                plans the physics office rows; ~14 env steps/s a seed when 9-17 processes shared the card)
 #   pb_owed      experiments/paper_budget.py's ten owed rows (issue 64) in turn in one process: the offices' other
-#                inputs on the kinematic tier at 1 s a step (position, detector, position-heading: ~4,900 env steps/s
-#                a seed alone on an H100, ~4 min a row with its compile and test), then the four image rows (the
+#                inputs on the kinematic tier at 1 s a step (position, detector, position-heading: 5,080 env steps/s
+#                a seed alone on an H100, ~4.5 min a row with its compile and test, 2 rows a 585-s call; 5 of the 6
+#                done), then the four image rows (the
 #                offices' kinematic ones, complex_room, open_room); stopped by SIGTERM before the time left and
 #                resumed by the next call (paper_budget_gpu.sh, IN_TURN=1). Side by side, ten rows on an H200 reached
 #                0.27-0.74 M of 1 M steps in three calls and none finished (progress_paper_budget_NVIDIA_H200.json);
