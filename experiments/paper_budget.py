@@ -93,10 +93,17 @@ def all_rows() -> dict[str, dict]:
   return rows
 
 
-def row_config(row: dict, seeds: int, steps: int, episodes: int, run_dir: Path, smoke: bool):
+def row_config(row: dict, seeds: int, steps: int, episodes: int, run_dir: Path, smoke: bool,
+               seed_loop: str | None = None):
+  """The row's TrainConfig. `seed_loop` (vmap | map; default: the preset's) changes how the program computes the
+  seeds, not what: the same random streams and algorithm, with float rounding that differs between the two
+  (tests/test_image_modality.py checks a short run within tolerance); over a long run the difference grows, so
+  the two agree as runs of the same seeds on two machines do, not bit for bit."""
   import eden_jax
 
   extra = dict(num_envs=8, rollout_length=64, minibatch_size=128, epochs=2, iterations_per_call=4) if smoke else {}
+  if seed_loop is not None:
+    extra["seed_loop"] = seed_loop
   return eden_jax.preset("paper", **row, num_seeds=seeds, total_steps=steps, eval_episodes=episodes,
                          run_dir=str(run_dir), **extra)
 
@@ -158,6 +165,7 @@ def row_record(row_id: str, row: dict, run_dir: Path, wall_s: float | None) -> d
       "preset": cfg.preset, "policy": cfg.network.policy, "physics": cfg.env.physics, "lidar": cfg.env.lidar,
       "num_envs": cfg.ppo.num_envs, "rollout_length": cfg.ppo.rollout_length, "minibatch_size": cfg.ppo.minibatch_size,
       "epochs": cfg.ppo.epochs, "gamma": cfg.ppo.gamma, "max_steps": cfg.env.max_steps or None,
+      "seed_loop": cfg.run.seed_loop,
       "seeds": cfg.ppo.seeds, "episodes_per_seed": per[0]["episodes"], "env_steps_per_seed": ev["env_steps_per_seed"],
       "cards": sorted({device_tag(d) for d in devices}), "wall_s": wall_s,
       "test": {"success_rate": mean_ci([s["success_rate"] for s in per], (0.0, 1.0)),
@@ -351,6 +359,10 @@ def main(argv=None) -> int:
   p.add_argument("--out", type=Path, default=Path("experiments/results"))
   p.add_argument("--work", type=Path, default=Path("runs/paper_budget"))
   p.add_argument("--resume", action="store_true", help="continue rows already in --work")
+  p.add_argument("--seed-loop", choices=("vmap", "map"), default=None,
+                 help="how each row's program computes its seeds: vmap (batched) or map (in turn); the same "
+                      "computation with different float rounding, chosen for speed (default: the preset's; a "
+                      "resumed row may change it)")
   p.add_argument("--collect", action="store_true", help="train nothing: build the record and figures from the rows")
   p.add_argument("--smoke", action="store_true", help="two tiny rows (open_room position, both encodings)")
   p.add_argument("--progress", type=Path, default=None, metavar="DIR",
@@ -392,7 +404,8 @@ def main(argv=None) -> int:
   configs = {}
   try:  # every row's config checked before the first one trains
     for r in chosen:
-      configs[r] = row_config(rows[r], args.seeds, args.steps, args.episodes, args.work / r, args.smoke)
+      configs[r] = row_config(rows[r], args.seeds, args.steps, args.episodes, args.work / r, args.smoke,
+                              args.seed_loop)
   except ConfigError as e:
     p.error(str(e))
   rows_dir = args.out / "paper_budget_rows" / dev
@@ -406,7 +419,7 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     cfg = configs[r]
     if resume:
-      cfg = api.resume_config(run_dir)
+      cfg = api.resume_config(run_dir, **({"seed_loop": args.seed_loop} if args.seed_loop else {}))
     print(f"== {r}", flush=True)
     rc = train.train(cfg, resume)
     if rc != 0:

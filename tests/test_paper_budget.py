@@ -192,3 +192,17 @@ def test_the_report_leaves_out_cut_rows_that_finished_since_on_any_card(smoke, t
   assert owed.startswith("Rows not run yet on any card: open_room-grid, open_room-detector, open_room-image, ")
   assert "open_room-position," not in owed and "open_room-position-heading" not in owed
   assert sum(l.startswith("Rows not run yet") for l in lines) == 1
+
+
+def test_the_seed_loop_flag_reaches_each_rows_config_and_a_bad_one_is_refused(pb, tmp_path):
+  rows = pb.all_rows()
+  row = rows["open_room-image"]
+  default = pb.row_config(row, 5, 1_000_000, 10, tmp_path / "a", False)
+  chosen = {loop: pb.row_config(row, 5, 1_000_000, 10, tmp_path / "b", False, loop) for loop in ("vmap", "map")}
+  assert {loop: c.run.seed_loop for loop, c in chosen.items()} == {"vmap": "vmap", "map": "map"}
+  # Only the loop differs from the preset's row: what is computed stays the row's.
+  for c in chosen.values():
+    assert c.override(seed_loop=default.run.seed_loop, run_dir=default.run.run_dir) == default
+  with pytest.raises(SystemExit) as e:
+    pb.main(["--rows", "open_room-image", "--seed-loop", "scan", "--work", str(tmp_path)])
+  assert e.value.code == 2

@@ -7,6 +7,9 @@
 # the list says done):
 #   speed        issue 70's GPU figures again on today's code: bench solve (cold: an empty compile cache, a new
 #                process), bench train one seed (fast, complex_room, grid) and the image modality
+#   image_loop   bench train --preset paper, open_room image, 5 seeds, vmapped against in turn (--seed-loop): the
+#                paper preset's image rows are vmapped on a GPU by default (grouped convolutions; in the fast preset
+#                in turn was 3.9x faster on an H200), unmeasured at 10 envs a seed; pb_image takes the faster
 #   physics      bench recurrent, office_complex, physics tier, paper preset, 5 seeds, alone on the card (issue 64:
 #                plans the physics office rows; ~14 env steps/s a seed when 9-17 processes shared the card)
 #   pb_owed      experiments/paper_budget.py's ten owed rows (issue 64) in turn in one process: the offices' other
@@ -17,6 +20,7 @@
 #                resumed by the next call (paper_budget_gpu.sh, IN_TURN=1). Side by side, ten rows on an H200 reached
 #                0.27-0.74 M of 1 M steps in three calls and none finished (progress_paper_budget_NVIDIA_H200.json);
 #                rows committed under experiments/results/paper_budget_rows/ (any card) are skipped
+#   pb_image     the four image rows the same way, with image_loop's faster seed loop where it ran
 #   zs_lidar     zero-shot, grid + LiDAR on both floorplans, 20 M steps (issue 68: drawn's log read 21.4 %)
 #   zs_recurrent zero-shot, grid with the recurrent policy on drawn layouts, 20 M steps (issue 68)
 # Done on an H100 (experiments/results/*_NVIDIA_H100_80GB_HBM3.json), kept for a re-run by STAGES=...:
@@ -34,7 +38,7 @@ mkdir -p "$out" runs/owed
 export PYTHONUNBUFFERED=1 XLA_PYTHON_CLIENT_PREALLOCATE=false
 export JAX_COMPILATION_CACHE_DIR=$PWD/runs/xla_cache
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
-stages=${STAGES:-speed physics pb_owed zs_lidar zs_recurrent}
+stages=${STAGES:-speed image_loop physics pb_owed pb_image zs_lidar zs_recurrent}
 
 left() { echo $((secs - SECONDS - 15)); }
 stage() {  # stage NAME CAP COMMAND...: COMMAND within min(CAP, the time left), marked done on exit 0
@@ -45,7 +49,7 @@ stage() {  # stage NAME CAP COMMAND...: COMMAND within min(CAP, the time left), 
   t=$(left)
   ((t > cap)) && t=$cap
   ((t < 60)) && { echo "$name: skipped, ${t}s left"; return 0; }
-  echo "== $name: up to ${t}s at ${SECONDS}s" | tee -a "$out/owed.log"
+  echo "== $name: up to ${t}s at ${SECONDS}s${PB_FLAGS:+ (PB_FLAGS $PB_FLAGS)}" | tee -a "$out/owed.log"
   OWED_SECS=$t "$@" 2>&1 | grep -v "Constant folding\|slow_operation" >> "$out/owed.log"
   local rc=${PIPESTATUS[0]}
   echo "== $name: exit $rc at ${SECONDS}s" | tee -a "$out/owed.log"
@@ -93,6 +97,21 @@ speed() {  # issue 70: each bench in a new process (bench solve turns the persis
   tar czf "$out/speed.tgz" -C runs speed
   return $rc
 }
+image_loop() {  # the paper preset's image rows: seeds vmapped or in turn, one timed iteration (10,240 env steps a seed)
+  local l
+  for l in vmap map; do
+    timeout $((OWED_SECS / 2)) python -m eden_jax.bench train --preset paper --scene open_room --modality image \
+      --num-seeds 5 --iterations 1 --repeats 2 --seed-loop $l --out "$out/bench_train_paper_open_room_image_x5_$l.json" \
+      || return 1
+  done
+  # The faster loop, for pb_image in this call and the later ones on this machine (each call's OUT starts empty).
+  python - "$out" > runs/image_loop_flags <<'PY'
+import json, sys, pathlib
+r = {l: json.loads((pathlib.Path(sys.argv[1]) / f"bench_train_paper_open_room_image_x5_{l}.json").read_text())
+     ["env_steps_per_s"] for l in ("vmap", "map")}
+print(f"--seed-loop {max(r, key=r.get)}")
+PY
+}
 pb_rows() {  # pb_rows NAME "ROW ...": paper_budget.py's rows in turn, resumed by the next call where they stopped
   local name=$1 want="" r rows=0
   for r in $2; do  # a row committed already (experiments/results/paper_budget_rows/<any card>/) is not trained again
@@ -111,11 +130,13 @@ physics() {
 }
 
 stage speed 300 speed  # H100 before: solve 27.5 s, train 13 s + 1 s, image 23 s + 13 s, each + imports
+stage image_loop 240 image_loop
 stage physics 300 physics
 vector_rows=$(for m in position detector position-heading; do
   for o in office_complex office_open; do echo "$o-$m-kinematic-1s"; done; done)
-stage pb_owed 100000 pb_rows pb_owed "$vector_rows office_complex-image-kinematic-1s office_open-image-kinematic-1s
-  complex_room-image open_room-image"
+stage pb_owed 100000 pb_rows pb_owed "$vector_rows"
+PB_FLAGS=$(cat runs/image_loop_flags 2>/dev/null) stage pb_image 100000 pb_rows pb_image "office_complex-image-kinematic-1s
+  office_open-image-kinematic-1s complex_room-image open_room-image"
 OWED_STAGE=zs_lidar stage zs_lidar 560 zs "drawn complex_room" "--lidar" 20e6
 OWED_STAGE=zs_recurrent stage zs_recurrent 560 zs drawn "--policy recurrent" 20e6
 stage bench_env 200 bench_env

@@ -29,7 +29,7 @@ job() {  # job NAME COMMAND...: COMMAND under the time limit, its output in OUT/
   echo "$name: exit $? at ${SECONDS}s" >> "$out/logs/exits.txt"
 }
 
-pb="python experiments/paper_budget.py --resume --out runs/pb_results --rows"
+pb="python experiments/paper_budget.py --resume --out runs/pb_results ${PB_FLAGS:-} --rows"  # PB_FLAGS: e.g. --seed-loop map
 if [[ -n ${ROWS:-} && -n ${IN_TURN:-} ]]; then  # one process, the rows in turn, resumed where the last call stopped
   job rows $pb $ROWS
 elif [[ -n ${ROWS:-} ]]; then  # ROWS="a b": only those rows, one process each (no sweeps, no bench)
