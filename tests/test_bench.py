@@ -161,3 +161,38 @@ def test_the_report_gives_the_median_of_the_sb3_miniworld_pairs_and_each_pair(tm
   assert "100x on the 2-core CPU, AMD EPYC, the median of 3 pairs" in text
   assert "100x (50.0 k / 500), 120x (60.0 k / 500), 90x (45.0 k / 500)" in text
   assert "| 50,000 (compile 5.0 s apart) |" in text and "measured 500-500 env steps/s" in text
+
+
+def _tool(name):
+  import importlib.util
+  from pathlib import Path
+
+  path = Path(__file__).resolve().parents[1] / "tools" / f"{name}.py"
+  spec = importlib.util.spec_from_file_location(name, path)
+  mod = importlib.util.module_from_spec(spec)
+  spec.loader.exec_module(mod)
+  return mod
+
+
+def test_profile_train_reads_the_device_streams_of_a_trace():
+  """tools/profile_train.py's summary of a hand-made trace: two device streams whose kernels overlap, a per-op
+  line on the device that repeats them, and the host's events, neither of which counts."""
+  m = lambda pid, tid, kind, name: {"ph": "M", "pid": pid, "tid": tid, "name": kind, "args": {"name": name}}
+  x = lambda pid, tid, name, ts, dur: {"ph": "X", "pid": pid, "tid": tid, "name": name, "ts": ts, "dur": dur}
+  trace = {"traceEvents": [
+      m(1, 0, "process_name", "/host:CPU"), m(2, 0, "process_name", "/device:GPU:0"),
+      m(2, 7, "thread_name", "Stream #7(Compute)"), m(2, 8, "thread_name", "Stream #8(Compute)"),
+      m(2, 9, "thread_name", "XLA Ops"), m(1, 1, "thread_name", "python"),
+      x(2, 7, "fusion_a", 0, 4), x(2, 7, "fusion_a", 10, 2), x(2, 7, "gemm", 20, 150),
+      x(2, 8, "fusion_b", 2, 7),  # overlaps fusion_a's [0, 4): the union of [0, 4) and [2, 9) is 9 us
+      x(2, 9, "fusion_a", 0, 4), x(1, 1, "PjitFunction", 0, 500)]}
+  s = _tool("profile_train").device_summary(trace, top=2)
+  assert s["device_threads"] == ["Stream #7(Compute)", "Stream #8(Compute)"]
+  assert s["kernels"] == 4
+  assert s["busy_us"] == 9 + 2 + 150 and s["span_us"] == 170
+  assert s["by_name"] == [{"name": "gemm", "count": 1, "seconds": 150e-6, "mean_us": 150.0},
+                          {"name": "fusion_b", "count": 1, "seconds": 7e-6, "mean_us": 7.0}]  # fusion_a: 6 us
+  assert [(b["kernels"], b["seconds"]) for b in s["by_length"]] == [(2, 6e-6), (1, 7e-6), (0, 0), (1, 150e-6)]
+  # A trace without device streams (XLA's CPU runtime) says so instead of counting host threads.
+  assert _tool("profile_train").device_summary({"traceEvents": trace["traceEvents"][:1] + trace["traceEvents"][-1:]}) \
+      == {"device_threads": []}

@@ -6,7 +6,8 @@
 # Stages, in order, each within the time left (STAGES="a b" runs only those; every stage below is still owed unless
 # the list says done):
 #   speed        issue 70's GPU figures again on today's code: bench solve (cold: an empty compile cache, a new
-#                process), bench train one seed (fast, complex_room, grid) and the image modality
+#                process), bench train one seed (fast, complex_room, grid) and the image modality, and
+#                tools/profile_train.py's trace summary of both (is one seed bound by its kernels or between them)
 #   image_loop   bench train --preset paper, open_room image, 5 seeds, vmapped against in turn (--seed-loop): the
 #                paper preset's image rows are vmapped on a GPU by default (grouped convolutions; in the fast preset
 #                in turn was 3.9x faster on an H200), unmeasured at 10 envs a seed; pb_image takes the faster
@@ -94,6 +95,10 @@ speed() {  # issue 70: each bench in a new process (bench solve turns the persis
   timeout $((OWED_SECS / 3)) python -m eden_jax.bench train --preset fast --scene complex_room --modality image \
     --repeats 3 --out runs/speed/bench_train_fast_image.json
   local rc=$?
+  for m in grid image; do  # where a call's time goes: kernels, their lengths, the device's busy fraction
+    timeout $((OWED_SECS / 6)) python tools/profile_train.py --scene complex_room --modality $m \
+      --out runs/speed/profile_train_fast_complex_room_$m.json || rc=1
+  done
   tar czf "$out/speed.tgz" -C runs speed
   return $rc
 }
@@ -129,7 +134,7 @@ physics() {
     --num-seeds 5 --iterations 1 --repeats 1 --out "$out/bench_recurrent_office_complex_physics.json"
 }
 
-stage speed 300 speed  # H100 before: solve 27.5 s, train 13 s + 1 s, image 23 s + 13 s, each + imports
+stage speed 360 speed  # H100 before: solve 27.5 s, train 13 s + 1 s, image 23 s + 13 s, each + imports
 stage image_loop 240 image_loop
 stage physics 300 physics
 vector_rows=$(for m in position detector position-heading; do
