@@ -196,3 +196,19 @@ def test_profile_train_reads_the_device_streams_of_a_trace():
   # A trace without device streams (XLA's CPU runtime) says so instead of counting host threads.
   assert _tool("profile_train").device_summary({"traceEvents": trace["traceEvents"][:1] + trace["traceEvents"][-1:]}) \
       == {"device_threads": []}
+
+
+def test_xla_flags_rounds_names_bad_sets_and_sums_each_sets_runs():
+  tool = _tool("xla_flags_rounds")
+  for bad in (["--set", "noequals"], ["--set", "a=", "--set", "a=--x"], ["--set", "a=", "--rounds", "0"],
+              ["--set", "a=", "--bench", "train --out x.json"]):
+    with pytest.raises(SystemExit) as e:
+      tool.main([*bad, *([] if "--bench" in bad else ["--bench", "train"]), "--out", "unused.json"])
+    assert e.value.code == 2
+  run = lambda name, c, s, total=None: {"set": name, "xla_flags": f"--{name}", "record": {
+      "compile_s": c, "env_steps_per_s": s, **({"seconds": {"total": total}} if total else {})}}
+  got = tool.summary([run("base", 9.0, 100.0), run("a", 5.0, 90.0, 20.0), run("base", 7.0, 120.0),
+                      run("a", 6.0, 95.0, 18.0)])
+  assert list(got) == ["base", "a"]  # the baseline first, as given
+  assert got["base"] == {"xla_flags": "--base", "runs": 2, "compile_s": [7.0, 9.0], "env_steps_per_s": [100.0, 120.0]}
+  assert got["a"]["total_s"] == [18.0, 20.0] and got["a"]["compile_s"] == [5.0, 6.0]

@@ -8,6 +8,9 @@
 #   speed        issue 70's GPU figures again on today's code: bench solve (cold: an empty compile cache, a new
 #                process), bench train one seed (fast, complex_room, grid) and the image modality, and
 #                tools/profile_train.py's trace summary of both (is one seed bound by its kernels or between them)
+#   gpu_flags    issue 70: XLA:GPU options against the defaults, alternated (tools/xla_flags_rounds.py): gemm
+#                autotuning off, Triton gemms off, both; bench train (grid, 2 rounds), bench solve and the image
+#                modality (1 round, autotuning off only). Compile time is most of a cold solve; never tried before
 #   image_loop   bench train --preset paper, open_room image, 5 seeds, vmapped against in turn (--seed-loop): the
 #                paper preset's image rows are vmapped on a GPU by default (grouped convolutions; in the fast preset
 #                in turn was 3.9x faster on an H200), unmeasured at 10 envs a seed; pb_image takes the faster
@@ -29,9 +32,9 @@
 #   profile (tools/profile_procedural.py), zs_progress (grid with --progress-reward 0.1 at 100 M: 32.4 %).
 # A stage that finished is marked in runs/owed/ and skipped by the next call on the same warm machine; a zero-shot
 # stage cut by the time limit resumes there (zero_shot_gpu.sh), as do pb_owed and sweeps. What comes back stays
-# within the machine's 8 files: OUT/owed.log (every stage's output), OUT/speed.tgz, the physics bench record,
-# OUT/pb_owed.tgz and one all.tgz per zero-shot stage (OUT/<stage>/); copy the records into experiments/results/
-# with the card's name.
+# within the machine's 8 files a call: OUT/owed.log (every stage's output), OUT/speed.tgz, gpu_flags' three
+# records, image_loop's two, the physics bench record, OUT/pb_owed.tgz, OUT/pb_image.tgz and one all.tgz per
+# zero-shot stage (OUT/<stage>/); copy the records into experiments/results/ with the card's name.
 set -uo pipefail
 secs=$1
 out=$2
@@ -39,7 +42,7 @@ mkdir -p "$out" runs/owed
 export PYTHONUNBUFFERED=1 XLA_PYTHON_CLIENT_PREALLOCATE=false
 export JAX_COMPILATION_CACHE_DIR=$PWD/runs/xla_cache
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
-stages=${STAGES:-speed image_loop physics pb_owed pb_image zs_lidar zs_recurrent}
+stages=${STAGES:-speed gpu_flags image_loop physics pb_owed pb_image zs_lidar zs_recurrent}
 
 left() { echo $((secs - SECONDS - 15)); }
 stage() {  # stage NAME CAP COMMAND...: COMMAND within min(CAP, the time left), marked done on exit 0
@@ -102,6 +105,18 @@ speed() {  # issue 70: each bench in a new process (bench solve turns the persis
   tar czf "$out/speed.tgz" -C runs speed
   return $rc
 }
+gpu_flags() {
+  local a=--xla_gpu_autotune_level=0 t=--xla_gpu_enable_triton_gemm=false rc=0
+  timeout $((OWED_SECS / 2)) python tools/xla_flags_rounds.py --rounds 2 --set base= --set autotune0=$a \
+    --set no_triton_gemm=$t --set both="$a $t" --out "$out/xla_gpu_flags_train_grid.json" \
+    --bench "train --preset fast --scene complex_room --modality grid --repeats 3" || rc=1
+  timeout $((OWED_SECS / 4)) python tools/xla_flags_rounds.py --rounds 1 --set base= --set autotune0=$a \
+    --bench "solve --scene complex_room --modality grid" --out "$out/xla_gpu_flags_solve_grid.json" || rc=1
+  timeout $((OWED_SECS / 4)) python tools/xla_flags_rounds.py --rounds 1 --set base= --set autotune0=$a \
+    --bench "train --preset fast --scene complex_room --modality image --repeats 3" \
+    --out "$out/xla_gpu_flags_train_image.json" || rc=1
+  return $rc
+}
 image_loop() {  # the paper preset's image rows: seeds vmapped or in turn, one timed iteration (10,240 env steps a seed)
   local l
   for l in vmap map; do
@@ -135,6 +150,7 @@ physics() {
 }
 
 stage speed 360 speed  # H100 before: solve 27.5 s, train 13 s + 1 s, image 23 s + 13 s, each + imports
+stage gpu_flags 420 gpu_flags
 stage image_loop 240 image_loop
 stage physics 300 physics
 vector_rows=$(for m in position detector position-heading; do
