@@ -567,10 +567,10 @@ _DIFFERENCE_NOTES = {
                                         "below try 16 learning-rate x discount settings at both periods",
     "office_open-position-kinematic-1s": "the mean is 0.1 points below the verdict's 99 %, and every seed passes "
                                          "95 % training success within the first 3 % of the budget",
-    "office_complex-position-kinematic-1s": "three seeds of five fail as the paper's position baseline does (20-23 "
-                                            "%, their successes the near starts), one succeeds from 47 % of its starts and "
-                                            "one finds the way round the walls (92 %): those two lift the mean over "
-                                            "the verdict's 20 % line for a failing input",
+    "office_complex-position-kinematic-1s": "three seeds of five fail as the paper's position baseline does "
+                                            "(20-23 %, their successes the near starts), one succeeds from 47 % of "
+                                            "its starts and one finds the way round the walls (92 %): those two "
+                                            "lift the mean over the verdict's 20 % line for a failing input",
     "office_complex-position-heading-kinematic-1s": "the heading reading: three seeds of five pass 94 %. As in "
                                                     "complex_room, [x, y, sin, cos of the heading] learns what the "
                                                     "paper says its position baseline does not, and the appendix "

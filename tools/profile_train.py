@@ -13,10 +13,11 @@ JSON) and reads the device's part of the trace:
 - the kernels by total time (name, count, seconds, mean microseconds), the top `--top`, and the time and count
   by the length of a kernel (< 5 us, 5-20, 20-100, >= 100 us).
 
-Issue 70's one-seed figure (bench train: 8.97 M env steps/s on an H100, 4 % of the default-precision matmul
-rate) asks which of these it is. On a CPU the trace holds no device streams (XLA's CPU runtime runs on host
-threads), nor on a GPU whose CUPTI library did not load; the record then says so and keeps the wall figures. jax's own profiler and its trace format are
-used as they are; only the summary (which xprof's viewer shows but does not write as JSON) is computed here.
+The fast preset's one-seed figure (bench train: 8.97 M env steps/s on an H100, its networks at 4 % of the
+default-precision matmul rate) asks which of these it is. On a CPU the trace holds no device streams (XLA's CPU
+runtime runs on host threads), nor on a GPU whose CUPTI library did not load; the record then says so and keeps
+the wall figures. jax's own profiler and trace format are used as they are; only the summary (which xprof's
+viewer shows but does not write as JSON) is computed here.
 """
 
 from __future__ import annotations
