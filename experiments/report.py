@@ -501,7 +501,7 @@ def section_paper_budget(results: Path) -> list[str]:
     out += _defaults_and_differences(rec["rows"], dev)
   finished = {r["row"] for rec in recs for r in rec["rows"]}
   # A row is owed until it finishes on some card (rows went to whichever card a session got).
-  order = recs[0].get("order") or [*recs[0]["missing"], *(r["row"] for r in recs[0]["rows"])] if recs else []
+  order = recs[0]["order"] if recs else []  # every row of paper_budget.py, in its order (collect writes it)
   missing = [k for k in order if k not in finished]
   if missing:
     out += [f"Rows not run yet on any card: {', '.join(missing)}.", ""]

@@ -16,15 +16,14 @@
 #                in turn was 3.9x faster on an H200), unmeasured at 10 envs a seed; pb_image takes the faster
 #   physics      bench recurrent, office_complex, physics tier, paper preset, 5 seeds, alone on the card (issue 64:
 #                plans the physics office rows; ~14 env steps/s a seed when 9-17 processes shared the card)
-#   pb_owed      experiments/paper_budget.py's ten owed rows (issue 64) in turn in one process: the offices' other
-#                inputs on the kinematic tier at 1 s a step (position, detector, position-heading: 5,080 env steps/s
-#                a seed alone on an H100, ~4.5 min a row with its compile and test, 2 rows a 585-s call; 5 of the 6
-#                done), then the four image rows (the
-#                offices' kinematic ones, complex_room, open_room); stopped by SIGTERM before the time left and
-#                resumed by the next call (paper_budget_gpu.sh, IN_TURN=1). Side by side, ten rows on an H200 reached
-#                0.27-0.74 M of 1 M steps in three calls and none finished (progress_paper_budget_NVIDIA_H200.json);
-#                rows committed under experiments/results/paper_budget_rows/ (any card) are skipped
-#   pb_image     the four image rows the same way, with image_loop's faster seed loop where it ran
+#   pb_owed      experiments/paper_budget.py's owed vector rows (issue 64) in turn in one process: the offices'
+#                position, detector and position-heading on the kinematic tier at 1 s a step (5,080 env steps/s a
+#                seed alone on an H100, ~4.5 min a row with its compile and test, 2 rows a 585-s call; 5 of the 6
+#                done); stopped by SIGTERM before the time left and resumed by the next call (paper_budget_gpu.sh,
+#                IN_TURN=1); rows committed under experiments/results/paper_budget_rows/ (any card) are skipped.
+#                Side by side, ten rows on an H200 reached 0.27-0.74 M of 1 M steps in three calls and none finished
+#   pb_image     the four image rows (the offices' kinematic ones, complex_room, open_room) the same way,
+#                with image_loop's faster seed loop where it ran
 #   zs_lidar     zero-shot, grid + LiDAR on both floorplans, 20 M steps (issue 68: drawn's log read 21.4 %)
 #   zs_recurrent zero-shot, grid with the recurrent policy on drawn layouts, 20 M steps (issue 68)
 # Done on an H100 (experiments/results/*_NVIDIA_H100_80GB_HBM3.json), kept for a re-run by STAGES=...:
