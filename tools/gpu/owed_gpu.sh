@@ -3,7 +3,8 @@
 #
 #   tools/gpu/owed_gpu.sh SECONDS OUT
 #
-# Stages, in order, each within the time left (STAGES="a b" runs only those; every stage below is still owed unless
+# Stages, run in the order of the stage lines at the bottom (physics, pb_owed, speed, image_loop, gpu_flags, pb_image,
+# then the rest), each within the time left (STAGES="a b" runs only those; every stage below is still owed unless
 # the list says done):
 #   speed        issue 70's GPU figures again on today's code: bench solve (cold: an empty compile cache, a new
 #                process), bench train one seed (fast, complex_room, grid) and the image modality, and
@@ -148,13 +149,13 @@ physics() {
     --num-seeds 5 --iterations 1 --repeats 1 --out "$out/bench_recurrent_office_complex_physics.json"
 }
 
-stage speed 360 speed  # H100 before: solve 27.5 s, train 13 s + 1 s, image 23 s + 13 s, each + imports
-stage gpu_flags 420 gpu_flags
-stage image_loop 240 image_loop
 stage physics 300 physics
 vector_rows=$(for m in position detector position-heading; do
   for o in office_complex office_open; do echo "$o-$m-kinematic-1s"; done; done)
 stage pb_owed 100000 pb_rows pb_owed "$vector_rows"
+stage speed 360 speed  # H100 before: solve 27.5 s, train 13 s + 1 s, image 23 s + 13 s, each + imports
+stage image_loop 240 image_loop
+stage gpu_flags 420 gpu_flags
 PB_FLAGS=$(cat runs/image_loop_flags 2>/dev/null) stage pb_image 100000 pb_rows pb_image "office_complex-image-kinematic-1s
   office_open-image-kinematic-1s complex_room-image open_room-image"
 OWED_STAGE=zs_lidar stage zs_lidar 560 zs "drawn complex_room" "--lidar" 20e6
