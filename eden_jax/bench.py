@@ -280,16 +280,24 @@ def measure_matmul_tflops(n: int = 8192, precision: str = "highest") -> float:
   return 2 * n**3 / sorted(ts)[2] / 1e12
 
 
-def bench_train(preset_name: str, scene: str, modality: str, num_seeds: int, iterations: int, repeats: int,
-                overrides: dict) -> dict:
-  """Env steps per wall-second of the whole training loop (rollout + GAE + PPO epochs), compile apart."""
+def train_config(preset_name: str, scene: str, modality: str, num_seeds: int, iterations: int, overrides: dict):
+  """The validated config `bench train` times: the preset sized for this backend (the fast preset's GPU size is
+  4,096 envs x 32 steps, its CPU size 64 x 64), so that every tool timing "the fast preset" times the same one."""
   from eden_jax.ppo.config import preset, validate
-  from eden_jax.ppo.build import build_trainer
 
   platform = "cpu" if jax.default_backend() == "cpu" else "gpu"
   cfg = preset(preset_name, platform, scene=scene, modality=modality, num_seeds=num_seeds,
                iterations_per_call=iterations, **overrides)
   validate(cfg)
+  return cfg
+
+
+def bench_train(preset_name: str, scene: str, modality: str, num_seeds: int, iterations: int, repeats: int,
+                overrides: dict) -> dict:
+  """Env steps per wall-second of the whole training loop (rollout + GAE + PPO epochs), compile apart."""
+  from eden_jax.ppo.build import build_trainer
+
+  cfg = train_config(preset_name, scene, modality, num_seeds, iterations, overrides)
   trainer = build_trainer(cfg)
   state = trainer.distribute(trainer.init_seeds(range(num_seeds)), cfg.run.devices, cfg.run.shard)
   compile_s = trainer.compile(state, iterations)

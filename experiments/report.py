@@ -505,6 +505,7 @@ def section_paper_budget(results: Path) -> list[str]:
   missing = [k for k in order if k not in finished]
   if missing:
     out += [f"Rows not run yet on any card: {', '.join(missing)}.", ""]
+    out += _physics_rows_cost(results, [k for k in missing if k.startswith("office_") and "kinematic" not in k])
   for cut in sorted(results.glob("progress_paper_budget_*.json")):
     # Rows a GPU session's time cut: how far they got and how fast, the reason they are owed (not those that
     # have finished since, on any card: the finished record supersedes the partial one).
@@ -526,6 +527,35 @@ def section_paper_budget(results: Path) -> list[str]:
   if not out:
     out = ["Not run yet (`experiments/paper_budget.py`).", ""]
   return out
+
+
+def _physics_rows_cost(results: Path, rows: list[str]) -> list[str]:
+  """What the owed physics-tier office rows cost at the rate `bench recurrent --physics` measured alone on a card:
+  minutes of training a row (1 M env steps a seed, its seeds in one program) per control period."""
+  if not rows:
+    return []
+  timed: dict[float, tuple] = {}  # control period -> (env steps/s a seed, card, file)
+  for path in sorted(results.glob("bench_recurrent_*.json")):
+    r = json.loads(path.read_text())
+    c = r.get("config", {})
+    if c.get("physics") and r.get("num_seeds", 1) > 1:
+      best = max(u["env_steps_per_s_per_seed"] for u in r["unrolls"])
+      timed[c["control_period"]] = (best, r["device"], path.name, c["physics_timestep"], r["num_seeds"])
+  parts = []
+  for period, label in ((1.0, "-1s"), (0.05, "")):
+    these = [k for k in rows if k.endswith("-1s") == bool(label)]
+    if not these:
+      continue
+    if period in timed:
+      rate, dev, name, dt, seeds = timed[period]
+      parts.append(f"{len(these)} at {period:g} s a step: {rate:,.0f} env steps/s a seed alone on the {dev} ({seeds} "
+                   f"seeds, physics timestep {dt:g} s; `{name}`), so about {1e6 / rate / 60:.0f} min of training a row")
+    else:
+      parts.append(f"{len(these)} at {period:g} s a step: not timed alone on a card yet")
+  return ["The physics-tier office rows still owed: " + "; ".join(parts) + ". A GPU session holds a card for 30 "
+          "minutes, and a row's checkpoint (its seeds' recurrent networks and Adam moments, 32 MB for 5 seeds) "
+          "does not fit beside the wheels in what one session can carry to the next, so a row longer than one "
+          "session's training (about 27 min) cannot be finished under these limits.", ""]
 
 
 def _office_inputs(recs: list[dict]) -> list[str]:

@@ -212,3 +212,12 @@ def test_xla_flags_rounds_names_bad_sets_and_sums_each_sets_runs():
   assert list(got) == ["base", "a"]  # the baseline first, as given
   assert got["base"] == {"xla_flags": "--base", "runs": 2, "compile_s": [7.0, 9.0], "env_steps_per_s": [100.0, 120.0]}
   assert got["a"]["total_s"] == [18.0, 20.0] and got["a"]["compile_s"] == [5.0, 6.0]
+
+
+@pytest.mark.parametrize("backend, envs, rollout", [("cpu", 64, 64), ("gpu", 4096, 32)])
+def test_the_benches_time_the_fast_preset_sized_for_the_backend_they_run_on(monkeypatch, backend, envs, rollout):
+  """bench train and tools/profile_train.py share `bench.train_config`: on a GPU the fast preset is 4,096 envs x 32
+  steps (a profile once timed the CPU's 64 x 64 on a GPU and explained nothing about the GPU figure)."""
+  monkeypatch.setattr(bench.jax, "default_backend", lambda: backend)
+  cfg = bench.train_config("fast", "complex_room", "grid", 1, 3, {})
+  assert (cfg.ppo.num_envs, cfg.ppo.rollout_length, cfg.run.iterations_per_call) == (envs, rollout, 3)

@@ -206,3 +206,21 @@ def test_the_seed_loop_flag_reaches_each_rows_config_and_a_bad_one_is_refused(pb
   with pytest.raises(SystemExit) as e:
     pb.main(["--rows", "open_room-image", "--seed-loop", "scan", "--work", str(tmp_path)])
   assert e.value.code == 2
+
+
+def test_the_report_prices_the_owed_physics_rows_at_the_rate_benched_alone(tmp_path):
+  # One physics bench of 1 s a step (5 seeds, two unrolls: the faster one counts) and a kinematic one, which
+  # says nothing of the physics rows; 1 M steps at 400 env steps/s a seed is 2,500 s, about 42 min.
+  bench = lambda physics, period, rates, seeds=5: {
+      "bench": "recurrent", "num_seeds": seeds, "device": "NVIDIA X",
+      "config": {"physics": physics, "control_period": period, "physics_timestep": 0.05},
+      "unrolls": [{"unroll": u, "env_steps_per_s_per_seed": v} for u, v in zip((1, 16), rates)]}
+  (tmp_path / "bench_recurrent_a.json").write_text(json.dumps(bench(True, 1.0, (300.0, 400.0))))
+  (tmp_path / "bench_recurrent_b.json").write_text(json.dumps(bench(False, 1.0, (5000.0, 6000.0))))
+  lines = _script("report")._physics_rows_cost(
+      tmp_path, ["office_open-grid-1s", "office_complex-image-1s", "office_open-grid"])
+  (line,) = [l for l in lines if l]
+  assert "2 at 1 s a step: 400 env steps/s a seed alone on the NVIDIA X (5 seeds, physics timestep 0.05 s; " \
+         "`bench_recurrent_a.json`), so about 42 min of training a row" in line
+  assert "1 at 0.05 s a step: not timed alone on a card yet" in line
+  assert _script("report")._physics_rows_cost(tmp_path, []) == []

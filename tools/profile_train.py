@@ -87,12 +87,11 @@ def read_trace(trace_dir: Path) -> dict:
 def profile(scene: str, modality: str, iterations: int, repeats: int, top: int, trace_dir: Path) -> dict:
   import jax
 
-  from eden_jax.bench import _device_record
+  from eden_jax.bench import _device_record, train_config
   from eden_jax.ppo.build import build_trainer
-  from eden_jax.ppo.config import preset, validate
 
-  cfg = preset("fast", scene=scene, modality=modality, num_seeds=1)
-  validate(cfg)
+  # bench train's own config (the backend's size of the preset): a profile of another size explains nothing
+  cfg = train_config("fast", scene, modality, 1, iterations, {})
   tr = build_trainer(cfg)
   ts = tr.init_seeds([cfg.ppo.seed])
   t0 = time.perf_counter()
@@ -110,7 +109,8 @@ def profile(scene: str, modality: str, iterations: int, repeats: int, top: int, 
   dev = device_summary(read_trace(trace_dir), top)
   steps = iterations * cfg.ppo.batch_size
   rec = {**_device_record(), "bench": "profile_train", "preset": "fast", "scene": scene, "modality": modality,
-         "num_seeds": 1, "iterations_per_call": iterations, "env_steps_per_call": steps, "repeats": repeats,
+         "num_seeds": 1, "config": cfg.flat(), "iterations_per_call": iterations, "env_steps_per_call": steps,
+         "repeats": repeats,
          "compile_s": compile_s, "call_seconds": walls,
          "env_steps_per_s": steps / sorted(walls)[len(walls) // 2], "device_trace": dev}
   if "busy_us" in dev:

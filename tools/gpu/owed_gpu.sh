@@ -3,37 +3,38 @@
 #
 #   tools/gpu/owed_gpu.sh SECONDS OUT
 #
-# Stages, run in the order of the stage lines at the bottom (physics, pb_owed, speed, image_loop, gpu_flags, pb_image,
-# then the rest), each within the time left (STAGES="a b" runs only those; every stage below is still owed unless
-# the list says done):
+# Stages, run in the order of the stage lines at the bottom, each within the time left (STAGES="a b" runs only
+# those; the default runs those still owed, in this order):
+#   profile_train issue 70: tools/profile_train.py's trace summary of the fast preset's one seed, grid and image, at
+#                the GPU's size of the preset (4,096 envs x 32): kernels an iteration, their lengths, the device's
+#                busy fraction (bound by its kernels or by what lies between them?). Its first GPU run timed the
+#                CPU's 64 x 64 by mistake (4,989 kernels an iteration, the device busy 27 %); not committed
+#   physics005   issue 64: bench recurrent, office_complex, physics tier, paper preset, 5 seeds, alone on the card,
+#                at 0.05 s a step (the 10 physics rows of that reading; ~650 env steps/s a seed would let a row
+#                finish in one session)
+#   pb_image     issue 64: the four image rows (the offices' kinematic ones at 1 s a step, complex_room,
+#                open_room), in turn in one process, stopped by SIGTERM before the time left and resumed by the
+#                next call on the same machine (paper_budget_gpu.sh, IN_TURN=1); rows committed under
+#                experiments/results/paper_budget_rows/ (any card) are skipped. Alone on an H200 a row trained
+#                2,290 env steps/s a seed with --seed-loop map: ~8.5 min with its compile and test, one a call
 #   speed        issue 70's GPU figures again on today's code: bench solve (cold: an empty compile cache, a new
-#                process), bench train one seed (fast, complex_room, grid) and the image modality, and
-#                tools/profile_train.py's trace summary of both (is one seed bound by its kernels or between them)
+#                process), bench train one seed (fast, complex_room, grid) and the image modality
 #   gpu_flags    issue 70: XLA:GPU options against the defaults, alternated (tools/xla_flags_rounds.py): gemm
 #                autotuning off, Triton gemms off, both; bench train (grid, 2 rounds), bench solve and the image
-#                modality (1 round, autotuning off only). Compile time is most of a cold solve; never tried before
-#   image_loop   bench train --preset paper, open_room image, 5 seeds, vmapped against in turn (--seed-loop): the
-#                paper preset's image rows are vmapped on a GPU by default (grouped convolutions; in the fast preset
-#                in turn was 3.9x faster on an H200), unmeasured at 10 envs a seed; pb_image takes the faster
-#   physics      bench recurrent, office_complex, physics tier, paper preset, 5 seeds, alone on the card (issue 64:
-#                plans the physics office rows; ~14 env steps/s a seed when 9-17 processes shared the card)
-#   pb_owed      experiments/paper_budget.py's owed vector rows (issue 64) in turn in one process: the offices'
-#                position, detector and position-heading on the kinematic tier at 1 s a step (5,080 env steps/s a
-#                seed alone on an H100, ~4.5 min a row with its compile and test, 2 rows a 585-s call; 5 of the 6
-#                done); stopped by SIGTERM before the time left and resumed by the next call (paper_budget_gpu.sh,
-#                IN_TURN=1); rows committed under experiments/results/paper_budget_rows/ (any card) are skipped.
-#                Side by side, ten rows on an H200 reached 0.27-0.74 M of 1 M steps in three calls and none finished
-#   pb_image     the four image rows (the offices' kinematic ones, complex_room, open_room) the same way,
-#                with image_loop's faster seed loop where it ran
+#                modality (1 round, autotuning off only). Its first run (H200, cut after one round of two sets):
+#                autotuning off compiled in 15.1 s against 18.9 s and trained 4.29 M against 8.94 M env steps/s
 #   zs_lidar     zero-shot, grid + LiDAR on both floorplans, 20 M steps (issue 68: drawn's log read 21.4 %)
 #   zs_recurrent zero-shot, grid with the recurrent policy on drawn layouts, 20 M steps (issue 68)
-# Done on an H100 (experiments/results/*_NVIDIA_H100_80GB_HBM3.json), kept for a re-run by STAGES=...:
-#   bench_env (procedural 1.38x slower than complex_room at 65,536 envs), sweeps (both office_complex sweeps),
-#   profile (tools/profile_procedural.py), zs_progress (grid with --progress-reward 0.1 at 100 M: 32.4 %).
+# Done, kept for a re-run by STAGES=... (records in experiments/results/ with the card's name):
+#   physics (the same bench at 1 s a step: 250 env steps/s a seed on an H200), pb_owed (the offices' vector rows
+#   on the kinematic tier at 1 s a step, H100 and H200), image_loop (bench train --preset paper, open_room image,
+#   5 seeds, vmapped 12,308 against in turn 16,313 env steps/s on an H200; writes runs/image_loop_flags for
+#   pb_image), bench_env (procedural 1.38x slower than complex_room at 65,536 envs), sweeps (both office_complex
+#   sweeps), profile (tools/profile_procedural.py), zs_progress (grid with --progress-reward 0.1 at 100 M: 32.4 %).
 # A stage that finished is marked in runs/owed/ and skipped by the next call on the same warm machine; a zero-shot
-# stage cut by the time limit resumes there (zero_shot_gpu.sh), as do pb_owed and sweeps. What comes back stays
-# within the machine's 8 files a call: OUT/owed.log (every stage's output), OUT/speed.tgz, gpu_flags' three
-# records, image_loop's two, the physics bench record, OUT/pb_owed.tgz, OUT/pb_image.tgz and one all.tgz per
+# stage cut by the time limit resumes there (zero_shot_gpu.sh), as do pb_owed, pb_image and sweeps. What comes
+# back stays within the machine's 8 files a call: OUT/owed.log (every stage's output), the profile and bench
+# records, OUT/speed.tgz, gpu_flags' three records, OUT/pb_owed.tgz, OUT/pb_image.tgz and one all.tgz per
 # zero-shot stage (OUT/<stage>/); copy the records into experiments/results/ with the card's name.
 set -uo pipefail
 secs=$1
@@ -42,7 +43,7 @@ mkdir -p "$out" runs/owed
 export PYTHONUNBUFFERED=1 XLA_PYTHON_CLIENT_PREALLOCATE=false
 export JAX_COMPILATION_CACHE_DIR=$PWD/runs/xla_cache
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
-stages=${STAGES:-speed gpu_flags image_loop physics pb_owed pb_image zs_lidar zs_recurrent}
+stages=${STAGES:-profile_train physics005 pb_image speed gpu_flags zs_lidar zs_recurrent}
 
 left() { echo $((secs - SECONDS - 15)); }
 stage() {  # stage NAME CAP COMMAND...: COMMAND within min(CAP, the time left), marked done on exit 0
@@ -98,11 +99,15 @@ speed() {  # issue 70: each bench in a new process (bench solve turns the persis
   timeout $((OWED_SECS / 3)) python -m eden_jax.bench train --preset fast --scene complex_room --modality image \
     --repeats 3 --out runs/speed/bench_train_fast_image.json
   local rc=$?
-  for m in grid image; do  # where a call's time goes: kernels, their lengths, the device's busy fraction
-    timeout $((OWED_SECS / 6)) python tools/profile_train.py --scene complex_room --modality $m \
-      --out runs/speed/profile_train_fast_complex_room_$m.json || rc=1
-  done
   tar czf "$out/speed.tgz" -C runs speed
+  return $rc
+}
+profile_train() {  # where a call's time goes: kernels, their lengths, the device's busy fraction (grid, image)
+  local m rc=0
+  for m in grid image; do
+    timeout $((OWED_SECS / 2)) python tools/profile_train.py --scene complex_room --modality $m \
+      --out "$out/profile_train_fast_complex_room_$m.json" || rc=1
+  done
   return $rc
 }
 gpu_flags() {
@@ -144,20 +149,25 @@ pb_rows() {  # pb_rows NAME "ROW ...": paper_budget.py's rows in turn, resumed b
   for r in $want; do tar tzf "$out/$name.tgz" | grep -q "paper_budget_rows/.*/$r.json" && rows=$((rows + 1)); done
   ((rows == $(wc -w <<< "$want")))  # done once every row has its record
 }
-physics() {
+physics() {  # physics PERIOD: the paper preset's physics rows at that control period
   timeout "$OWED_SECS" python -m eden_jax.bench recurrent --scene office_complex --physics --unrolls 16 \
-    --num-seeds 5 --iterations 1 --repeats 1 --out "$out/bench_recurrent_office_complex_physics.json"
+    --control-period "$1" --num-seeds 5 --iterations 1 --repeats 1 \
+    --out "$out/bench_recurrent_office_complex_physics_$1s.json"
 }
 
-stage physics 300 physics
+stage profile_train 200 profile_train
+stage physics005 300 physics 0.05
+stage physics 300 physics 1
 vector_rows=$(for m in position detector position-heading; do
   for o in office_complex office_open; do echo "$o-$m-kinematic-1s"; done; done)
 stage pb_owed 100000 pb_rows pb_owed "$vector_rows"
+# The image rows: in turn beat vmapped on an H200 (16,313 against 12,308 env steps/s, 5 seeds of open_room), so
+# --seed-loop map unless image_loop ran on this machine; alone, a row trains ~2,290 env steps/s a seed (~8.5 min)
+PB_FLAGS=$(cat runs/image_loop_flags 2>/dev/null || echo --seed-loop map) stage pb_image 100000 pb_rows pb_image \
+  "office_complex-image-kinematic-1s office_open-image-kinematic-1s complex_room-image open_room-image"
 stage speed 360 speed  # H100 before: solve 27.5 s, train 13 s + 1 s, image 23 s + 13 s, each + imports
 stage image_loop 240 image_loop
 stage gpu_flags 420 gpu_flags
-PB_FLAGS=$(cat runs/image_loop_flags 2>/dev/null) stage pb_image 100000 pb_rows pb_image "office_complex-image-kinematic-1s
-  office_open-image-kinematic-1s complex_room-image open_room-image"
 OWED_STAGE=zs_lidar stage zs_lidar 560 zs "drawn complex_room" "--lidar" 20e6
 OWED_STAGE=zs_recurrent stage zs_recurrent 560 zs drawn "--policy recurrent" 20e6
 stage bench_env 200 bench_env
