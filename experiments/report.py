@@ -354,7 +354,9 @@ def section_speed(results: Path) -> list[str]:
         for u in r["unrolls"]:  # an unroll timed again later in the same call (alternated): its pass named
           seen[u["unroll"]] = seen.get(u["unroll"], 0) + 1
           again = f", pass {seen[u['unroll']]}" if [v["unroll"] for v in r["unrolls"]].count(u["unroll"]) > 1 else ""
-          rows.append(("train, recurrent policy", f"{r.get('scene')} / grid, {'physics' if c.get('physics') else 'kinematic'}, "
+          period = f" at {c['control_period']:g} s a step" if c.get("control_period") else ""
+          rows.append(("train, recurrent policy", f"{r.get('scene')} / grid, {'physics' if c.get('physics') else 'kinematic'}"
+                       f"{period}, "
                        f"paper preset ({c.get('num_envs')} envs x {r.get('num_seeds')} seeds), LSTM scan unroll "
                        f"{u['unroll']}{again}",
                        f"{u['env_steps_per_s_per_seed']:,.0f} env steps/s a seed", dev(r), {**r, **u}))
@@ -540,7 +542,10 @@ def _physics_rows_cost(results: Path, rows: list[str]) -> list[str]:
     c = r.get("config", {})
     if c.get("physics") and r.get("num_seeds", 1) > 1:
       best = max(u["env_steps_per_s_per_seed"] for u in r["unrolls"])
-      timed[c["control_period"]] = (best, r["device"], path.name, c["physics_timestep"], r["num_seeds"])
+      if best > timed.get(c["control_period"], (0,))[0]:  # the fastest machine's rate decides what is feasible
+        where = _machine(f"cpu-{r.get('cpu_count')}core", r.get("cpu_model")) if r.get("platform") == "cpu" \
+            else r["device"]
+        timed[c["control_period"]] = (best, where, path.name, c["physics_timestep"], r["num_seeds"])
   parts = []
   for period, label in ((1.0, "-1s"), (0.05, "")):
     these = [k for k in rows if k.endswith("-1s") == bool(label)]
@@ -551,7 +556,7 @@ def _physics_rows_cost(results: Path, rows: list[str]) -> list[str]:
       parts.append(f"{len(these)} at {period:g} s a step: {rate:,.0f} env steps/s a seed alone on the {dev} ({seeds} "
                    f"seeds, physics timestep {dt:g} s; `{name}`), so about {1e6 / rate / 60:.0f} min of training a row")
     else:
-      parts.append(f"{len(these)} at {period:g} s a step: not timed alone on a card yet")
+      parts.append(f"{len(these)} at {period:g} s a step: not timed alone yet")
   return ["The physics-tier office rows still owed: " + "; ".join(parts) + ". A GPU session holds a card for 30 "
           "minutes, and a row's checkpoint (its seeds' recurrent networks and Adam moments, 32 MB for 5 seeds) "
           "does not fit beside the wheels in what one session can carry to the next, so a row longer than one "

@@ -217,10 +217,20 @@ def test_the_report_prices_the_owed_physics_rows_at_the_rate_benched_alone(tmp_p
       "unrolls": [{"unroll": u, "env_steps_per_s_per_seed": v} for u, v in zip((1, 16), rates)]}
   (tmp_path / "bench_recurrent_a.json").write_text(json.dumps(bench(True, 1.0, (300.0, 400.0))))
   (tmp_path / "bench_recurrent_b.json").write_text(json.dumps(bench(False, 1.0, (5000.0, 6000.0))))
+  # A slower machine's rate at the same period does not decide; at another period it is the only one.
+  (tmp_path / "bench_recurrent_c.json").write_text(json.dumps({**bench(True, 1.0, (100.0, 200.0)), "device": "Y"}))
+  (tmp_path / "bench_recurrent_d.json").write_text(json.dumps({
+      **bench(True, 0.05, (120.0, 60.0)), "device": "cpu", "platform": "cpu", "cpu_count": 2, "cpu_model": "Z"}))
+  lines = _script("report")._physics_rows_cost(
+      tmp_path, ["office_open-grid-1s", "office_complex-image-1s", "office_open-grid"])
+  (line,) = [l for l in lines if l]
+  assert "1 at 0.05 s a step: 120 env steps/s a seed alone on the 2-core CPU, Z (5 seeds" in line  # 139 min
+  assert "so about 139 min of training a row" in line
+  (tmp_path / "bench_recurrent_d.json").unlink()
   lines = _script("report")._physics_rows_cost(
       tmp_path, ["office_open-grid-1s", "office_complex-image-1s", "office_open-grid"])
   (line,) = [l for l in lines if l]
   assert "2 at 1 s a step: 400 env steps/s a seed alone on the NVIDIA X (5 seeds, physics timestep 0.05 s; " \
          "`bench_recurrent_a.json`), so about 42 min of training a row" in line
-  assert "1 at 0.05 s a step: not timed alone on a card yet" in line
+  assert "1 at 0.05 s a step: not timed alone yet" in line
   assert _script("report")._physics_rows_cost(tmp_path, []) == []
