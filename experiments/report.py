@@ -532,11 +532,11 @@ def section_paper_budget(results: Path) -> list[str]:
 
 
 def _physics_rows_cost(results: Path, rows: list[str]) -> list[str]:
-  """What the owed physics-tier office rows cost at the rate `bench recurrent --physics` measured alone on a card:
-  minutes of training a row (1 M env steps a seed, its seeds in one program) per control period."""
+  """What the owed physics-tier office rows cost at the fastest rate `bench recurrent --physics` measured alone on a
+  machine: minutes of training a row (1 M env steps a seed, its seeds in one program) per control period."""
   if not rows:
     return []
-  timed: dict[float, tuple] = {}  # control period -> (env steps/s a seed, card, file)
+  timed: dict[float, tuple] = {}  # control period -> (env steps/s a seed, machine, file, physics timestep, seeds)
   for path in sorted(results.glob("bench_recurrent_*.json")):
     r = json.loads(path.read_text())
     c = r.get("config", {})
@@ -558,7 +558,8 @@ def _physics_rows_cost(results: Path, rows: list[str]) -> list[str]:
     else:
       parts.append(f"{len(these)} at {period:g} s a step: not timed alone yet")
   return ["The physics-tier office rows still owed: " + "; ".join(parts) + ". A GPU session holds a card for 30 "
-          "minutes, and a row's checkpoint (its seeds' recurrent networks and Adam moments, 32 MB for 5 seeds) "
+          "minutes, and a row's checkpoint (its seeds' recurrent networks and Adam moments, 32 MB for 5 seeds of a vector "
+          "row) "
           "does not fit beside the wheels in what one session can carry to the next, so a row longer than one "
           "session's training (about 27 min) cannot be finished under these limits.", ""]
 
