@@ -8,7 +8,26 @@ import os
 import shutil
 import tempfile
 
-import jax
+# XLA's quickest compile (LLVM -O0) for the whole suite, set before jax starts its backend: most tests compile a
+# program and run it briefly, and there LLVM's optimizer costs more than the slower code saves. On a 2-core EPYC
+# the suite's summed test time fell from 2,418 to 2,144 s (wall 1,241 -> 1,110 s, `pytest --durations=0` run
+# after run). The few tests bound by training itself take their programs at -O3 again (`o3_env`: the recurrent
+# learning test in a process of its own, the notebooks' kernels). Only the rounding may differ from -O3 programs,
+# within a float32 ulp or two (tests/test_regression.py's reference holds). A level set in XLA_FLAGS wins.
+O0 = "--xla_backend_optimization_level=0"
+if "xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
+  os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} {O0}".strip()
+
+
+def o3_env(env: dict | None = None) -> dict:
+  """A copy of `env` (default: this process's) without the suite's -O0, for a subprocess bound by training."""
+  env = dict(os.environ if env is None else env)
+  flags = env.get("XLA_FLAGS", "").replace(O0, "").strip()
+  env.pop("XLA_FLAGS", None)
+  return {**env, "XLA_FLAGS": flags} if flags else env
+
+
+import jax  # noqa: E402
 
 # One XLA compilation cache for the session, in a fresh folder (nothing carried between runs): tests, their
 # subprocesses and notebook kernels that build the same program again (a resumed run, an evaluation of
@@ -26,10 +45,8 @@ from eden_jax.envs import make_env
 ALL_EXTRA = ("grid", "head_direction", "position", "detector", "landmarks", "lidar")
 
 
-# XLA's quickest compile (LLVM -O0) for one program, for a test that compiles a large program and runs it briefly:
-# there LLVM's optimizer costs more than the slower code saves (tests/test_procedural_env.py at -O0 throughout:
-# ~180 -> ~125 s on a 2-core EPYC), while a training-bound test runs 2-3x slower at -O0. The same computation; only
-# the rounding may differ from the library's -O3 programs, within a float32 ulp or two.
+# -O0 for one program whatever XLA_FLAGS asks (the suite's default above): for a test that compiles a large program
+# and runs it briefly (tests/test_procedural_env.py: ~180 -> ~125 s on a 2-core EPYC).
 quick_jit = functools.partial(jax.jit, compiler_options={"xla_backend_optimization_level": 0})
 
 

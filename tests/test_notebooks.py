@@ -6,6 +6,7 @@ import re
 from pathlib import Path
 
 import pytest
+from conftest import o3_env
 
 nbformat = pytest.importorskip("nbformat", reason="the dev extras (nbformat, nbclient, ipykernel) run the notebooks")
 nbclient = pytest.importorskip("nbclient")
@@ -27,7 +28,8 @@ def test_notebook_runs_top_to_bottom(path, tmp_path):
   nb = nbformat.read(path, as_version=4)
   client = nbclient.NotebookClient(nb, timeout=900, kernel_name="python3",
                                    resources={"metadata": {"path": str(tmp_path)}})
-  client.execute()  # raises CellExecutionError naming the cell that failed
+  # The kernel at -O3 (conftest.o3_env): the notebooks train, which the suite's -O0 would slow (+25 s in all).
+  client.execute(env=o3_env())  # raises CellExecutionError naming the cell that failed
   cells = [c for c in nb.cells if c.cell_type == "code"]
   texts = ["".join(o.get("text", "") for o in c.outputs if o.output_type == "stream") for c in cells]
   images = sum(1 for c in cells for o in c.outputs if "image/png" in o.get("data", {}))

@@ -40,29 +40,48 @@ def test_carry_reset_on_episode_start_equals_a_fresh_carry():
   np.testing.assert_allclose(np.stack([np.asarray(o) for o in outs]), np.asarray(logits), atol=1e-5)
 
 
-def test_a_tiny_recurrent_run_raises_the_return():
-  from eden_jax.envs import make_env
-  from eden_jax.ppo.config import preset, validate
-  from eden_jax.ppo.training import Trainer
+# 64 envs x 64 steps, 16 envs per minibatch, at a learning rate of 1e-3: 40 iterations (164 k steps) of two seeds in
+# one program. A fixed budget and the mean of the two seeds: XLA:CPU's rounding differs by instruction set and
+# moves a run as another seed would, which a mean over seeds and a wide margin absorb (on the 2-core AMD EPYC:
+# return -4.1 -> -0.75, success 97 %). Iterations 6-10 are the start: the first ones count only the episodes short
+# enough to end in them, successes by construction. Its own process at -O3 (conftest.o3_env): the test is bound by
+# training, which the suite's -O0 slows about 2x (83 -> 175 s).
+_LEARNING = """
+import json
+import numpy as np
+from eden_jax.envs import make_env
+from eden_jax.ppo.config import preset, validate
+from eden_jax.ppo.training import Trainer
 
-  # 64 envs x 64 steps, 16 envs per minibatch, at a learning rate of 1e-3: 40 iterations (164 k steps) of two
-  # seeds in one program. A fixed budget and the mean of the two seeds: XLA:CPU's rounding differs by
-  # instruction set and moves a run as another seed would, which a mean over seeds and a wide margin absorb
-  # (on the 2-core AMD EPYC: return -4.1 -> -0.75, success 97 %). Iterations 6-10 are the start: the first
-  # ones count only the episodes short enough to end in them, successes by construction.
-  cfg = preset("fast", "cpu", scene="open_room", policy="recurrent", num_seeds=2, learning_rate=1e-3)
-  validate(cfg)
-  tr = Trainer(make_env("open_room"), cfg)
-  ts = tr.init_seeds([0, 1])
-  calls = []
-  for _ in range(4):
-    ts, m = tr.run(ts, 10)
-    calls.append((np.asarray(m["train/episode_return"]), np.asarray(m["train/success_rate"])))  # [10, seeds]
-  start = float(calls[0][0][5:].mean())
-  end, success = float(calls[-1][0][5:].mean()), float(calls[-1][1][5:].mean())
-  assert end > start + 2.0, (start, end)
-  assert success > 0.8, (success, start, end)
-  assert ts.policy_carry[0][1].shape == (2, 64, 128)  # per seed, per env: the actor's h
+cfg = preset("fast", "cpu", scene="open_room", policy="recurrent", num_seeds=2, learning_rate=1e-3)
+validate(cfg)
+tr = Trainer(make_env("open_room"), cfg)
+ts = tr.init_seeds([0, 1])
+calls = []
+for _ in range(4):
+  ts, m = tr.run(ts, 10)
+  calls.append((np.asarray(m["train/episode_return"]), np.asarray(m["train/success_rate"])))  # [10, seeds]
+print("RESULT" + json.dumps({"start": float(calls[0][0][5:].mean()), "end": float(calls[-1][0][5:].mean()),
+                             "success": float(calls[-1][1][5:].mean()),
+                             "carry_h": list(ts.policy_carry[0][1].shape)}))
+"""
+
+
+def test_a_tiny_recurrent_run_raises_the_return():
+  import json
+  import subprocess
+  import sys
+
+  from conftest import o3_env
+
+  proc = subprocess.run([sys.executable, "-c", _LEARNING], capture_output=True, text=True, env=o3_env(),
+                        timeout=900)
+  assert proc.returncode == 0, proc.stderr[-3000:]
+  (line,) = [l for l in proc.stdout.splitlines() if l.startswith("RESULT")]
+  r = json.loads(line.removeprefix("RESULT"))
+  assert r["end"] > r["start"] + 2.0, r
+  assert r["success"] > 0.8, r
+  assert r["carry_h"] == [2, 64, 128]  # per seed, per env: the actor's h
 
 
 def test_recurrent_cli_trains_evaluates_and_names_bad_settings(tmp_path, capsys):
