@@ -27,7 +27,7 @@ def o3_env(env: dict | None = None) -> dict:
   return {**env, "XLA_FLAGS": flags} if flags else env
 
 
-import jax  # noqa: E402
+import jax
 
 # One XLA compilation cache for the session, in a fresh folder (nothing carried between runs): tests, their
 # subprocesses and notebook kernels that build the same program again (a resumed run, an evaluation of
@@ -43,11 +43,6 @@ import eden_jax
 from eden_jax.envs import make_env
 
 ALL_EXTRA = ("grid", "head_direction", "position", "detector", "landmarks", "lidar")
-
-
-# -O0 for one program whatever XLA_FLAGS asks (the suite's default above): for a test that compiles a large program
-# and runs it briefly (tests/test_procedural_env.py: ~180 -> ~125 s on a 2-core EPYC).
-quick_jit = functools.partial(jax.jit, compiler_options={"xla_backend_optimization_level": 0})
 
 
 @functools.lru_cache(maxsize=None)

@@ -221,3 +221,19 @@ def test_the_benches_time_the_fast_preset_sized_for_the_backend_they_run_on(monk
   monkeypatch.setattr(bench.jax, "default_backend", lambda: backend)
   cfg = bench.train_config("fast", "complex_room", "grid", 1, 3, {})
   assert (cfg.ppo.num_envs, cfg.ppo.rollout_length, cfg.run.iterations_per_call) == (envs, rollout, 3)
+
+
+def test_xla_flags_rounds_writes_what_finished_after_every_run(tmp_path):
+  """A call cut short keeps its finished runs: the record is rewritten after each (here two of the four planned)."""
+  import argparse
+
+  tool = _tool("xla_flags_rounds")
+  args = argparse.Namespace(rounds=2, sets=[("base", ""), ("a", "--x")], bench="train", out=tmp_path / "r.json")
+  runs = [{"set": "base", "round": 1, "xla_flags": "", "record": {"device": "d", "compile_s": 9.0}}]
+  tool.write(args, runs)
+  runs.append({"set": "a", "round": 1, "xla_flags": "--x", "record": {"device": "d", "compile_s": 5.0}})
+  tool.write(args, runs)
+  rec = json.loads(args.out.read_text())
+  assert rec["planned_runs"] == 4 and [r["set"] for r in rec["runs"]] == ["base", "a"]
+  assert rec["summary"]["a"]["compile_s"] == [5.0, 5.0] and rec["device"] == "d"
+  assert [p.name for p in tmp_path.iterdir()] == ["r.json"]  # no temporary file left beside it

@@ -14,7 +14,6 @@ from eden_jax.config_checks import ConfigError
 from eden_jax.envs import AutoReset
 from eden_jax.envs.procedural_env import ProceduralConfig, ProceduralNavEnv, make_procedural_env
 from eden_jax.scenes import procedural as pr
-from conftest import quick_jit
 
 SMALL = pr.LayoutOptions(arena_min=6.0, arena_max=7.0, rooms_min=1, rooms_max=2, min_room_side=3.0,
                          door_min=1.2, door_max=1.6)
@@ -57,7 +56,7 @@ def env():
 
 def test_rays_through_a_door_and_into_walls_match_the_geometry(env):
   lay = _room(inner_x=4.0, door=(1.0, 2.0))
-  ray = quick_jit(env.ray_distance)
+  ray = jax.jit(env.ray_distance)
   t = SMALL.wall_thickness
   # From (1, 1.5): east through the open door to the east wall (x = 6); north to y = 4; west to x = 0.
   d = np.asarray(ray(lay, jnp.array([1.0, 1.5]), jnp.array([0.0, math.pi / 2, math.pi, -math.pi / 2])))
@@ -66,7 +65,7 @@ def test_rays_through_a_door_and_into_walls_match_the_geometry(env):
   d = np.asarray(ray(lay, jnp.array([1.0, 3.0]), jnp.array([0.0, math.pi / 4])))
   np.testing.assert_allclose(d, [4.0 - t / 2 - 1.0, math.sqrt(2) * 1.0], atol=1e-5)
   # Beams are those rays from the pose's heading, clipped at the range and scaled by it.
-  beams = np.asarray(quick_jit(env.lidar)(jnp.array([1.0, 3.0, math.pi / 2]), lay))
+  beams = np.asarray(jax.jit(env.lidar)(jnp.array([1.0, 3.0, math.pi / 2]), lay))
   assert beams[0] == pytest.approx(1.0 / env.config.lidar_range, abs=1e-6)  # north, 1 m
   assert beams[9] == pytest.approx(1.0 / env.config.lidar_range, abs=1e-6)  # west (heading + 90 degrees), 1 m
 
@@ -76,7 +75,7 @@ def test_a_move_into_a_wall_is_rejected_and_the_goal_ends_the_episode(env):
   state = env.start_state(jax.random.PRNGKey(0))
   info = {**state.info, "layout": lay, "pose": jnp.array([5.6, 2.0, 0.0]), "velocity": jnp.array([1.0, 0.0])}
   state = env.observe(state.replace(info=info))
-  step = quick_jit(env.step)
+  step = jax.jit(env.step)
   nxt = step(state, jnp.array([1.0, 0.0]))  # 0.5 m east from 0.4 m before the east wall: into it
   np.testing.assert_array_equal(np.asarray(nxt.info["pose"]), np.float32([5.6, 2.0, 0.0]))  # it stays
   assert float(nxt.metrics["collision"]) == 1.0 and float(nxt.reward) == pytest.approx(-0.11)
@@ -92,7 +91,7 @@ def test_the_progress_reward_pays_the_straight_line_progress_to_the_goal_and_not
   state = env.start_state(jax.random.PRNGKey(0))
   info = {**state.info, "layout": _room(), "pose": jnp.array([1.0, 1.0, 0.0]), "velocity": jnp.array([1.0, 0.0])}
   state = env.observe(state.replace(info=info))
-  step = quick_jit(env.step)
+  step = jax.jit(env.step)
   nxt = step(state, jnp.array([1.0, 0.0]))  # 0.5 m east, from (1, 1) to (1.5, 1); the goal at (5, 3)
   np.testing.assert_allclose(np.asarray(nxt.info["pose"]), [1.5, 1.0, 0.0], atol=1e-6)
   progress = c * (math.hypot(4.0, 2.0) - math.hypot(3.5, 2.0))
@@ -105,7 +104,7 @@ def test_the_progress_reward_pays_the_straight_line_progress_to_the_goal_and_not
   env = make_procedural_env(ProceduralConfig(layout=SMALL, max_steps=50, progress_reward=c))
   s = env.reset(jax.random.PRNGKey(3))
   start, goal, total = np.asarray(s.info["pose"][:2]), np.asarray(s.info["layout"].goal), 0.0
-  step = quick_jit(env.step)
+  step = jax.jit(env.step)
   for a in jax.random.uniform(jax.random.PRNGKey(4), (20, 2), minval=-1.0, maxval=1.0):
     s = step(s, a)
     assert not float(s.done)  # one episode throughout (its layout's goal is far from these 20 random steps)
@@ -119,7 +118,7 @@ def test_the_progress_reward_pays_the_straight_line_progress_to_the_goal_and_not
 
 def test_the_observation_holds_the_goals_grid_code_and_every_reset_draws_a_layout(env):
   auto = make_procedural_env(ProceduralConfig(layout=SMALL, max_steps=5))
-  reset, step = quick_jit(auto.reset), quick_jit(auto.step)
+  reset, step = jax.jit(auto.reset), jax.jit(auto.step)
   s = reset(jax.random.PRNGKey(1))
   lay = s.info["layout"]
   cells = auto.unwrapped.cells
@@ -153,7 +152,7 @@ def test_a_batch_draws_layouts_only_where_episodes_ended_and_gives_the_states_of
     def body(state, a):
       nxt = jax.vmap(step)(state, a)
       return nxt, nxt
-    return quick_jit(lambda s0: jax.lax.scan(body, s0, actions)[1])(s)
+    return jax.jit(lambda s0: jax.lax.scan(body, s0, actions)[1])(s)
 
   batched, alone = rollout(auto.step_batch), rollout(jax.vmap(auto.step))
   ended = np.asarray(alone.done).sum(-1)  # per step and seed
@@ -275,8 +274,8 @@ def test_the_encoders_sensors_are_the_tag_features_and_the_velocity_reading_at_e
   env = make_procedural_env(ProceduralConfig(layout=SMALL, extra_sensors=("landmarks", "velocity"), max_steps=30))
   inner = env.unwrapped
   assert inner.sensors.size("landmarks") == SMALL.max_tags + 16 and inner.obs_sensors[:2] == ("grid", "head_direction")
-  s = quick_jit(env.reset)(jax.random.PRNGKey(1))
-  step = quick_jit(env.step)
+  s = jax.jit(env.reset)(jax.random.PRNGKey(1))
+  step = jax.jit(env.step)
   for t in range(40):  # across an episode's end (30 steps): the reset state's readings too
     s = step(s, jnp.array([1.0, 0.3 * math.sin(t)]))
     np.testing.assert_allclose(s.info["sensors"]["landmarks"], inner.tags(s.info["pose"], s.info["layout"]), atol=1e-6)
@@ -319,7 +318,7 @@ def test_the_camera_sees_walls_tags_and_the_goal_cube_where_the_geometry_puts_th
   # v = 1 - (2 i + 1) / 32. A face seen along x is shaded 0.75, a top face 0.9, the ceiling 0.9 grey.
   cam = ProceduralNavEnv(ProceduralConfig(layout=SMALL, modality="image", image_size=32))
   lay = _with_tag(_room(inner_x=4.0, door=(1.0, 2.0)), 0, (3.94, 3.0, 1.0), (-1.0, 0.0))
-  render = quick_jit(cam.image)
+  render = jax.jit(cam.image)
   v = 1 - (2 * np.arange(32) + 1) / 32
   tan = math.tan(math.radians(30))
   rgb = lambda c, shade: np.round(np.asarray(c) * shade * 255).astype(int)
@@ -354,18 +353,18 @@ def test_the_image_modality_observes_the_camera_and_the_velocity_and_defers_the_
   env = make_procedural_env(ProceduralConfig(layout=SMALL, modality="image", image_size=36, max_steps=4))
   inner = env.unwrapped
   assert inner.observation_size == {"image": (36, 36, 3), "vector": 2}
-  image = quick_jit(inner.image)
-  s = quick_jit(env.reset)(jax.random.PRNGKey(0))
+  image = jax.jit(inner.image)
+  s = jax.jit(env.reset)(jax.random.PRNGKey(0))
   assert s.obs["image"].dtype == jnp.uint8 and s.obs["image"].shape == (36, 36, 3)
   np.testing.assert_array_equal(s.obs["image"], image(s.info["pose"], s.info["layout"]))
   deferred = env.deferred()
-  step = quick_jit(deferred.step)
+  step = jax.jit(deferred.step)
   lay = s.info["layout"]
   for _ in range(4):  # truncated at step 4: the terminal image is the ended episode's, on its layout
     s = step(s, jnp.array([1.0, 0.5]))
   assert float(s.done) == 1.0
   ended = s.info["ended"]
-  terminal = quick_jit(deferred.terminal_observation)(ended)
+  terminal = jax.jit(deferred.terminal_observation)(ended)
   np.testing.assert_array_equal(terminal["image"], image(ended["pose"], lay))
   assert not np.array_equal(terminal["image"], s.obs["image"])  # the new episode's, on a new layout
   np.testing.assert_array_equal(s.obs["image"], image(s.info["pose"], s.info["layout"]))
@@ -383,7 +382,7 @@ def test_the_physics_tier_stops_the_base_at_each_envs_own_walls():
   layouts = [_room(inner_x=x, door=(3.0, 3.9)) for x in (3.0, 4.0)]
   batch = jax.tree.map(lambda *a: jnp.stack(a), *layouts)
 
-  @quick_jit
+  @jax.jit
   @jax.vmap
   def drive(layout):
     s = env.start_state(jax.random.PRNGKey(0))
@@ -423,7 +422,7 @@ def test_a_state_carries_the_tags_only_where_a_sensor_reads_them_and_steps_the_s
     s0 = jax.vmap(env.reset)(keys)
     return s0, jax.lax.scan(body, s0, actions)[1]
 
-  (s_grid, out_grid), (s_tags, out_tags) = quick_jit(lambda: run(grid))(), quick_jit(lambda: run(carried))()
+  (s_grid, out_grid), (s_tags, out_tags) = jax.jit(lambda: run(grid))(), jax.jit(lambda: run(carried))()
   assert s_grid.info["layout"].tag_mask.shape == (4, 1) and not bool(s_grid.info["layout"].tag_mask.any())
   assert s_tags.info["layout"].tag_mask.shape == (4, SMALL.max_tags) and bool(s_tags.info["layout"].tag_mask.any())
   assert float(out_grid[2].sum()) >= 1  # an episode ended within the 40 steps: the resets are compared too

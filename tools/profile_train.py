@@ -94,9 +94,7 @@ def profile(scene: str, modality: str, iterations: int, repeats: int, top: int, 
   cfg = train_config("fast", scene, modality, 1, iterations, {})
   tr = build_trainer(cfg)
   ts = tr.init_seeds([cfg.ppo.seed])
-  t0 = time.perf_counter()
-  tr.compile(ts, iterations)
-  compile_s = time.perf_counter() - t0
+  compile_s = tr.compile(ts, iterations)
   ts, m = tr.run(ts, iterations)  # warm-up: the first call's allocations stay out of the trace
   jax.block_until_ready(m)
   walls = []

@@ -7,7 +7,8 @@ Each run is `XLA_FLAGS=<the set's flags> python -m eden_jax.bench <--bench> --ou
 process with jax's persistent compilation cache off (every program compiled, as a cold start is), the sets in
 turn within each round, so that the machine's drift falls on all of them alike. The record keeps every run's
 bench record beside its set, round and flags, and per set the range of compile seconds and of env steps/s.
-XLA reads its flags once per process, hence one process a run.
+XLA reads its flags once per process, hence one process a run. The record is written again after every run, so
+a call cut short (a time limit's SIGTERM) keeps the runs that finished.
 """
 
 from __future__ import annotations
@@ -77,21 +78,33 @@ def main(argv=None) -> int:
           print(f"round {rnd} {name}: exit {proc.returncode}\n{proc.stderr[-1500:]}", file=sys.stderr, flush=True)
           continue
         rec = json.loads(out.read_text())
+        if not isinstance(rec, dict):
+          print(f"python -m eden_jax.bench {args.bench} writes a list of records; this tool compares benches that "
+                "write one (train, solve)", file=sys.stderr)
+          return 2
         runs.append({"set": name, "round": rnd, "xla_flags": flags, "record": rec})
         print(f"round {rnd} {name}: " + ", ".join(f"{k} {rec[k]:,.1f}" for k in ("compile_s", "env_steps_per_s")
                                                   if isinstance(rec.get(k), (int, float))), flush=True)
+        write(args, runs)
   if not runs:
     print("no run finished", file=sys.stderr)
     return 1
+  print(f"wrote {args.out}")
+  return 0 if len(runs) == args.rounds * len(args.sets) else 1
+
+
+def write(args: argparse.Namespace, runs: list[dict]) -> None:
+  """The record of the runs so far (`planned` says how many the call meant to make), replaced atomically."""
   first = runs[0]["record"]
   record = {"what": f"XLA_FLAGS sets alternated over {args.rounds} round(s), one new process a run, jax's "
                     f"persistent compilation cache off: python -m eden_jax.bench {args.bench}",
             "device": first.get("device"), "platform": first.get("platform"), "cpu_count": first.get("cpu_count"),
-            "cpu_model": first.get("cpu_model"), "summary": summary(runs), "runs": runs}
+            "cpu_model": first.get("cpu_model"), "planned_runs": args.rounds * len(args.sets),
+            "summary": summary(runs), "runs": runs}
   args.out.parent.mkdir(parents=True, exist_ok=True)
-  args.out.write_text(json.dumps(record, indent=1) + "\n")
-  print(f"wrote {args.out}")
-  return 0 if len(runs) == args.rounds * len(args.sets) else 1
+  tmp = args.out.with_name(args.out.name + ".tmp")
+  tmp.write_text(json.dumps(record, indent=1) + "\n")
+  tmp.replace(args.out)
 
 
 if __name__ == "__main__":
