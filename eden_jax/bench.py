@@ -280,13 +280,18 @@ def measure_matmul_tflops(n: int = 8192, precision: str = "highest") -> float:
   return 2 * n**3 / sorted(ts)[2] / 1e12
 
 
+def _platform() -> str:
+  """The preset sizes' platform for this backend: "cpu", else "gpu" (the fast preset's 64 envs x 64 steps or 4,096
+  x 32)."""
+  return "cpu" if jax.default_backend() == "cpu" else "gpu"
+
+
 def train_config(preset_name: str, scene: str, modality: str, num_seeds: int, iterations: int, overrides: dict):
   """The validated config `bench train` times: the preset sized for this backend (the fast preset's GPU size is
   4,096 envs x 32 steps, its CPU size 64 x 64), so that every tool timing "the fast preset" times the same one."""
   from eden_jax.ppo.config import preset, validate
 
-  platform = "cpu" if jax.default_backend() == "cpu" else "gpu"
-  cfg = preset(preset_name, platform, scene=scene, modality=modality, num_seeds=num_seeds,
+  cfg = preset(preset_name, _platform(), scene=scene, modality=modality, num_seeds=num_seeds,
                iterations_per_call=iterations, **overrides)
   validate(cfg)
   return cfg
@@ -546,6 +551,16 @@ def bench_controller(export_dir: Path, steps: int, warmup: int = 200) -> dict:
           "files_bytes": {f: (Path(export_dir) / f).stat().st_size for f in card["files"].values()}}
 
 
+def solve_config(scene: str, modality: str, seed: int, overrides: dict):
+  """The validated config `bench solve` trains: one seed of the fast preset sized for this backend, as
+  `train_config` (the solve once took the CPU's 64 envs x 64 steps on a GPU too)."""
+  from eden_jax.ppo.config import preset, validate
+
+  cfg = preset("fast", _platform(), scene=scene, modality=modality, seed=seed, **overrides)
+  validate(cfg)
+  return cfg
+
+
 def bench_solve(scene: str, modality: str, threshold: float, eval_every: int, episodes: int, max_iterations: int,
                 seed: int, overrides: dict) -> dict:
   """Cold time to a solved floorplan: in this process, with jax's persistent compilation cache off, from the
@@ -559,12 +574,10 @@ def bench_solve(scene: str, modality: str, threshold: float, eval_every: int, ep
   t_import = _time.perf_counter() - _T0
   from eden_jax.evaluation import make_episode_runner
   from eden_jax.ppo.build import build_trainer
-  from eden_jax.ppo.config import preset, validate
   from eden_jax.ppo.hparams import HParams
 
   t = _time.perf_counter()
-  cfg = preset("fast", scene=scene, modality=modality, seed=seed, **overrides)
-  validate(cfg)
+  cfg = solve_config(scene, modality, seed, overrides)
   tr = build_trainer(cfg)
   runner = make_episode_runner(tr, episodes, num_trajectories=1)
   chunks = -(-max_iterations // eval_every)
@@ -715,9 +728,11 @@ def main(argv: list[str] | None = None) -> None:
   so.add_argument("--episodes", type=int, default=1000, help="test episodes per evaluation")
   so.add_argument("--max-iterations", type=int, default=2000)
   so.add_argument("--seed", type=int, default=0)
-  so.add_argument("--num-envs", type=int, default=None, help="default: the fast preset's")
-  so.add_argument("--rollout-length", type=int, default=None, help="default: the fast preset's")
-  so.add_argument("--minibatch-size", type=int, default=None, help="default: the fast preset's")
+  so.add_argument("--num-envs", type=int, default=None, help="default: the fast preset's for this backend (CPU 64, "
+                                                                "GPU 4,096)")
+  so.add_argument("--rollout-length", type=int, default=None, help="default: the fast preset's (CPU 64, GPU 32)")
+  so.add_argument("--minibatch-size", type=int, default=None, help="default: the fast preset's (CPU 1,024, "
+                                                                    "GPU 16,384)")
   so.add_argument("--out", type=Path, default=None)
   ct = sub.add_parser("controller", help="latency of the exported run's JAX-free controller step (eden_jax.deploy)")
   ct.add_argument("export_dir", type=Path, help="a folder python -m eden_jax.export wrote")

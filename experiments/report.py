@@ -364,7 +364,8 @@ def section_speed(results: Path) -> list[str]:
         t = r["seconds"]
         stages = ", ".join(f"{k} {t[k]:.1f}" for k in ("imports", "build", "init", "compile", "solve"))
         rows.append(("cold time to a solved floorplan (`bench solve`: new process, no compilation cache)",
-                     f"{r['scene']} / {r['modality']}, one seed, >= {r['threshold']:.0%} over {r['episodes']:,} test "
+                     f"{r['scene']} / {r['modality']}, one seed of the fast preset at {r['config']['num_envs']:,} envs x "
+                     f"{r['config']['rollout_length']} steps, >= {r['threshold']:.0%} over {r['episodes']:,} test "
                      f"episodes, evaluated every {r['eval_every_iterations']} iterations",
                      (f"{t['total']:.1f} s ({stages}); {_pct(r['final_success'])} after {r['env_steps']:,} env steps"
                       if r["solved"] else f"not solved in {r['env_steps']:,} env steps ({t['total']:.1f} s)"),
@@ -439,6 +440,46 @@ def _distinct_labels(rows: list[tuple]) -> list[tuple]:
 def _ci(d: dict) -> str:
   lo, hi = d["ci95"]
   return "n/a" if d["mean"] is None else f"{_pct(d['mean'])} [{_pct(lo)}, {_pct(hi)}]"
+
+
+def section_profiles(results: Path) -> list[str]:
+  """Where a training call's GPU time goes (tools/profile_train.py's trace summaries) and what XLA:GPU options did
+  to compile time and speed (tools/xla_flags_rounds.py's alternated runs, the defaults as `base`)."""
+  out = []
+  for path in sorted(results.glob("profile_train_*.json")):
+    r = json.loads(path.read_text())
+    if "kernels_per_iteration" not in r:
+      continue
+    c, t = r["config"], r["device_trace"]
+    small = next((b for b in t.get("by_length", []) if b["from_us"] == 0), None)
+    top = t["by_name"][0] if t.get("by_name") else None
+    out.append(f"- {r['device']}, {r['scene']} / {r['modality']}, one seed at {c['num_envs']:,} envs x "
+               f"{c['rollout_length']} steps (`{path.name}`): {r['env_steps_per_s']:,.0f} env steps/s under the "
+               f"profiler; {r['kernels_per_iteration']:,.0f} kernels an iteration, {r['mean_kernel_us']:.1f} us each "
+               f"on average; the device busy {r['device_busy_fraction']:.0%} of the wall time"
+               + (f"; kernels under {small['to_us']} us: {small['kernels'] / t['kernels']:.0%} of them, "
+                  f"{small['seconds'] * 1e6 / t['busy_us']:.0%} of the busy time" if small else "")
+               + (f"; the longest in all, `{top['name'][:40]}`, {top['seconds'] * 1e6 / t['busy_us']:.0%} of it "
+                  f"({top['mean_us']:,.0f} us a launch)" if top else "") + ".")
+  for path in sorted(results.glob("xla_gpu_flags_*.json")):
+    r = json.loads(path.read_text())
+    bench = r["what"].split("python -m eden_jax.bench ", 1)[-1]
+    cells = []
+    for name, v in r["summary"].items():
+      med = lambda k: sorted(v[k])[len(v[k]) // 2] if v.get(k) else None
+      got = [f"compile {med('compile_s'):.1f} s" if med("compile_s") is not None else "",
+             f"{med('env_steps_per_s'):,.0f} env steps/s" if med("env_steps_per_s") is not None else "",
+             f"{med('total_s'):.1f} s in all" if med("total_s") is not None else ""]
+      solved = [x["record"]["env_steps"] for x in r["runs"] if x["set"] == name and "env_steps" in x["record"]]
+      if solved:  # a cold solve's seconds include how long its seed took to learn, which the options change
+        got.append("solved after " + ", ".join(f"{e / 1e6:.2f} M" for e in solved) + " env steps")
+      cells.append(f"{name} (`{v['xla_flags'] or 'the defaults'}`, {v['runs']} run(s)): "
+                   + ", ".join(g for g in got if g))
+    c = next((x["record"]["config"] for x in r["runs"] if "config" in x["record"]), None)
+    size = f" at {c['num_envs']:,} envs x {c['rollout_length']} steps" if c else ""
+    out.append(f"- XLA:GPU options on the {r['device']}, `bench {bench}`{size} (`{path.name}`, "
+               f"{len(r['runs'])} of {r.get('planned_runs', len(r['runs']))} planned runs): " + "; ".join(cells) + ".")
+  return (out + [""]) if out else ["No profile yet (`tools/profile_train.py`).", ""]
 
 
 def section_control_period(results: Path) -> list[str]:
@@ -531,6 +572,11 @@ def section_paper_budget(results: Path) -> list[str]:
   return out
 
 
+# A GPU session's training minutes for one row: 30 minutes of device time less the machine's start and each call's
+# imports, compile and test (~3 min in all, measured on an H200: start ~190 s, compile 51 s a call).
+SESSION_TRAIN_MIN = 27
+
+
 def _physics_rows_cost(results: Path, rows: list[str]) -> list[str]:
   """What the owed physics-tier office rows cost at the fastest rate `bench recurrent --physics` measured alone on a
   machine: minutes of training a row (1 M env steps a seed, its seeds in one program) per control period."""
@@ -553,15 +599,19 @@ def _physics_rows_cost(results: Path, rows: list[str]) -> list[str]:
       continue
     if period in timed:
       rate, dev, name, dt, seeds = timed[period]
+      minutes = 1e6 / rate / 60
+      fits = (f"within one session's ~{SESSION_TRAIN_MIN} min of training (its calls resumed on the warm machine): "
+              "one row a session") if minutes <= SESSION_TRAIN_MIN else \
+          f"more than one session's ~{SESSION_TRAIN_MIN} min of training: not under these limits"
       parts.append(f"{len(these)} at {period:g} s a step: {rate:,.0f} env steps/s a seed alone on the {dev} ({seeds} "
-                   f"seeds, physics timestep {dt:g} s; `{name}`), so about {1e6 / rate / 60:.0f} min of training a row")
+                   f"seeds, physics timestep {dt:g} s; `{name}`), so about {minutes:.0f} min of training a row, {fits}")
     else:
       parts.append(f"{len(these)} at {period:g} s a step: not timed alone yet")
   return ["The physics-tier office rows still owed: " + "; ".join(parts) + ". A GPU session holds a card for 30 "
           "minutes, and a row's checkpoint (its seeds' recurrent networks and Adam moments, 32 MB for 5 seeds of a vector "
           "row) "
           "does not fit beside the wheels in what one session can carry to the next, so a row longer than one "
-          "session's training (about 27 min) cannot be finished under these limits.", ""]
+          f"session's training (about {SESSION_TRAIN_MIN} min) cannot be finished under these limits.", ""]
 
 
 def _office_inputs(recs: list[dict]) -> list[str]:
@@ -984,6 +1034,7 @@ def build(results: Path) -> str:
            "## Export to a robot: ONNX parity with the JAX policy", "", *section_export(results),
            "## Model sizes (paper Table I)", "", *section_model_sizes(results),
            "## Speed", "", *section_speed(results),
+           "### Where the GPU's time goes", "", *section_profiles(results),
            "### Stable-Baselines3 on eden_jax's env, beside eden_jax's PPO", "", *section_sb3(results),
            "### The original stack: Stable-Baselines3 in MiniWorld, beside eden_jax", "",
            *section_sb3_miniworld(results)]

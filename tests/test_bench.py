@@ -216,11 +216,15 @@ def test_xla_flags_rounds_names_bad_sets_and_sums_each_sets_runs():
 
 @pytest.mark.parametrize("backend, envs, rollout", [("cpu", 64, 64), ("gpu", 4096, 32)])
 def test_the_benches_time_the_fast_preset_sized_for_the_backend_they_run_on(monkeypatch, backend, envs, rollout):
-  """bench train and tools/profile_train.py share `bench.train_config`: on a GPU the fast preset is 4,096 envs x 32
-  steps (a profile once timed the CPU's 64 x 64 on a GPU and explained nothing about the GPU figure)."""
+  """bench train and tools/profile_train.py share `bench.train_config`, bench solve has `bench.solve_config`: on a GPU
+  the fast preset is 4,096 envs x 32 steps (a profile and the cold solve once timed the CPU's 64 x 64 on a GPU)."""
   monkeypatch.setattr(bench.jax, "default_backend", lambda: backend)
   cfg = bench.train_config("fast", "complex_room", "grid", 1, 3, {})
   assert (cfg.ppo.num_envs, cfg.ppo.rollout_length, cfg.run.iterations_per_call) == (envs, rollout, 3)
+  cfg = bench.solve_config("complex_room", "grid", 7, {})
+  assert (cfg.ppo.num_envs, cfg.ppo.rollout_length, cfg.ppo.num_seeds, cfg.ppo.seed) == (envs, rollout, 1, 7)
+  cfg = bench.solve_config("complex_room", "grid", 0, {"num_envs": 64, "rollout_length": 64, "minibatch_size": 1024})
+  assert (cfg.ppo.num_envs, cfg.ppo.rollout_length) == (64, 64)  # the other size, asked for
 
 
 def test_xla_flags_rounds_writes_what_finished_after_every_run(tmp_path):

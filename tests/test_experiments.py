@@ -446,3 +446,30 @@ def test_drop_removes_a_pair_from_one_cards_record_and_the_last_pair_removes_the
   assert fig.main(["--combine", "--out", str(tmp_path)]) == 0
   with pytest.raises(SystemExit):  # it removes; it does not train
     fig.main(["--drop", str(h100), "open_room:grid", "--smoke"])
+
+
+def test_report_says_where_the_gpu_time_goes_from_the_profile_and_flag_records(tmp_path):
+  report = _script("report")
+  assert report.section_profiles(tmp_path)[0].startswith("No profile yet")
+  # 30 iterations traced, 3,000 kernels over 600 us of a 1,000 us wall; 2,400 kernels under 5 us take 240 us.
+  (tmp_path / "profile_train_x.json").write_text(json.dumps({
+      "device": "GPU X", "scene": "complex_room", "modality": "grid", "env_steps_per_s": 1.5e6,
+      "config": {"num_envs": 4096, "rollout_length": 32}, "kernels_per_iteration": 100.0, "mean_kernel_us": 0.2,
+      "device_busy_fraction": 0.6, "device_trace": {
+          "kernels": 3000, "busy_us": 600.0, "by_name": [{"name": "fusion_a", "seconds": 150e-6, "mean_us": 5.0}],
+          "by_length": [{"from_us": 0, "to_us": 5, "kernels": 2400, "seconds": 240e-6}]}}))
+  run = lambda name, flags, steps: {"set": name, "xla_flags": flags, "record": {
+      "env_steps": steps, "config": {"num_envs": 64, "rollout_length": 64}}}
+  (tmp_path / "xla_gpu_flags_solve_x.json").write_text(json.dumps({
+      "what": "alternated: python -m eden_jax.bench solve --scene s", "device": "GPU X", "planned_runs": 4,
+      "runs": [run("base", "", 2e6), run("a", "--f", 1e6)],
+      "summary": {"base": {"xla_flags": "", "runs": 1, "total_s": [40.0, 40.0]},
+                  "a": {"xla_flags": "--f", "runs": 1, "total_s": [30.0, 30.0]}}}))
+  prof, flags = [l for l in report.section_profiles(tmp_path) if l]
+  assert "one seed at 4,096 envs x 32 steps" in prof and "1,500,000 env steps/s" in prof
+  assert "100 kernels an iteration" in prof and "the device busy 60% of the wall time" in prof
+  assert "kernels under 5 us: 80% of them, 40% of the busy time" in prof  # 2400/3000, 240/600
+  assert "`fusion_a`, 25% of it (5 us a launch)" in prof  # 150/600
+  assert "`bench solve --scene s` at 64 envs x 64 steps" in flags and "2 of 4 planned runs" in flags
+  assert "base (`the defaults`, 1 run(s)): 40.0 s in all, solved after 2.00 M env steps" in flags
+  assert "a (`--f`, 1 run(s)): 30.0 s in all, solved after 1.00 M env steps" in flags

@@ -225,12 +225,16 @@ def test_the_report_prices_the_owed_physics_rows_at_the_rate_benched_alone(tmp_p
       tmp_path, ["office_open-grid-1s", "office_complex-image-1s", "office_open-grid"])
   (line,) = [l for l in lines if l]
   assert "1 at 0.05 s a step: 120 env steps/s a seed alone on the 2-core CPU, Z (5 seeds" in line  # 139 min
-  assert "so about 139 min of training a row" in line
+  assert "so about 139 min of training a row, more than one session's ~27 min of training: not under" in line
   (tmp_path / "bench_recurrent_d.json").unlink()
   lines = _script("report")._physics_rows_cost(
       tmp_path, ["office_open-grid-1s", "office_complex-image-1s", "office_open-grid"])
   (line,) = [l for l in lines if l]
   assert "2 at 1 s a step: 400 env steps/s a seed alone on the NVIDIA X (5 seeds, physics timestep 0.05 s; " \
-         "`bench_recurrent_a.json`), so about 42 min of training a row" in line
+         "`bench_recurrent_a.json`), so about 42 min of training a row, more than one" in line
   assert "1 at 0.05 s a step: not timed alone yet" in line
+  # A rate that brings a row within a session's training: 1 M steps at 1,000 a seed are about 17 min.
+  (tmp_path / "bench_recurrent_a.json").write_text(json.dumps(bench(True, 1.0, (300.0, 1000.0))))
+  (line,) = [l for l in _script("report")._physics_rows_cost(tmp_path, ["office_open-grid-1s"]) if l]
+  assert "so about 17 min of training a row, within one session's ~27 min of training" in line
   assert _script("report")._physics_rows_cost(tmp_path, []) == []

@@ -5,36 +5,39 @@
 #
 # Stages, run in the order of the stage lines at the bottom, each within the time left (STAGES="a b" runs only
 # those; the default runs those still owed, in this order):
-#   profile_train issue 70: tools/profile_train.py's trace summary of the fast preset's one seed, grid and image, at
-#                the GPU's size of the preset (4,096 envs x 32): kernels an iteration, their lengths, the device's
-#                busy fraction (bound by its kernels or by what lies between them?). Its first GPU run timed the
-#                CPU's 64 x 64 by mistake (4,989 kernels an iteration, the device busy 27 %); not committed
-#   physics005   issue 64: bench recurrent, office_complex, physics tier, paper preset, 5 seeds, alone on the card,
-#                at 0.05 s a step (the 10 physics rows of that reading; ~650 env steps/s a seed would let a row
-#                finish in one session)
-#   pb_image     issue 64: the four image rows (the offices' kinematic ones at 1 s a step, complex_room,
-#                open_room), in turn in one process, stopped by SIGTERM before the time left and resumed by the
-#                next call on the same machine (paper_budget_gpu.sh, IN_TURN=1); rows committed under
-#                experiments/results/paper_budget_rows/ (any card) are skipped. Alone on an H200 a row trained
-#                2,290 env steps/s a seed with --seed-loop map: ~8.5 min with its compile and test, one a call
 #   speed        issue 70's GPU figures again on today's code: bench solve (cold: an empty compile cache, a new
-#                process), bench train one seed (fast, complex_room, grid) and the image modality
-#   gpu_flags    issue 70: XLA:GPU options against the defaults, alternated (tools/xla_flags_rounds.py): gemm
-#                autotuning off, Triton gemms off, both; bench train (grid, 2 rounds), bench solve and the image
-#                modality (1 round, autotuning off only). Its first run (H200, cut after one round of two sets):
-#                autotuning off compiled in 15.1 s against 18.9 s and trained 4.29 M against 8.94 M env steps/s
+#                process) at the GPU's fast preset (4,096 x 32) and at the CPU's (64 x 64, which every earlier GPU
+#                solve took by mistake: H100 27.5 s, H200 43.5 s), bench train one seed (fast, complex_room, grid)
+#                and the image modality; about 4 min
+#   gpu_flags    issue 70: XLA:GPU options against the defaults, alternated (tools/xla_flags_rounds.py): CUDA graphs
+#                for while loops (+WHILE,+CONDITIONAL command buffers: the grid profile's device sat idle 30 % of
+#                the wall time between 4,779 kernels an iteration) and Triton gemms off; bench train (grid, 2
+#                rounds), bench solve at the GPU's size, the image modality. One round on an H200 before: Triton
+#                gemms off compiled in 9.3 s against 17.0 and trained 6.18 M against 8.97 M env steps/s; gemm
+#                autotuning off 12.2 s, 4.32 M (a net loss, dropped); about 8 min
+#   pb_image     issue 64: the image rows (office_open's kinematic one at 1 s a step, complex_room, open_room), in
+#                turn in one process, stopped by SIGTERM before the time left and resumed by the next call on the
+#                same machine (paper_budget_gpu.sh, IN_TURN=1); rows committed under
+#                experiments/results/paper_budget_rows/ (any card) are skipped. Alone on an H200 a row trained
+#                2,290-2,521 env steps/s a seed with --seed-loop map: ~8.5 min with its compile and test
+#   pb_physics005 issue 64: the physics-tier office rows at 0.05 s a step, in turn (vector inputs first). Alone on an
+#                H200 the bench trained 957 env steps/s a seed (physics005 below): ~17 min of training a row, one
+#                row a session over three calls on the warm machine
 #   zs_lidar     zero-shot, grid + LiDAR on both floorplans, 20 M steps (issue 68: drawn's log read 21.4 %)
 #   zs_recurrent zero-shot, grid with the recurrent policy on drawn layouts, 20 M steps (issue 68)
 # Done, kept for a re-run by STAGES=... (records in experiments/results/ with the card's name):
-#   physics (the same bench at 1 s a step: 250 env steps/s a seed on an H200), pb_owed (the offices' vector rows
-#   on the kinematic tier at 1 s a step, H100 and H200), image_loop (bench train --preset paper, open_room image,
-#   5 seeds, vmapped 12,308 against in turn 16,313 env steps/s on an H200; writes runs/image_loop_flags for
-#   pb_image), bench_env (procedural 1.38x slower than complex_room at 65,536 envs), sweeps (both office_complex
-#   sweeps), profile (tools/profile_procedural.py), zs_progress (grid with --progress-reward 0.1 at 100 M: 32.4 %).
+#   profile_train (tools/profile_train.py at the GPU's 4,096 x 32, H200: grid 4,779 kernels an iteration, 2.8 us each,
+#   the device busy 70 %; image 96 % busy, one reduce fusion of the renderer half of it), physics005 and physics
+#   (bench recurrent, office_complex, physics tier, paper preset, 5 seeds alone: 957 env steps/s a seed at 0.05 s a
+#   step, 250 at 1 s), pb_owed (the offices' vector rows on the
+#   kinematic tier at 1 s a step, H100 and H200), image_loop (bench train --preset paper, open_room image, 5 seeds,
+#   vmapped 12,308 against in turn 16,313 env steps/s on an H200; writes runs/image_loop_flags for pb_image),
+#   bench_env (procedural 1.38x slower than complex_room at 65,536 envs), sweeps (both office_complex sweeps),
+#   profile (tools/profile_procedural.py), zs_progress (grid with --progress-reward 0.1 at 100 M: 32.4 %).
 # A stage that finished is marked in runs/owed/ and skipped by the next call on the same warm machine; a zero-shot
-# stage cut by the time limit resumes there (zero_shot_gpu.sh), as do pb_owed, pb_image and sweeps. What comes
+# stage cut by the time limit resumes there (zero_shot_gpu.sh), as do the pb_ stages and sweeps. What comes
 # back stays within the machine's 8 files a call: OUT/owed.log (every stage's output), the profile and bench
-# records, OUT/speed.tgz, gpu_flags' three records, OUT/pb_owed.tgz, OUT/pb_image.tgz and one all.tgz per
+# records, OUT/speed.tgz, gpu_flags' three records, OUT/pb_<rows>.tgz and one all.tgz per
 # zero-shot stage (OUT/<stage>/); copy the records into experiments/results/ with the card's name.
 set -uo pipefail
 secs=$1
@@ -43,7 +46,7 @@ mkdir -p "$out" runs/owed
 export PYTHONUNBUFFERED=1 XLA_PYTHON_CLIENT_PREALLOCATE=false
 export JAX_COMPILATION_CACHE_DIR=$PWD/runs/xla_cache
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
-stages=${STAGES:-profile_train physics005 pb_image speed gpu_flags zs_lidar zs_recurrent}
+stages=${STAGES:-speed gpu_flags pb_image pb_physics005 zs_lidar zs_recurrent}
 
 left() { echo $((secs - SECONDS - 15)); }
 stage() {  # stage NAME CAP COMMAND...: COMMAND within min(CAP, the time left), marked done on exit 0
@@ -93,10 +96,14 @@ sweeps() {  # both sweeps side by side (each is latency-bound: 48 members of 6 e
 }
 speed() {  # issue 70: each bench in a new process (bench solve turns the persistent compilation cache off itself)
   mkdir -p runs/speed
-  timeout $((OWED_SECS / 3)) python -m eden_jax.bench solve --scene complex_room --modality grid --out runs/speed/bench_solve.json || return 1
-  timeout $((OWED_SECS / 4)) python -m eden_jax.bench train --preset fast --scene complex_room --modality grid \
+  timeout $((OWED_SECS / 4)) python -m eden_jax.bench solve --scene complex_room --modality grid --out runs/speed/bench_solve.json || return 1
+  # The CPU's size too (64 envs x 64 steps: fewer env steps to 95 %, latency-bound on a GPU), which every GPU solve
+  # before took by mistake: H100 27.5 s, H200 43.5 s
+  timeout $((OWED_SECS / 4)) python -m eden_jax.bench solve --scene complex_room --modality grid --num-envs 64 \
+    --rollout-length 64 --minibatch-size 1024 --out runs/speed/bench_solve_64x64.json || return 1
+  timeout $((OWED_SECS / 6)) python -m eden_jax.bench train --preset fast --scene complex_room --modality grid \
     --repeats 3 --out runs/speed/bench_train_fast_grid.json || return 1
-  timeout $((OWED_SECS / 3)) python -m eden_jax.bench train --preset fast --scene complex_room --modality image \
+  timeout $((OWED_SECS / 4)) python -m eden_jax.bench train --preset fast --scene complex_room --modality image \
     --repeats 3 --out runs/speed/bench_train_fast_image.json
   local rc=$?
   tar czf "$out/speed.tgz" -C runs speed
@@ -110,14 +117,15 @@ profile_train() {  # where a call's time goes: kernels, their lengths, the devic
   done
   return $rc
 }
-gpu_flags() {
-  local a=--xla_gpu_autotune_level=0 t=--xla_gpu_enable_triton_gemm=false rc=0
-  timeout $((OWED_SECS / 2)) python tools/xla_flags_rounds.py --rounds 2 --set base= --set autotune0=$a \
-    --set no_triton_gemm=$t --set both="$a $t" --out "$out/xla_gpu_flags_train_grid.json" \
+gpu_flags() {  # CUDA graphs for the while loops (the grid profile: 30 % of the wall time between kernels), Triton gemms off
+  local c=--xla_gpu_enable_command_buffer=+WHILE,+CONDITIONAL t=--xla_gpu_enable_triton_gemm=false rc=0
+  timeout $((OWED_SECS * 2 / 5)) python tools/xla_flags_rounds.py --rounds 2 --set base= --set cmdbuf_while=$c \
+    --set no_triton_gemm=$t --out "$out/xla_gpu_flags_train_grid.json" \
     --bench "train --preset fast --scene complex_room --modality grid --repeats 3" || rc=1
-  timeout $((OWED_SECS / 4)) python tools/xla_flags_rounds.py --rounds 1 --set base= --set autotune0=$a \
-    --bench "solve --scene complex_room --modality grid" --out "$out/xla_gpu_flags_solve_grid.json" || rc=1
-  timeout $((OWED_SECS / 4)) python tools/xla_flags_rounds.py --rounds 1 --set base= --set autotune0=$a \
+  timeout $((OWED_SECS * 2 / 5)) python tools/xla_flags_rounds.py --rounds 1 --set base= --set cmdbuf_while=$c \
+    --set no_triton_gemm=$t --bench "solve --scene complex_room --modality grid" \
+    --out "$out/xla_gpu_flags_solve_grid.json" || rc=1
+  timeout $((OWED_SECS / 5)) python tools/xla_flags_rounds.py --rounds 1 --set base= --set cmdbuf_while=$c \
     --bench "train --preset fast --scene complex_room --modality image --repeats 3" \
     --out "$out/xla_gpu_flags_train_image.json" || rc=1
   return $rc
@@ -155,6 +163,8 @@ physics() {  # physics PERIOD: the paper preset's physics rows at that control p
     --out "$out/bench_recurrent_office_complex_physics_$1s.json"
 }
 
+stage speed 300 speed  # H200: the 64 x 64 solve 43.5 s, train 19.6 s + 1 s, image 29.5 s + 12 s, each + imports
+stage gpu_flags 480 gpu_flags
 stage profile_train 200 profile_train
 stage physics005 300 physics 0.05
 stage physics 300 physics 1
@@ -165,9 +175,10 @@ stage pb_owed 100000 pb_rows pb_owed "$vector_rows"
 # --seed-loop map unless image_loop ran on this machine; alone, a row trains ~2,290 env steps/s a seed (~8.5 min)
 PB_FLAGS=$(cat runs/image_loop_flags 2>/dev/null || echo --seed-loop map) stage pb_image 100000 pb_rows pb_image \
   "office_complex-image-kinematic-1s office_open-image-kinematic-1s complex_room-image open_room-image"
-stage speed 360 speed  # H100 before: solve 27.5 s, train 13 s + 1 s, image 23 s + 13 s, each + imports
+physics_rows=$(for m in grid position detector position-heading image; do
+  for o in office_complex office_open; do echo "$o-$m"; done; done)
+stage pb_physics005 100000 pb_rows pb_physics005 "$physics_rows"
 stage image_loop 240 image_loop
-stage gpu_flags 420 gpu_flags
 OWED_STAGE=zs_lidar stage zs_lidar 560 zs "drawn complex_room" "--lidar" 20e6
 OWED_STAGE=zs_recurrent stage zs_recurrent 560 zs drawn "--policy recurrent" 20e6
 stage bench_env 200 bench_env
