@@ -27,6 +27,34 @@ def o3_env(env: dict | None = None) -> dict:
   return {**env, "XLA_FLAGS": flags} if flags else env
 
 
+# `@pytest.mark.o3`: a test bound by training (not by compiling) runs in a pytest process of its own at XLA's default
+# -O3, as the user's programs do (brax's PPO test: 70 s at -O0, 43 s so, its startup included). Its fixtures are set up
+# in the child, so a marked test should take only cheap ones (tmp_path). The child is marked by O3_CHILD.
+O3_CHILD = "EDEN_JAX_TEST_O3_CHILD"
+
+
+def pytest_configure(config):
+  config.addinivalue_line("markers", "o3: bound by training; runs in a pytest process of its own at XLA -O3")
+
+
+def pytest_pyfunc_call(pyfuncitem):
+  if pyfuncitem.get_closest_marker("o3") is None or os.environ.get(O3_CHILD):
+    return None  # pytest calls the test here
+  import re
+  import subprocess
+  import sys
+
+  env = o3_env()  # the level named, so that the child's conftest leaves it: XLA's default, -O3
+  env["XLA_FLAGS"] = f"{env.get('XLA_FLAGS', '')} --xla_backend_optimization_level=3".strip()
+  proc = subprocess.run([sys.executable, "-m", "pytest", "-q", "-n", "0", "-p", "no:cacheprovider", "--durations=0",
+                         pyfuncitem.nodeid], cwd=pyfuncitem.config.rootpath, env={**env, O3_CHILD: "1"},
+                        capture_output=True, text=True, timeout=1800)
+  if proc.returncode != 0 or not re.search(r"^1 passed", proc.stdout, re.M):  # (not skipped, not deselected)
+    pytest.fail(f"{pyfuncitem.nodeid} at -O3, in its own process, exited {proc.returncode}:\n"
+                f"{proc.stdout[-6000:]}\n{proc.stderr[-2000:]}", pytrace=False)
+  return True
+
+
 import jax
 
 # One XLA compilation cache for the session, in a fresh folder (nothing carried between runs): tests, their

@@ -51,6 +51,7 @@ def test_the_jax_patch_gives_a_replicated_array_per_device():
   np.testing.assert_array_equal(np.asarray(r["a"][0]), np.arange(3.0))
 
 
+@pytest.mark.o3  # bound by training: 43 s at -O3 in its own process against 70 s at the suite's -O0 (2-core EPYC)
 def test_braxs_own_ppo_trains_the_env_to_a_rising_evaluation_reward():
   # brax 0.14's ppo.train, its own wrappers and evaluation, on open_room: 300 k env steps, 64 envs, minibatches of
   # 16 x 64 steps (eden_jax's fast CPU preset's 1,024), 4 passes, lr 1e-3. On the 2-core AMD EPYC: evaluation
