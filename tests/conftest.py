@@ -48,8 +48,8 @@ def pytest_pyfunc_call(pyfuncitem):
   env["XLA_FLAGS"] = f"{env.get('XLA_FLAGS', '')} --xla_backend_optimization_level=3".strip()
   proc = subprocess.run([sys.executable, "-m", "pytest", "-q", "-n", "0", "-p", "no:cacheprovider", "--durations=0",
                          pyfuncitem.nodeid], cwd=pyfuncitem.config.rootpath, env={**env, O3_CHILD: "1"},
-                        capture_output=True, text=True, timeout=1800)
-  if proc.returncode != 0 or not re.search(r"^1 passed", proc.stdout, re.M):  # (not skipped, not deselected)
+                        capture_output=True, text=True, timeout=1800, check=False)
+  if proc.returncode != 0 or not re.search(r"^1 passed", proc.stdout, re.MULTILINE):  # (not skipped, not deselected)
     pytest.fail(f"{pyfuncitem.nodeid} at -O3, in its own process, exited {proc.returncode}:\n"
                 f"{proc.stdout[-6000:]}\n{proc.stderr[-2000:]}", pytrace=False)
   return True
