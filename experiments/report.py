@@ -479,6 +479,14 @@ def section_profiles(results: Path) -> list[str]:
     size = f" at {c['num_envs']:,} envs x {c['rollout_length']} steps" if c else ""
     out.append(f"- XLA:GPU options on the {r['device']}, `bench {bench}`{size} (`{path.name}`, "
                f"{len(r['runs'])} of {r.get('planned_runs', len(r['runs']))} planned runs): " + "; ".join(cells) + ".")
+  for path in sorted(results.glob("render_layout_*.json")):
+    r = json.loads(path.read_text())
+    same = r["same_result"]
+    where = _machine(f"cpu-{r.get('cpu_count')}core", r.get("cpu_model")) if r.get("platform") == "cpu" else r["device"]
+    out.append(f"- The camera's per-pixel argmin over its {r['boxes']} boxes, laid out two ways on the {where} "
+               f"(`{path.name}`, {r['scene']}, {r['num_envs']:,} envs): "
+               + ", ".join(f"{k} {v:,.0f} frames/s" for k, v in r["median_frames_per_s"].items())
+               + f"; the ids differ at {same['ids_differ']} pixels of {same['poses']:,} poses.")
   return (out + [""]) if out else ["No profile yet (`tools/profile_train.py`).", ""]
 
 
@@ -1034,7 +1042,7 @@ def build(results: Path) -> str:
            "## Export to a robot: ONNX parity with the JAX policy", "", *section_export(results),
            "## Model sizes (paper Table I)", "", *section_model_sizes(results),
            "## Speed", "", *section_speed(results),
-           "### Where the GPU's time goes", "", *section_profiles(results),
+           "### Where the time goes: profiles, XLA options, layouts", "", *section_profiles(results),
            "### Stable-Baselines3 on eden_jax's env, beside eden_jax's PPO", "", *section_sb3(results),
            "### The original stack: Stable-Baselines3 in MiniWorld, beside eden_jax", "",
            *section_sb3_miniworld(results)]

@@ -241,3 +241,19 @@ def test_xla_flags_rounds_writes_what_finished_after_every_run(tmp_path):
   assert rec["planned_runs"] == 4 and [r["set"] for r in rec["runs"]] == ["base", "a"]
   assert rec["summary"]["a"]["compile_s"] == [5.0, 5.0] and rec["device"] == "d"
   assert [p.name for p in tmp_path.iterdir()] == ["r.json"]  # no temporary file left beside it
+
+
+def test_render_layout_finds_both_layouts_give_the_same_image_and_times_each(tmp_path):
+  """tools/render_layout.py (a GPU experiment): the box-major variant's ids and shades equal the library's
+  render_ids at random poses, and each layout gets its frames/s; bad counts are argparse's exit 2."""
+  tool = _tool("render_layout")
+  out = tmp_path / "layout.json"
+  assert tool.main(["--scene", "open_room", "--num-envs", "2", "--frames", "1", "--rounds", "1", "--poses", "40",
+                    "--out", str(out)]) == 0
+  rec = json.loads(out.read_text())
+  assert rec["same_result"] == {"poses": 40, "ids_differ": 0, "shades_differ": 0}
+  assert set(rec["median_frames_per_s"]) == {"box_minor (the library's)", "box_major"}
+  assert all(v > 0 for v in rec["median_frames_per_s"].values()) and rec["num_envs"] == 2
+  with pytest.raises(SystemExit) as e:
+    tool.main(["--frames", "0", "--out", str(out)])
+  assert e.value.code == 2

@@ -473,3 +473,10 @@ def test_report_says_where_the_gpu_time_goes_from_the_profile_and_flag_records(t
   assert "`bench solve --scene s` at 64 envs x 64 steps" in flags and "2 of 4 planned runs" in flags
   assert "base (`the defaults`, 1 run(s)): 40.0 s in all, solved after 2.00 M env steps" in flags
   assert "a (`--f`, 1 run(s)): 30.0 s in all, solved after 1.00 M env steps" in flags
+  (tmp_path / "render_layout_x.json").write_text(json.dumps({
+      "device": "GPU X", "platform": "gpu", "scene": "complex_room", "boxes": 33, "num_envs": 4096,
+      "same_result": {"poses": 100, "ids_differ": 0, "shades_differ": 0},
+      "median_frames_per_s": {"box_minor (the library's)": 1000.0, "box_major": 1500.0}}))
+  layout = [l for l in report.section_profiles(tmp_path) if l][2]
+  assert "argmin over its 33 boxes, laid out two ways on the GPU X" in layout and "4,096 envs" in layout
+  assert "box_minor (the library's) 1,000 frames/s, box_major 1,500 frames/s" in layout

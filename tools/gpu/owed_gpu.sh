@@ -15,6 +15,9 @@
 #                rounds), bench solve at the GPU's size, the image modality. One round on an H200 before: Triton
 #                gemms off compiled in 9.3 s against 17.0 and trained 6.18 M against 8.97 M env steps/s; gemm
 #                autotuning off 12.2 s, 4.32 M (a net loss, dropped); about 8 min
+#   render_layout issue 70: tools/render_layout.py, the camera's per-pixel argmin over boxes (49 % of the image
+#                profile's device time) laid out box-major against the library's box-minor, alternated; exact and
+#                2.6x slower on the 2-core CPU; about 1 min
 #   pb_image     issue 64: the image rows (office_open's kinematic one at 1 s a step, complex_room, open_room), in
 #                turn in one process, stopped by SIGTERM before the time left and resumed by the next call on the
 #                same machine (paper_budget_gpu.sh, IN_TURN=1); rows committed under
@@ -46,7 +49,7 @@ mkdir -p "$out" runs/owed
 export PYTHONUNBUFFERED=1 XLA_PYTHON_CLIENT_PREALLOCATE=false
 export JAX_COMPILATION_CACHE_DIR=$PWD/runs/xla_cache
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
-stages=${STAGES:-speed gpu_flags pb_image pb_physics005 zs_lidar zs_recurrent}
+stages=${STAGES:-speed gpu_flags render_layout pb_image pb_physics005 zs_lidar zs_recurrent}
 
 left() { echo $((secs - SECONDS - 15)); }
 stage() {  # stage NAME CAP COMMAND...: COMMAND within min(CAP, the time left), marked done on exit 0
@@ -130,6 +133,9 @@ gpu_flags() {  # CUDA graphs for the while loops (the grid profile: 30 % of the 
     --out "$out/xla_gpu_flags_train_image.json" || rc=1
   return $rc
 }
+render_layout() {
+  timeout "$OWED_SECS" python tools/render_layout.py --scene complex_room --out "$out/render_layout_complex_room.json"
+}
 image_loop() {  # the paper preset's image rows: seeds vmapped or in turn, one timed iteration (10,240 env steps a seed)
   local l
   for l in vmap map; do
@@ -165,6 +171,7 @@ physics() {  # physics PERIOD: the paper preset's physics rows at that control p
 
 stage speed 300 speed  # H200: the 64 x 64 solve 43.5 s, train 19.6 s + 1 s, image 29.5 s + 12 s, each + imports
 stage gpu_flags 480 gpu_flags
+stage render_layout 150 render_layout
 stage profile_train 200 profile_train
 stage physics005 300 physics 0.05
 stage physics 300 physics 1
