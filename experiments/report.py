@@ -674,6 +674,10 @@ _DIFFERENCE_NOTES = {
                                             "beyond 6 m by shortest-path band), LiDAR and the recurrent policy "
                                             "notwithstanding; the paper's YOLO agent converged in Gazebo, on the "
                                             "physics tier, whose rows are owed",
+    "office_complex-image-kinematic-1s": "all five seeds agree (20-24 %): the camera's successes are the near "
+                                         "starts (99.8 % within 2 m, 0.4 % at 4-6 m and none beyond, by shortest-path band), as "
+                                         "the detector's and the grid code's at 0.05 s; the paper's image agent "
+                                         "trained in Gazebo, on the physics tier, whose rows are owed",
 }
 
 
