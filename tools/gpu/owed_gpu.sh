@@ -9,15 +9,15 @@
 #                process) at the GPU's fast preset (4,096 x 32) and at the CPU's (64 x 64, which every earlier GPU
 #                solve took by mistake: H100 27.5 s, H200 43.5 s), bench train one seed (fast, complex_room, grid)
 #                and the image modality; about 4 min
-#   gpu_flags    issue 70: XLA:GPU options against the defaults, alternated (tools/xla_flags_rounds.py): CUDA graphs
-#                for while loops (+WHILE,+CONDITIONAL command buffers: the grid profile's device sat idle 30 % of
-#                the wall time between 4,779 kernels an iteration) and Triton gemms off; bench train (grid, 2
-#                rounds), bench solve at the GPU's size, the image modality. One round on an H200 before: Triton
-#                gemms off compiled in 9.3 s against 17.0 and trained 6.18 M against 8.97 M env steps/s; gemm
-#                autotuning off 12.2 s, 4.32 M (a net loss, dropped); about 8 min
 #   render_layout issue 70: tools/render_layout.py, the camera's per-pixel argmin over boxes (49 % of the image
 #                profile's device time) laid out box-major against the library's box-minor, alternated; exact and
 #                2.6x slower on the 2-core CPU; about 1 min
+#   gpu_flags    issue 70: XLA:GPU options against the defaults, alternated (tools/xla_flags_rounds.py): CUDA graphs
+#                for while loops (+WHILE,+CONDITIONAL command buffers: the grid profile's device sat idle 30 % of
+#                the wall time between 4,779 kernels an iteration) and Triton gemms off; one round each of bench
+#                train (grid), bench solve at the GPU's size, the image modality. One round on an H200 before: Triton
+#                gemms off compiled in 9.3 s against 17.0 and trained 6.18 M against 8.97 M env steps/s; gemm
+#                autotuning off 12.2 s, 4.32 M (a net loss, dropped); about 6 min
 #   pb_image     issue 64: the image rows (office_open's kinematic one at 1 s a step, complex_room, open_room), in
 #                turn in one process, stopped by SIGTERM before the time left and resumed by the next call on the
 #                same machine (paper_budget_gpu.sh, IN_TURN=1); rows committed under
@@ -49,7 +49,7 @@ mkdir -p "$out" runs/owed
 export PYTHONUNBUFFERED=1 XLA_PYTHON_CLIENT_PREALLOCATE=false
 export JAX_COMPILATION_CACHE_DIR=$PWD/runs/xla_cache
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader
-stages=${STAGES:-speed gpu_flags render_layout pb_image pb_physics005 zs_lidar zs_recurrent}
+stages=${STAGES:-speed render_layout gpu_flags pb_image pb_physics005 zs_lidar zs_recurrent}
 
 left() { echo $((secs - SECONDS - 15)); }
 stage() {  # stage NAME CAP COMMAND...: COMMAND within min(CAP, the time left), marked done on exit 0
@@ -122,13 +122,12 @@ profile_train() {  # where a call's time goes: kernels, their lengths, the devic
 }
 gpu_flags() {  # CUDA graphs for the while loops (the grid profile: 30 % of the wall time between kernels), Triton gemms off
   local c=--xla_gpu_enable_command_buffer=+WHILE,+CONDITIONAL t=--xla_gpu_enable_triton_gemm=false rc=0
-  timeout $((OWED_SECS * 2 / 5)) python tools/xla_flags_rounds.py --rounds 2 --set base= --set cmdbuf_while=$c \
+  timeout $((OWED_SECS / 3)) python tools/xla_flags_rounds.py --rounds 1 --set base= --set cmdbuf_while=$c \
     --set no_triton_gemm=$t --out "$out/xla_gpu_flags_train_grid.json" \
     --bench "train --preset fast --scene complex_room --modality grid --repeats 3" || rc=1
-  timeout $((OWED_SECS * 2 / 5)) python tools/xla_flags_rounds.py --rounds 1 --set base= --set cmdbuf_while=$c \
-    --set no_triton_gemm=$t --bench "solve --scene complex_room --modality grid" \
-    --out "$out/xla_gpu_flags_solve_grid.json" || rc=1
-  timeout $((OWED_SECS / 5)) python tools/xla_flags_rounds.py --rounds 1 --set base= --set cmdbuf_while=$c \
+  timeout $((OWED_SECS / 3)) python tools/xla_flags_rounds.py --rounds 1 --set base= --set cmdbuf_while=$c \
+    --bench "solve --scene complex_room --modality grid" --out "$out/xla_gpu_flags_solve_grid.json" || rc=1
+  timeout $((OWED_SECS / 3)) python tools/xla_flags_rounds.py --rounds 1 --set base= --set cmdbuf_while=$c \
     --bench "train --preset fast --scene complex_room --modality image --repeats 3" \
     --out "$out/xla_gpu_flags_train_image.json" || rc=1
   return $rc
@@ -170,8 +169,8 @@ physics() {  # physics PERIOD: the paper preset's physics rows at that control p
 }
 
 stage speed 300 speed  # H200: the 64 x 64 solve 43.5 s, train 19.6 s + 1 s, image 29.5 s + 12 s, each + imports
-stage gpu_flags 480 gpu_flags
 stage render_layout 150 render_layout
+stage gpu_flags 400 gpu_flags
 stage profile_train 200 profile_train
 stage physics005 300 physics 0.05
 stage physics 300 physics 1
