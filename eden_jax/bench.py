@@ -280,21 +280,18 @@ def measure_matmul_tflops(n: int = 8192, precision: str = "highest") -> float:
   return 2 * n**3 / sorted(ts)[2] / 1e12
 
 
-def _platform() -> str:
-  """The preset sizes' platform for this backend: "cpu", else "gpu" (the fast preset's 64 envs x 64 steps or 4,096
-  x 32)."""
-  return "cpu" if jax.default_backend() == "cpu" else "gpu"
-
-
 def train_config(preset_name: str, scene: str, modality: str, num_seeds: int, iterations: int, overrides: dict):
-  """The validated config `bench train` times: the preset sized for this backend (the fast preset's GPU size is
-  4,096 envs x 32 steps, its CPU size 64 x 64), so that every tool timing "the fast preset" times the same one."""
-  from eden_jax.ppo.config import preset, validate
+  """The config `bench train` and tools/profile_train.py time: the preset sized for this machine (`eden_jax.preset`:
+  the fast preset's GPU size is 4,096 envs x 32 steps, its CPU size 64 x 64; a profile once timed the CPU's size on
+  a GPU), `iterations` a call."""
+  return eden_jax.preset(preset_name, scene=scene, modality=modality, num_seeds=num_seeds,
+                         iterations_per_call=iterations, **overrides)
 
-  cfg = preset(preset_name, _platform(), scene=scene, modality=modality, num_seeds=num_seeds,
-               iterations_per_call=iterations, **overrides)
-  validate(cfg)
-  return cfg
+
+def solve_config(scene: str, modality: str, seed: int, overrides: dict):
+  """The config `bench solve` trains: one seed of the fast preset sized for this machine, as `train_config` (the
+  solve once took the CPU's 64 envs x 64 steps on a GPU too)."""
+  return eden_jax.preset("fast", scene=scene, modality=modality, seed=seed, **overrides)
 
 
 def bench_train(preset_name: str, scene: str, modality: str, num_seeds: int, iterations: int, repeats: int,
@@ -549,16 +546,6 @@ def bench_controller(export_dir: Path, steps: int, warmup: int = 200) -> dict:
           "p50_us": float(np.percentile(us, 50)), "p99_us": float(np.percentile(us, 99)), "max_us": float(us.max()),
           "mean_us": float(us.mean()),
           "files_bytes": {f: (Path(export_dir) / f).stat().st_size for f in card["files"].values()}}
-
-
-def solve_config(scene: str, modality: str, seed: int, overrides: dict):
-  """The validated config `bench solve` trains: one seed of the fast preset sized for this backend, as
-  `train_config` (the solve once took the CPU's 64 envs x 64 steps on a GPU too)."""
-  from eden_jax.ppo.config import preset, validate
-
-  cfg = preset("fast", _platform(), scene=scene, modality=modality, seed=seed, **overrides)
-  validate(cfg)
-  return cfg
 
 
 def bench_solve(scene: str, modality: str, threshold: float, eval_every: int, episodes: int, max_iterations: int,

@@ -45,6 +45,13 @@ def _machine(tag: str, cpu_model: str | None = None) -> str:
   return tag.replace("_", " ")
 
 
+def _record_machine(r: dict) -> str:
+  """The machine a bench record ran on, in words: the CPU with its core count and model, else the device's name."""
+  if r.get("platform") == "cpu" or r.get("device") == "cpu":
+    return _machine(f"cpu-{r.get('cpu_count')}core", r.get("cpu_model"))
+  return r.get("device")
+
+
 def _device(rec: dict, path: Path) -> str:
   """The card of a record; for a CPU one the file name's tag, which counts the cores (cpu-2core); for a run
   trained on one card and evaluated on another (`ppo_..._<card>_eval_<card>.json`), both (the training cards
@@ -314,10 +321,7 @@ def section_model_sizes(results: Path) -> list[str]:
 
 def section_speed(results: Path) -> list[str]:
   rows: list[tuple] = []  # (benchmark, setting, result, card, the record the row is read from)
-  def dev(r: dict) -> str:
-    if r.get("platform") == "cpu" or r.get("device") == "cpu":
-      return _machine(f"cpu-{r.get('cpu_count')}core", r.get("cpu_model"))
-    return r.get("device")
+  dev = _record_machine
   for path in sorted(results.glob("bench_*.json")):
     rec = json.loads(path.read_text())
     recs = rec if isinstance(rec, list) else [rec]
@@ -482,7 +486,7 @@ def section_profiles(results: Path) -> list[str]:
   for path in sorted(results.glob("render_layout_*.json")):
     r = json.loads(path.read_text())
     same = r["same_result"]
-    where = _machine(f"cpu-{r.get('cpu_count')}core", r.get("cpu_model")) if r.get("platform") == "cpu" else r["device"]
+    where = _record_machine(r)
     out.append(f"- The camera's per-pixel argmin over its {r['boxes']} boxes, laid out two ways on the {where} "
                f"(`{path.name}`, {r['scene']}, {r['num_envs']:,} envs): "
                + ", ".join(f"{k} {v:,.0f} frames/s" for k, v in r["median_frames_per_s"].items())
@@ -597,8 +601,7 @@ def _physics_rows_cost(results: Path, rows: list[str]) -> list[str]:
     if c.get("physics") and r.get("num_seeds", 1) > 1:
       best = max(u["env_steps_per_s_per_seed"] for u in r["unrolls"])
       if best > timed.get(c["control_period"], (0,))[0]:  # the fastest machine's rate decides what is feasible
-        where = _machine(f"cpu-{r.get('cpu_count')}core", r.get("cpu_model")) if r.get("platform") == "cpu" \
-            else r["device"]
+        where = _record_machine(r)
         timed[c["control_period"]] = (best, where, path.name, c["physics_timestep"], r["num_seeds"])
   parts = []
   for period, label in ((1.0, "-1s"), (0.05, "")):
@@ -894,7 +897,7 @@ def section_sb3_miniworld(results: Path) -> list[str]:
   for path in sorted(results.glob("sb3_miniworld_*.json")):
     rec = json.loads(path.read_text())
     e = rec["eden_jax"]
-    machine = _machine(f"cpu-{e['cpu_count']}core", e.get("cpu_model")) if e["platform"] == "cpu" else e["device"]
+    machine = _record_machine(e)
     s = rec["sb3_miniworld"]
     v = s["versions"]
     out.append(f"| SB3 {v['stable_baselines3']} + MiniWorld {v['miniworld']} (torch {v['torch']}) | complex_room / grid, "
@@ -1004,7 +1007,7 @@ def section_export(results: Path) -> list[str]:
          "| --- | --- | --- | --- | --- | --- | --- |"]
   for path in sorted(results.glob("export_parity_*.json")):
     rec = json.loads(path.read_text())
-    machine = _machine(f"cpu-{rec['cpu_count']}core", rec.get("cpu_model")) if rec["platform"] == "cpu" else rec["device"]
+    machine = _record_machine(rec)
     for r in rec["rows"]:
       files = ", ".join(f"{f} {b / 1024:.0f} KiB" for f, b in r["files_bytes"].items())
       out.append(f"| {r['scene']} / {r['modality']} ({r['tier']}) | {r['policy']} | {'yes' if r['encoder'] else 'no'} | "
@@ -1018,7 +1021,7 @@ def section_export(results: Path) -> list[str]:
            "[Wilson 95 %] | machine |", "| --- | --- | --- | --- | --- | --- | --- |"]
   for path in sorted(results.glob("export_closed_loop_*.json")):
     rec = json.loads(path.read_text())
-    machine = _machine(f"cpu-{rec['cpu_count']}core", rec.get("cpu_model")) if rec["platform"] == "cpu" else rec["device"]
+    machine = _record_machine(rec)
     for r in rec["rows"]:
       c = r["closed_loop"]
       lo, hi = c["jax_success_ci95"]

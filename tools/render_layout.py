@@ -56,7 +56,7 @@ def box_major_render_ids(caster, pose, boxes):
 def main(argv=None) -> int:
   p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
   p.add_argument("--scene", default="complex_room")
-  p.add_argument("--num-envs", type=int, default=None, help="default: 4,096 on a GPU, 64 on a CPU")
+  p.add_argument("--num-envs", type=int, default=None, help="default: the fast preset's for this backend (GPU 4,096, CPU 64)")
   p.add_argument("--frames", type=int, default=8, help="renders per env in one timed call")
   p.add_argument("--rounds", type=int, default=3, help="each layout timed this many times, alternated")
   p.add_argument("--poses", type=int, default=2000, help="random poses the two layouts are compared at")
@@ -65,13 +65,14 @@ def main(argv=None) -> int:
   if min(args.frames, args.rounds, args.poses) < 1 or (args.num_envs is not None and args.num_envs < 1):
     p.error("--num-envs, --frames, --rounds and --poses must be positive")
 
+  import eden_jax
   from eden_jax.bench import _device_record
   from eden_jax.envs import make_env
   from eden_jax.envs.camera import Camera
 
   env = make_env(args.scene, auto_reset=False)
   cam = Camera(env.scene)
-  n = args.num_envs or (64 if jax.default_backend() == "cpu" else 4096)
+  n = args.num_envs or eden_jax.preset("fast", scene=args.scene, modality="image").ppo.num_envs  # the image bench's
   layouts = {"box_minor (the library's)": lambda q: cam.caster.render_ids(q, cam.boxes),
              "box_major": lambda q: box_major_render_ids(cam.caster, q, cam.boxes)}
   start = lambda k: env.start_state(k).info["pose"]
