@@ -245,6 +245,36 @@ def test_bad_options():
     make_env("open_room", max_step=10)
   with pytest.raises(ValueError, match="unknown sensor 'sonar'"):
     make_env("open_room", extra_sensors=("sonar",))
+  with pytest.raises(TypeError, match="physics takes a RobotConfig.*got str"):
+    make_env("open_room", physics="jackal")
+  # True is the default robot (the training config's physics=True), False the kinematic tier.
+  from eden_jax.envs.physics import PhysicsNavEnv, RobotConfig
+
+  assert isinstance(make_env("open_room", physics=True, auto_reset=False), PhysicsNavEnv)
+  assert make_env("open_room", physics=True, auto_reset=False).robot == RobotConfig()
+  assert not isinstance(make_env("open_room", physics=False, auto_reset=False), PhysicsNavEnv)
+
+
+ENV_FAMILIES = [dict(scene="open_room"), dict(scene="complex_room", modality="image"),
+                dict(scene="complex_room", lidar=True, extra_sensors=("grid", "head_direction", "position", "detector",
+                                                                      "landmarks", "lidar")),
+                dict(scene="office_complex", physics=True), dict(scene="procedural"),
+                dict(scene="procedural", physics=True)]
+
+
+@pytest.mark.parametrize("kw", ENV_FAMILIES, ids=lambda kw: "-".join(str(v) for v in kw.values() if v is not True))
+@pytest.mark.parametrize("auto_reset", [False, True])
+def test_a_step_returns_the_types_reset_returns_so_a_jitted_step_compiles_once(kw, auto_reset):
+  # Every leaf of the state after a step has the shape, dtype and weak type it had after reset: jax.jit keys its
+  # cache on them, so a weak-typed leaf (a float metric built from a Python number) compiled `jit(env.step)` a
+  # second time on its second call, in every loop a user writes around it. Shapes only (jax.eval_shape).
+  env = make_env(**kw, auto_reset=auto_reset)
+  s0 = jax.eval_shape(env.reset, jax.random.PRNGKey(0))
+  s1 = jax.eval_shape(env.step, s0, jax.ShapeDtypeStruct((env.action_size,), jnp.float32))
+  assert jax.tree.structure(s0) == jax.tree.structure(s1)
+  types = lambda s: [(jax.tree_util.keystr(p), x.shape, x.dtype, x.weak_type)
+                     for p, x in jax.tree_util.tree_flatten_with_path(s)[0]]
+  assert [a for a, b in zip(types(s0), types(s1)) if a != b] == []
 
 
 def test_the_traced_program_does_not_depend_on_the_python_hash_seed():

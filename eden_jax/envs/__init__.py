@@ -14,7 +14,7 @@ from eden_jax.scenes import load_scene, procedural
 
 
 def make_env(scene: str = "open_room", modality: str = "grid", lidar: bool = False, *, auto_reset: bool = True,
-             physics: RobotConfig | None = None, **overrides) -> AutoReset | NavEnv:
+             physics: RobotConfig | bool | None = None, **overrides) -> AutoReset | NavEnv:
   """A navigation env for one scene (unbatched; batch it with `jax.vmap`).
 
   Args:
@@ -23,7 +23,8 @@ def make_env(scene: str = "open_room", modality: str = "grid", lidar: bool = Fal
     lidar: append the 36 LiDAR ranges to the observation.
     auto_reset: wrap in `AutoReset` (fresh random start after every episode).
     physics: a `RobotConfig`: the high-fidelity tier, the agent a wheeled base moved by
-      MJX physics (`eden_jax.envs.physics`); None: the kinematic MiniWorld tier.
+      MJX physics (`eden_jax.envs.physics`); True: that tier with the default `RobotConfig()` (as the
+      training config's `physics=True`); None or False: the kinematic MiniWorld tier.
     **overrides: fields of `EnvConfig` (e.g. max_steps=200, v_max=0.3).
 
   `scene` "procedural" draws a floorplan per episode (`eden_jax.envs.procedural_env`): `layout` (a
@@ -32,7 +33,15 @@ def make_env(scene: str = "open_room", modality: str = "grid", lidar: bool = Fal
   Raises:
     SceneError: for an unknown or invalid scene. ValueError: for an unknown
       modality or override (ConfigError, a ValueError, for bad layout options).
+      TypeError: for a `physics` that is not a RobotConfig, a bool or None.
   """
+  if physics is True:
+    physics = RobotConfig()
+  elif physics is False:
+    physics = None
+  elif physics is not None and not isinstance(physics, RobotConfig):
+    raise TypeError(f"physics takes a RobotConfig (eden_jax.envs.physics.RobotConfig), True for the default one, or "
+                    f"None; got {type(physics).__name__}")
   if scene == procedural.SCENE_NAME:
     return _make_procedural(modality, lidar, auto_reset, physics, **overrides)
   fields = {f.name for f in dataclasses.fields(EnvConfig)}

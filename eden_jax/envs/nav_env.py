@@ -232,7 +232,8 @@ class NavEnv(ObservationLayout, Env):
     success = (jnp.linalg.norm(new_pose[:2] - self.scene.goal_xy) <= self.scene.success_radius) & valid
     truncation = ((steps >= cfg.max_steps) | ~valid) & ~success
     f = lambda b: b.astype(jnp.float32)
-    r_step = jnp.full((), cfg.reward_step)
+    # float32, not a weak type: the state step returns then has reset's types, and a jitted step compiles once
+    r_step = jnp.full((), cfg.reward_step, jnp.float32)
     r_col = cfg.reward_collision * f(collided)
     r_goal = f(success) * (cfg.reward_goal - cfg.goal_time_penalty * steps / cfg.max_steps)
 

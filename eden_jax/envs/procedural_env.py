@@ -236,7 +236,8 @@ class ProceduralNavEnv(ObservationLayout, Env):
     success = jnp.linalg.norm(new_pose[:2] - layout.goal) <= cfg.success_radius
     truncation = ((steps >= cfg.max_steps) | ~ok) & ~success
     f = lambda b: b.astype(jnp.float32)
-    r_step = jnp.full((), cfg.reward_step)
+    # float32, not a weak type: the state step returns then has reset's types, and a jitted step compiles once
+    r_step = jnp.full((), cfg.reward_step, jnp.float32)
     r_col = cfg.reward_collision * f(collided)
     r_goal = f(success) * (cfg.reward_goal - cfg.goal_time_penalty * steps / cfg.max_steps)
     r_progress = cfg.progress_reward * (jnp.linalg.norm(pose[:2] - layout.goal) -
