@@ -257,3 +257,24 @@ def test_render_layout_finds_both_layouts_give_the_same_image_and_times_each(tmp
   with pytest.raises(SystemExit) as e:
     tool.main(["--frames", "0", "--out", str(out)])
   assert e.value.code == 2
+
+
+def test_suite_compiles_sums_a_hand_written_record_by_kind_program_and_file(tmp_path):
+  """tools/suite_compiles.py's summary of two workers' records written by hand: the tracing lines grouped as one
+  kind, programs listed only above 0.5 s a compile on average, files summed from their tests."""
+  tool = _tool("suite_compiles")
+  (tmp_path / "gw0.json").write_text(json.dumps({
+      "tests/test_a.py::t1": {"XLA compilation|jit(many)": [2, 8.0], "tracing many|jit": [2, 3.0],
+                              "XLA compilation|jit(add)": [10, 0.3]},
+      "tests/test_a.py::t2": {"XLA compilation|jit(step)": [1, 1.5]}}))
+  (tmp_path / "gw1.json").write_text(json.dumps({
+      "tests/test_b.py::t3": {"XLA compilation|jit(many)": [1, 4.0], "tracing step|jit": [1, 0.5]}}))
+  lines = [l.split() for l in tool.summary(tmp_path).splitlines()]
+  assert lines[0][:2] == ["3", "tests;"]
+  kinds = {l[1]: float(l[0]) for l in lines[1:3]}
+  assert kinds == {"XLA": 8.0 + 0.3 + 1.5 + 4.0, "tracing": 3.5}  # "XLA compilation": its first word
+  at = lambda title: next(i for i, l in enumerate(lines) if l[0] == title)
+  programs = {l[2]: (float(l[0]), int(l[1])) for l in lines[at("programs") + 1:at("compile")]}
+  assert programs == {"jit(many)": (12.0, 3), "jit(step)": (1.5, 1)}  # jit(add): 0.03 s a compile, left out
+  files = {l[1]: float(l[0]) for l in lines[at("compile") + 1:]}
+  assert files == {"tests/test_a.py": pytest.approx(9.8), "tests/test_b.py": 4.0}
