@@ -7,7 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from conftest import at_pose, env_fns
+from conftest import ALL_EXTRA, at_pose, env_fns
 from eden_jax import gridcode
 from eden_jax.envs import make_env
 from eden_jax.scenes import geometry
@@ -256,8 +256,7 @@ def test_bad_options():
 
 
 ENV_FAMILIES = [dict(scene="open_room"), dict(scene="complex_room", modality="image"),
-                dict(scene="complex_room", lidar=True, extra_sensors=("grid", "head_direction", "position", "detector",
-                                                                      "landmarks", "lidar")),
+                dict(scene="complex_room", lidar=True, extra_sensors=ALL_EXTRA),
                 dict(scene="office_complex", physics=True), dict(scene="procedural"),
                 dict(scene="procedural", physics=True)]
 
